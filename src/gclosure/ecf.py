@@ -1,0 +1,854 @@
+"""Environment contact formations: complete enumeration with witness poses (method.md §3).
+
+How completeness is reached (the full argument is in ``docs/ecf.md``):
+
+* **Orientation.**  Which object primitive meets which environment primitive changes with the
+  orientation R only where R crosses one of finitely many *alignment surfaces* in SO(3):
+  ``(R d_e)·n_F = 0`` (object edge e parallel to environment face F) and ``(R n_f)·d_E = 0``
+  (object face f parallel to environment edge E); face–face contact is two such conditions.  These
+  surfaces cut SO(3) into cells of dimension 3, 2, 1 and 0.  Face–face and edge–face contacts live
+  in the lower-dimensional cells, which random orientations never hit, so the enumerator
+  *constructs* orientations on them: it projects starting rotations onto every single surface,
+  every pair and every triple of surfaces by Gauss–Newton on SO(3), keeps the exact solutions, and
+  steps off every solution into each neighbouring cell.
+* **Translation.**  At a fixed orientation, the translations where the object touches solid S
+  without penetrating it form the boundary of the configuration obstacle CO_S = S ⊕ (−R·O), a
+  convex polyhedron.  Each facet of CO_S is one principal contact (a, b); its plane is known in
+  closed form from the separating direction (an S face normal, an object face normal, or the
+  cross product of an S edge and an object edge).  A contact formation at that orientation is a
+  cell of the arrangement of these planes that lies on at least one obstacle's boundary and inside
+  none; the enumerator visits every cell of every dimension on those planes (vertices, the
+  segments of every line, points beside every segment on either plane) and classifies it exactly
+  from the sign vector.
+* **Check.**  Every witness pose is re-checked by :func:`pose_cf`, which computes the contact set
+  geometrically (separating axes and polygon clipping), independently of the sign-vector
+  classification.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from .contacts import CF, PC, EMPTY
+from .geometry import ConvexObject, Environment, EnvFeature, Solid
+from .tolerances import TOL
+
+__all__ = [
+    "Pose",
+    "EnumerationSettings",
+    "ECFEnumeration",
+    "enumerate_ecfs",
+    "pose_cf",
+    "split_states",
+    "PC_TYPES",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: The (object kind, environment kind) pairs that are enumerated; the degenerate ones
+#: (vertex–edge, edge–vertex, vertex–vertex, collinear edge–edge) are not.
+PC_TYPES = frozenset({
+    ("vertex", "face"), ("edge", "face"), ("face", "face"),
+    ("face", "edge"), ("edge", "edge"), ("face", "vertex"),
+})
+
+
+@dataclass(frozen=True)
+class Pose:
+    """An object pose: world point = ``R @ x + t``."""
+
+    R: tuple[tuple[float, ...], ...]
+    t: tuple[float, ...]
+
+    @classmethod
+    def of(cls, R: FloatArray, t: FloatArray) -> "Pose":
+        return cls(tuple(map(tuple, np.asarray(R, float))), tuple(np.asarray(t, float)))
+
+    @property
+    def rotation(self) -> FloatArray:
+        return np.array(self.R)
+
+    @property
+    def translation(self) -> FloatArray:
+        return np.array(self.t)
+
+
+@dataclass(frozen=True)
+class EnumerationSettings:
+    """How hard the enumerator looks.  The defaults reach every cell on the shipped scenarios
+    (see tests/test_ecf.py); larger values only add witnesses."""
+
+    seed: int = 0
+    generic: int = 256          # random orientations (3-D cells)
+    per_surface: int = 24       # projections onto each alignment surface (2-D cells)
+    per_curve: int = 10         # projections onto each pair of surfaces (1-D cells)
+    per_point: int = 24         # starts for each triple of surfaces (0-D cells)
+    witnesses: int = 8          # witness poses kept per primitive CF
+    # Orientations with the same combinatorial signature (the same principal contact on every
+    # supporting plane of every obstacle) give the same contact formations up to translation
+    # feasibility; this many of each are analysed in full (0 = all).
+    per_signature: int = 6
+
+
+@dataclass
+class ECFEnumeration:
+    """The result of :func:`enumerate_ecfs`: primitive CFs with witness poses."""
+
+    obj: ConvexObject
+    env: Environment
+    witnesses: dict[CF, list[Pose]]
+    orientations: int = 0
+    cells: int = 0
+    settings: EnumerationSettings = field(default_factory=EnumerationSettings)
+
+    @property
+    def primitive_cfs(self) -> list[CF]:
+        """Non-empty geometrically valid primitive CFs, in canonical order."""
+        return sorted(self.witnesses, key=CF.sort_key)
+
+    def ecfs(self) -> list[CF]:
+        """All ECFs: every primitive CF split into static/dynamic states, and ∅ (first)."""
+        out = [EMPTY]
+        for cf in self.primitive_cfs:
+            out.extend(split_states(cf, self.env))
+        return out
+
+    def count_ecfs(self) -> int:
+        n = 1
+        for cf in self.witnesses:
+            k = 1
+            for pc in cf:
+                k *= 2 if self.env.feature(pc.other).mu > 0 else 1
+            n += k
+        return n
+
+    def sample_poses(self, cf: CF, n: int, rng: np.random.Generator,
+                     spread: float = 0.05) -> list[Pose]:
+        """Draw up to ``n`` further poses of primitive CF ``cf`` by walking from its witnesses
+        inside the CF's stratum (orientation constraints kept exactly, contacts re-solved), each
+        re-checked by :func:`pose_cf`.  ∅ gets random free poses."""
+        cf = cf.primitive()
+        if not cf:
+            return _free_poses(self.obj, self.env, n, rng)
+        base = self.witnesses.get(cf)
+        if not base:
+            raise KeyError(f"{cf} is not a geometrically valid contact formation")
+        ctx = _Scene(self.obj, self.env)
+        out: list[Pose] = []
+        tries = 0
+        while len(out) < n and tries < 20 * n + 20:
+            tries += 1
+            w = base[int(rng.integers(len(base)))]
+            p = _perturb_in_stratum(ctx, cf, w, rng, spread)
+            if p is not None:
+                out.append(p)
+        return out
+
+
+def split_states(cf: CF, env: Environment) -> list[CF]:
+    """All ECFs isogenous to primitive CF ``cf``: each PC on a face with friction becomes static or
+    dynamic, on a frictionless one dynamic only (paper §3.1)."""
+    pcs = cf.sorted()
+    options = [("st", "dn") if env.feature(pc.other).mu > 0 else ("dn",) for pc in pcs]
+    return [CF(pc.with_state(s) for pc, s in zip(pcs, combo))
+            for combo in itertools.product(*options)]
+
+
+# ============================================================================ scene data
+
+
+class _Scene:
+    """Arrays shared by the enumerator and the pose checker."""
+
+    def __init__(self, obj: ConvexObject, env: Environment) -> None:
+        self.obj = obj
+        self.env = env
+        pts = [obj.vertices - obj.vertices.mean(axis=0)]
+        if len(env.finite_points):
+            pts.append(env.finite_points)
+        allp = np.concatenate(pts)
+        self.scale = float(max(obj.scale, np.ptp(allp, axis=0).max() if len(allp) > 1 else 0.0))
+        self.tol = TOL.contact * self.scale
+        self.V = obj.vertices
+        self.FN = obj.face_normals
+        self.FD = obj.face_offsets
+        self.E = np.array([obj.edge_direction(e) for e in range(obj.n_edges)])
+        self.center = (env.finite_points.mean(axis=0) if len(env.finite_points)
+                       else np.zeros(3))
+        # object primitive kind by label
+        self.kind = {p.label: p.kind for p in obj.primitives.values()}
+
+    # ---------------------------------------------------------------- object exposure
+    def exposed_object(self, X: FloatArray, u: FloatArray) -> str | None:
+        """Label of the object primitive minimising ``u·x`` over world vertices ``X``."""
+        vals = X @ u
+        ids = np.flatnonzero(vals <= vals.min() + self.tol)
+        return self.obj.by_vertex_set.get(frozenset(int(i) for i in ids))
+
+
+def _unique_dirs(D: FloatArray, tol: float = 1e-9) -> FloatArray:
+    out: list[FloatArray] = []
+    for d in D:
+        d = d / np.linalg.norm(d)
+        if all(abs(abs(float(d @ e)) - 1) > tol for e in out):
+            out.append(d)
+    return np.array(out).reshape(-1, 3)
+
+
+# ============================================================================ orientations
+
+
+def _project(R: FloatArray, W: FloatArray, D: FloatArray, iters: int = 40
+             ) -> tuple[FloatArray, FloatArray]:
+    """Gauss–Newton projection of rotations ``R`` (N,3,3) onto ``w_i·(R d_i) = 0`` for the
+    rows of ``W``, ``D`` (N,k,3).  Returns the rotations and the final max residual (N,)."""
+    R = R.copy()
+    for _ in range(iters):
+        RD = np.einsum("nij,nkj->nki", R, D)
+        g = np.einsum("nki,nki->nk", W, RD)
+        res = np.abs(g).max(axis=1)
+        active = res > TOL.align
+        if not active.any():
+            break
+        RtW = np.einsum("nji,nkj->nki", R, W)
+        J = np.cross(D, RtW)  # (N,k,3)
+        Ja, ga = J[active], g[active]
+        step = -np.einsum("nij,nj->ni", np.linalg.pinv(Ja, rcond=1e-10), ga)
+        nrm = np.linalg.norm(step, axis=1, keepdims=True)
+        step = np.where(nrm > 0.5, step * 0.5 / np.maximum(nrm, 1e-300), step)
+        R[active] = R[active] @ Rotation.from_rotvec(step).as_matrix()
+    RD = np.einsum("nij,nkj->nki", R, D)
+    g = np.einsum("nki,nki->nk", W, RD)
+    return R, np.abs(g).max(axis=1)
+
+
+def _dedupe_rotations(R: FloatArray, tol: float = 1e-7) -> FloatArray:
+    if len(R) == 0:
+        return R
+    key = np.round(R.reshape(len(R), 9) / tol).astype(np.int64)
+    _, idx = np.unique(key, axis=0, return_index=True)
+    return R[np.sort(idx)]
+
+
+def _alignment_circles(ctx: _Scene) -> list[tuple[FloatArray, FloatArray]]:
+    """The alignment surfaces (w, d): rotations with ``w·(R d) = 0``."""
+    env = ctx.env
+    WF = _unique_dirs(np.array([s.A[k] for s in env.solids for k in range(len(s.b))]))
+    edges = [f for f in env.features.values() if f.kind == "edge"]
+    WE = _unique_dirs(np.array([f.direction for f in edges])) if edges else np.zeros((0, 3))
+    DE = _unique_dirs(ctx.E)
+    DF = _unique_dirs(ctx.FN)
+    circles = [(w, d) for w in WF for d in DE] + [(w, d) for w in WE for d in DF]
+    out: list[tuple[FloatArray, FloatArray]] = []
+    for w, d in circles:
+        if not any(abs(abs(w @ w2) - 1) < 1e-9 and abs(abs(d @ d2) - 1) < 1e-9 for w2, d2 in out):
+            out.append((w, d))
+    return out
+
+
+def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
+    rng = np.random.default_rng(st.seed)
+    circles = _alignment_circles(ctx)
+    Wc = np.array([c[0] for c in circles]).reshape(-1, 3)
+    Dc = np.array([c[1] for c in circles]).reshape(-1, 3)
+    nc = len(circles)
+    out = [Rotation.random(st.generic, random_state=rng).as_matrix()] if st.generic else []
+    # several radii: the cells next to a solution are reached at the smallest, and at the larger
+    # ones the object's extents change enough to meet the metric conditions of multi-solid
+    # contacts (a vertex on a riser below the step's height, say)
+    radii = (TOL.step, 0.03, 0.15)
+
+    def run(subsets: list[tuple[int, ...]], starts: int) -> tuple[FloatArray, list]:
+        if not subsets:
+            return np.zeros((0, 3, 3)), []
+        k = len(subsets[0])
+        idx = np.array(subsets)  # (S,k)
+        idx = np.repeat(idx, starts, axis=0)
+        R0 = Rotation.random(len(idx), random_state=rng).as_matrix()
+        R, res = _project(R0, Wc[idx], Dc[idx])
+        ok = res < 1e3 * TOL.align
+        # well-conditioned solutions only (transversal intersections)
+        R, idx = R[ok], idx[ok]
+        del k
+        return R, [tuple(r) for r in idx]
+
+    # 2-D cells: each surface, and both sides of it
+    R2, sub2 = run([(i,) for i in range(nc)], st.per_surface)
+    out.append(R2)
+    out.extend(_offsets(R2, sub2, Wc, Dc, e) for e in radii)
+    # 1-D cells: each pair of surfaces, and the four quadrants around the curve
+    pairs = list(itertools.combinations(range(nc), 2))
+    R1, sub1 = run(pairs, st.per_curve)
+    out.append(R1)
+    out.extend(_offsets(R1, sub1, Wc, Dc, e) for e in radii)
+    # 0-D cells: each triple, deduplicated, and every cell around each solution
+    triples = list(itertools.combinations(range(nc), 3))
+    R0, sub0 = run(triples, st.per_point)
+    if len(R0):
+        key = np.round(R0.reshape(len(R0), 9) / 1e-7).astype(np.int64)
+        _, first = np.unique(np.column_stack([key, np.array(sub0)]), axis=0, return_index=True)
+        first = np.sort(first)
+        R0 = R0[first]
+        sub0 = [sub0[i] for i in first]
+        out.append(_dedupe_rotations(R0))
+        out.extend(_offsets(R0, sub0, Wc, Dc, e) for e in radii)
+    Rs = np.concatenate([r for r in out if len(r)])
+    # No near misses: every alignment must hold exactly or clearly fail.  An orientation a hair's
+    # breadth from an alignment would be classified inconsistently by the contact tolerance.
+    if nc:
+        G = np.abs(np.einsum("ci,nij,cj->nc", Wc, Rs, Dc))
+        clean = ((G < 1e3 * TOL.align) | (G > 1e-7)).all(axis=1)
+        Rs = Rs[clean]
+    return _dedupe_rotations(Rs, 1e-10)
+
+
+def _offsets(R: FloatArray, subsets: list[tuple[int, ...]], Wc: FloatArray, Dc: FloatArray,
+             eps: float) -> FloatArray:
+    """Step off constraint solutions into every neighbouring cell: for each sign pattern of the
+    active constraints (zero = stay on that surface), move by ``eps`` along the tangent direction
+    that realises the pattern to first order, then project back onto the zero ones."""
+    if len(R) == 0:
+        return np.zeros((0, 3, 3))
+    k = len(subsets[0])
+    idx = np.array(subsets)
+    W, D = Wc[idx], Dc[idx]  # (N,k,3)
+    RtW = np.einsum("nji,nkj->nki", R, W)
+    J = np.cross(D, RtW)
+    Jp = np.linalg.pinv(J, rcond=1e-10)  # (N,3,k)
+    outs = []
+    for signs in itertools.product((-1, 0, 1), repeat=k):
+        if not any(signs):
+            continue
+        s = np.array(signs, float)
+        step = np.einsum("nij,j->ni", Jp, s)
+        nrm = np.linalg.norm(step, axis=1, keepdims=True)
+        step = eps * step / np.maximum(nrm, 1e-300)
+        Rn = R @ Rotation.from_rotvec(step).as_matrix()
+        zero = [i for i in range(k) if signs[i] == 0]
+        if zero:
+            Rn, res = _project(Rn, W[:, zero], D[:, zero])
+            Rn = Rn[res < 1e3 * TOL.align]
+        outs.append(Rn)
+    return np.concatenate(outs)
+
+
+# ============================================================================ translations
+
+
+@dataclass
+class _Plane:
+    u: FloatArray
+    c: float
+    solid: int
+    pc: tuple[str, str] | None  # None: a supporting plane whose contact is degenerate
+
+
+def _co_planes(ctx: _Scene, R: FloatArray) -> list[_Plane]:
+    """Supporting planes ``u·t = c`` of every configuration obstacle at orientation ``R``."""
+    X = ctx.V @ R.T
+    RN = ctx.FN @ R.T
+    RE = ctx.E @ R.T
+    planes: list[_Plane] = []
+    for si, S in enumerate(ctx.env.solids):
+        cand: list[FloatArray] = [S.A[k] for k in range(len(S.b))]
+        cand.extend(-RN)
+        for feat in S.features:
+            if feat.kind != "edge":
+                continue
+            dE = np.asarray(feat.direction)
+            cr = np.cross(dE, RE)
+            nr = np.linalg.norm(cr, axis=1)
+            for v, n in zip(cr, nr):
+                if n > 1e-9:
+                    cand.append(v / n)
+                    cand.append(-v / n)
+        seen: list[FloatArray] = []
+        for u in cand:
+            if any(np.linalg.norm(u - s) < 1e-9 for s in seen):
+                continue
+            seen.append(u)
+            feat = _exposed_env(S, u)
+            if feat is None:
+                continue
+            a = ctx.exposed_object(X, u)
+            c = float(u @ np.asarray(feat.point) - (X @ u).min())
+            pc = None
+            if a is not None and (ctx.kind[a], feat.kind) in PC_TYPES:
+                pc = (a, feat.label)
+            planes.append(_Plane(u, c, si, pc))
+    return planes
+
+
+def _exposed_env(S: Solid, u: FloatArray, tol: float = 1e-9) -> EnvFeature | None:
+    """Feature of ``S`` whose normal cone contains ``u`` in its relative interior (fast path)."""
+    dots = S.A @ u
+    k = int(np.argmax(dots))
+    if np.linalg.norm(S.A[k] - u) < tol:  # an angle, not 1 - cos (which loses precision)
+        return S.facet_of_plane.get(k)
+    for key, e in S.edge_of_planes.items():
+        if abs(float(u @ np.asarray(e.direction))) > tol:
+            continue
+        k, l = sorted(key)
+        a, b = S.A[k], S.A[l]
+        # u = alpha a + beta b with alpha, beta > 0
+        G = np.array([[a @ a, a @ b], [a @ b, b @ b]])
+        coef = np.linalg.solve(G, np.array([a @ u, b @ u]))
+        if coef.min() > tol and np.linalg.norm(coef[0] * a + coef[1] * b - u) < 1e-7:
+            return e
+        return None
+    if S.vertices:
+        return S.exposed(u, tol)
+    return None
+
+
+def _arrangement_points(ctx: _Scene, planes: list[_Plane]) -> FloatArray:
+    """One point in every cell (of dimension 0, 1 and 2) of the arrangement of ``planes`` that
+    lies on at least one plane."""
+    m = len(planes)
+    U = np.array([p.u for p in planes])
+    c = np.array([p.c for p in planes])
+    L = 4.0 * ctx.scale + 1.0
+    z0 = ctx.center
+    pts: list[FloatArray] = []
+    # single planes: the foot of the scene centre
+    pts.append(z0 - (U @ z0 - c)[:, None] * U)
+    if m < 2:
+        return np.concatenate(pts)
+    pairs = np.array(list(itertools.combinations(range(m), 2)))
+    k, l = pairs[:, 0], pairs[:, 1]
+    d = np.cross(U[k], U[l])
+    dn = np.linalg.norm(d, axis=1)
+    ok = dn > 1e-9
+    k, l, d, dn = k[ok], l[ok], d[ok], dn[ok]
+    if len(k) == 0:
+        return np.concatenate(pts)
+    d = d / dn[:, None]
+    # point on each line nearest z0: p = z0 + alpha u_k + beta u_l
+    uk, ul = U[k], U[l]
+    G11 = np.ones(len(k))
+    G12 = np.einsum("ij,ij->i", uk, ul)
+    r1 = c[k] - uk @ z0
+    r2 = c[l] - ul @ z0
+    det = 1 - G12**2
+    alpha = (r1 - G12 * r2) / det
+    beta = (r2 - G12 * r1) / det
+    p0 = z0 + alpha[:, None] * uk + beta[:, None] * ul
+    del G11
+    # crossing parameters with every plane (NaN where parallel or the plane itself)
+    ud = d @ U.T  # (P,m)
+    up = p0 @ U.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (c[None, :] - up) / ud
+    s[np.abs(ud) < 1e-12] = np.nan
+    rows = np.arange(len(k))
+    s[rows, k] = np.nan
+    s[rows, l] = np.nan
+    s_sorted = np.sort(s, axis=1)  # NaNs last
+    cnt = np.sum(~np.isnan(s), axis=1)
+    nP = len(k)
+    # vertices
+    valid = ~np.isnan(s_sorted)
+    vert = p0[:, None, :] + np.nan_to_num(s_sorted)[:, :, None] * d[:, None, :]
+    pts.append(vert[valid])
+    # cell sample parameters: midpoints, beyond both ends, or 0 on an uncut line
+    mids = 0.5 * (s_sorted[:, 1:] + s_sorted[:, :-1])
+    first = np.where(cnt > 0, s_sorted[:, 0] - L, 0.0)
+    last = np.where(cnt > 0, np.nanmax(np.where(valid, s_sorted, -np.inf), axis=1) + L, np.nan)
+    last[cnt == 0] = np.nan
+    params = np.column_stack([first, mids, last])  # (P, m+1)
+    pv = ~np.isnan(params)
+    line_pts = p0[:, None, :] + np.nan_to_num(params)[:, :, None] * d[:, None, :]  # (P,C,3)
+    pts.append(line_pts[pv])
+    # off-line points on each of the two planes, at a safe distance
+    for plane_idx in (k, l):
+        w = np.cross(U[plane_idx], d)
+        w /= np.linalg.norm(w, axis=1, keepdims=True)
+        # distance along w to every other plane, for every cell point
+        uw = w @ U.T  # (P,m)
+        G = np.einsum("pcj,mj->pcm", line_pts, U) - c[None, None, :]  # (P,C,m)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dist = np.abs(G) / np.abs(uw)[:, None, :]
+        dist[np.broadcast_to((np.abs(uw) < 1e-12)[:, None, :], dist.shape)] = np.inf
+        dist[rows[:, None], :, k[:, None]] = np.inf
+        dist[rows[:, None], :, l[:, None]] = np.inf
+        eps = np.minimum(0.5 * dist.min(axis=2), L)  # (P,C)
+        for sign in (1.0, -1.0):
+            q = line_pts + sign * eps[:, :, None] * w[:, None, :]
+            pts.append(q[pv & (eps > 100 * ctx.tol)])
+    del nP
+    return np.concatenate(pts)
+
+
+def _classify(ctx: _Scene, planes: list[_Plane], P: FloatArray
+              ) -> tuple[list[frozenset[tuple[str, str]] | None], FloatArray]:
+    """Contact formation at each translation in ``P`` from the planes' sign vector; ``None`` for
+    a penetrating, degenerate or contact-free translation."""
+    U = np.array([p.u for p in planes])
+    c = np.array([p.c for p in planes])
+    solid = np.array([p.solid for p in planes])
+    G = P @ U.T - c  # (n,m)
+    tol = ctx.tol
+    nS = len(ctx.env.solids)
+    out: list[frozenset[tuple[str, str]] | None] = [None] * len(P)
+    gmax = np.full((len(P), nS), np.inf)
+    for si in range(nS):
+        cols = solid == si
+        if cols.any():
+            gmax[:, si] = G[:, cols].max(axis=1)
+    pen = (gmax < -tol).any(axis=1)
+    touch = np.abs(gmax) <= tol
+    anyt = touch.any(axis=1) & ~pen
+    tight = (np.abs(G) <= tol) & touch[:, solid] & anyt[:, None]
+    # decode each distinct tight pattern once
+    weights = np.zeros((len(planes), (len(planes) + 62) // 63), dtype=np.int64)
+    for j in range(len(planes)):
+        weights[j, j // 63] = 1 << (j % 63)
+    codes = tight.astype(np.int64) @ weights  # (n, words)
+    uniq, inv = np.unique(codes, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    decoded: list[frozenset[tuple[str, str]] | None] = []
+    for row in uniq:
+        cols = [j for j in range(len(planes)) if (int(row[j // 63]) >> (j % 63)) & 1]
+        if not cols:
+            decoded.append(None)
+            continue
+        per: dict[int, list[int]] = {}
+        for j in cols:
+            per.setdefault(planes[j].solid, []).append(j)
+        okp = all(len(js) == 1 and planes[js[0]].pc is not None for js in per.values())
+        decoded.append(frozenset(planes[js[0]].pc for js in per.values()) if okp else None)
+    # a touched solid must have a tight plane; penetration excluded above
+    out = [decoded[inv[i]] if anyt[i] else None for i in range(len(P))]
+    return out, P
+
+
+# ============================================================================ enumeration
+
+
+def enumerate_ecfs(obj: ConvexObject, env: Environment,
+                   settings: EnumerationSettings | None = None) -> ECFEnumeration:
+    """Every geometrically valid non-empty primitive CF of ``obj`` in ``env``, with witnesses.
+
+    Examples
+    --------
+    >>> from gclosure.geometry import ConvexObject, Environment, Solid
+    >>> import numpy as np
+    >>> floor = Solid("floor", np.array([[0., 0., 1.]]), np.array([0.]), [0.5], [None])
+    >>> res = enumerate_ecfs(ConvexObject.box([1, 1, 1]), Environment([floor]))
+    >>> len(res.primitive_cfs)
+    26
+    """
+    st = settings or EnumerationSettings()
+    ctx = _Scene(obj, env)
+    Rs = _orientations(ctx, st)
+    if st.per_signature:
+        Rs = _representatives(ctx, Rs, st.per_signature)
+    found: dict[frozenset[tuple[str, str]], list[Pose]] = {}
+    cells = 0
+    for R in Rs:
+        planes = _co_planes(ctx, R)
+        if not planes:
+            continue
+        P = _arrangement_points(ctx, planes)
+        cfs, P = _classify(ctx, planes, P)
+        for cf, t in zip(cfs, P):
+            if not cf:
+                continue
+            cells += 1
+            lst = found.get(cf)
+            if lst is None:
+                found[cf] = [Pose.of(R, t)]
+            elif len(lst) < st.witnesses:
+                lst.append(Pose.of(R, t))
+    witnesses: dict[CF, list[Pose]] = {}
+    for key, poses in found.items():
+        cf = CF(PC(a, b) for a, b in key)
+        good = [p for p in poses if pose_cf(ctx, p) == cf]
+        if good:
+            witnesses[cf] = good
+    return ECFEnumeration(obj, env, witnesses, orientations=len(Rs), cells=cells, settings=st)
+
+
+def _signatures(ctx: _Scene, Rs: FloatArray) -> NDArray[np.int64]:
+    """A hash per orientation of the principal contact carried by every candidate supporting
+    plane of every obstacle (see :func:`_co_planes`), computed for all orientations at once."""
+    N = len(Rs)
+    rng = np.random.default_rng(12345)
+    wv = rng.integers(1, 2**62, size=ctx.V.shape[0], dtype=np.int64)
+    X = np.einsum("nij,vj->nvi", Rs, ctx.V)  # (N,nv,3)
+    tol = ctx.tol
+    cols: list[NDArray[np.int64]] = []
+
+    def expo(vals: FloatArray) -> NDArray[np.int64]:
+        mask = vals <= vals.min(axis=-1, keepdims=True) + tol
+        return (mask.astype(np.int64) * wv).sum(axis=-1)
+
+    RN = np.einsum("nij,fj->nfi", Rs, ctx.FN)  # (N,nf,3)
+    RE = np.einsum("nij,ej->nei", Rs, ctx.E)
+    for S in ctx.env.solids:
+        for k in range(len(S.b)):
+            cols.append(expo(X @ S.A[k]))
+        # object faces: which feature of S their reversed normal exposes (facets only here;
+        # edges and vertices through the cone tests below)
+        dots = np.linalg.norm(-RN[:, :, None, :] - S.A[None, None], axis=-1)  # (N,nf,m)
+        cols.append(((dots < 1e-9).astype(np.int64) * (np.arange(len(S.b)) + 1)).sum(-1)
+                    .reshape(N, -1).sum(axis=1) * 1000003)
+        for key, e in S.edge_of_planes.items():
+            kk, ll = sorted(key)
+            a, b = S.A[kk], S.A[ll]
+            d = np.asarray(e.direction)
+            Gm = np.array([[a @ a, a @ b], [a @ b, b @ b]])
+            Gi = np.linalg.inv(Gm)
+            # object face normals on the edge's wedge
+            u = -RN
+            perp = np.abs(u @ d) <= 1e-9
+            coef = np.stack([u @ a, u @ b], axis=-1) @ Gi.T
+            inw = perp & (coef.min(axis=-1) > 1e-9)
+            cols.append((inw.astype(np.int64) * (np.arange(inw.shape[1]) + 7)).sum(axis=1))
+            # cross axes with every object edge, both signs
+            cr = np.cross(d, RE)  # (N,ne,3)
+            nr = np.linalg.norm(cr, axis=-1, keepdims=True)
+            cr = cr / np.maximum(nr, 1e-300)
+            for sgn in (1.0, -1.0):
+                uu = sgn * cr
+                coef = np.stack([uu @ a, uu @ b], axis=-1) @ Gi.T
+                inw = (coef.min(axis=-1) > 1e-9) & (nr[..., 0] > 1e-9)
+                vals = np.einsum("nvi,nei->nev", X, uu)
+                code = expo(vals) * inw
+                cols.append(code.sum(axis=1) * 31 + (code * np.arange(1, code.shape[1] + 1)).sum(1))
+        for v in S.vertices:
+            idx = sorted(v.planes)
+            M = S.A[idx].T
+            coef = np.linalg.lstsq(M, (-RN).reshape(-1, 3).T, rcond=None)[0].T
+            resid = np.linalg.norm(coef @ M.T - (-RN).reshape(-1, 3), axis=1)
+            inside = ((coef.min(axis=1) > 1e-9) & (resid < 1e-9)).reshape(N, -1)
+            cols.append((inside.astype(np.int64) * (np.arange(inside.shape[1]) + 3)).sum(1))
+    return np.column_stack(cols)
+
+
+def _representatives(ctx: _Scene, Rs: FloatArray, k: int) -> FloatArray:
+    """Up to ``k`` orientations per signature, spread over the order they were generated in."""
+    sig = _signatures(ctx, Rs)
+    _, inv = np.unique(sig, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    order = np.argsort(inv, kind="stable")
+    bounds = np.flatnonzero(np.diff(inv[order])) + 1
+    keep: list[int] = []
+    for grp in np.split(order, bounds):
+        if len(grp) <= k:
+            keep.extend(grp.tolist())
+        else:
+            pick = np.linspace(0, len(grp) - 1, k).round().astype(int)
+            keep.extend(grp[pick].tolist())
+    return Rs[np.sort(np.array(keep, dtype=int))]
+
+
+# ============================================================================ pose checking
+
+
+def pose_cf(scene: "_Scene | tuple[ConvexObject, Environment]", pose: Pose) -> CF | None:
+    """The primitive CF at ``pose``, computed from the geometric contact sets, or ``None`` when
+    the object penetrates a solid or makes a degenerate contact.
+
+    Per solid: separating-axis test (S faces, object faces, edge cross products) for
+    penetration/touching; the contact set K = (object face exposed along the separating axis) ∩ S
+    by polygon clipping; the PC is (smallest object primitive, smallest solid feature) containing
+    K's centroid.
+    """
+    ctx = scene if isinstance(scene, _Scene) else _Scene(*scene)
+    R, t = pose.rotation, pose.translation
+    X = ctx.V @ R.T + t
+    tol = ctx.tol
+    pcs = []
+    for S in ctx.env.solids:
+        res = _solid_contact(ctx, S, R, X, tol)
+        if res == "pen" or res == "deg":
+            return None
+        if res is not None:
+            pcs.append(res)
+    return CF(pcs)
+
+
+def _support_axes(ctx: _Scene, S: Solid, R: FloatArray) -> list[FloatArray]:
+    axes = [S.A[k] for k in range(len(S.b))]
+    axes.extend(-(ctx.FN @ R.T))
+    RE = ctx.E @ R.T
+    for feat in S.features:
+        if feat.kind == "edge":
+            cr = np.cross(np.asarray(feat.direction), RE)
+            for v in cr:
+                n = np.linalg.norm(v)
+                if n > 1e-9:
+                    axes.extend([v / n, -v / n])
+    return axes
+
+
+def _solid_contact(ctx: _Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float):
+    best, best_u = -np.inf, None
+    for u in _support_axes(ctx, S, R):
+        feat = _exposed_env(S, u)
+        if feat is None:
+            # u may still separate if its support is finite at a lower-dimensional feature;
+            # such axes are always matched by a neighbouring listed axis.
+            continue
+        gap = float((X @ u).min() - u @ np.asarray(feat.point))
+        if gap > best:
+            best, best_u = gap, u
+    if best_u is None or best > tol:
+        return None
+    if best < -tol:
+        return "pen"
+    u = best_u
+    vals = X @ u
+    ids = np.flatnonzero(vals <= vals.min() + tol)
+    poly = _ordered_polygon(X[ids], u)
+    for k in range(len(S.b)):
+        poly = _clip(poly, S.A[k], S.b[k] + tol)
+        if len(poly) == 0:
+            return "deg"
+    cpt = poly.mean(axis=0)
+    # smallest object primitive containing the centroid
+    xo = R.T @ (cpt - (X[0] - R @ ctx.V[0]))
+    fs = frozenset(int(f) for f in np.flatnonzero(np.abs(ctx.FN @ xo - ctx.FD) <= 10 * tol))
+    a = ctx.obj.by_face_set.get(fs)
+    if a is None and len(fs) >= 3:
+        a = next((p.label for p in ctx.obj.primitives.values()
+                  if p.kind == "vertex" and p.faces == fs), None)
+    planes = frozenset(int(k) for k in np.flatnonzero(np.abs(S.A @ cpt - S.b) <= 10 * tol))
+    if len(planes) == 1:
+        b = S.facet_of_plane.get(next(iter(planes)))
+    elif len(planes) == 2:
+        b = S.edge_of_planes.get(planes)
+    else:
+        b = next((v for v in S.vertices if v.planes == planes), None)
+    if a is None or b is None:
+        return "deg"
+    if (ctx.kind[a], b.kind) not in PC_TYPES:
+        return "deg"
+    if ctx.kind[a] == "edge" and b.kind == "edge":
+        # a crossing touches in a point; a collinear overlap is degenerate
+        if len(poly) >= 2 and np.ptp(poly, axis=0).max() > 10 * tol:
+            return "deg"
+    return PC(a, b.label)
+
+
+def _ordered_polygon(P: FloatArray, n: FloatArray) -> FloatArray:
+    if len(P) <= 2:
+        return P
+    c = P.mean(axis=0)
+    ref = np.cross(n, [1.0, 0, 0]) if abs(n[0]) < 0.9 else np.cross(n, [0, 1.0, 0])
+    ref /= np.linalg.norm(ref)
+    ref2 = np.cross(n, ref)
+    ang = np.arctan2((P - c) @ ref2, (P - c) @ ref)
+    return P[np.argsort(ang)]
+
+
+def _clip(poly: FloatArray, a: FloatArray, b: float) -> FloatArray:
+    """Clip a point, segment or convex polygon by the half-space ``a·x <= b``."""
+    if len(poly) == 0:
+        return poly
+    v = poly @ a - b
+    if (v <= 0).all():
+        return poly
+    if len(poly) == 1:
+        return poly[:0]
+    out = []
+    n = len(poly)
+    closed = n > 2
+    for i in range(n if closed else n - 1):
+        p, q = poly[i], poly[(i + 1) % n]
+        vp, vq = v[i], v[(i + 1) % n]
+        if vp <= 0:
+            out.append(p)
+        if (vp < 0 < vq) or (vq < 0 < vp):
+            out.append(p + (vp / (vp - vq)) * (q - p))
+    if not closed and v[-1] <= 0:
+        out.append(poly[-1])
+    return np.array(out).reshape(-1, 3)
+
+
+# ============================================================================ pose sampling
+
+
+def _free_poses(obj: ConvexObject, env: Environment, n: int, rng: np.random.Generator
+                ) -> list[Pose]:
+    ctx = _Scene(obj, env)
+    out: list[Pose] = []
+    tries = 0
+    while len(out) < n and tries < 200 * (n + 1):
+        tries += 1
+        R = Rotation.random(random_state=rng).as_matrix()
+        # lift away from the solids: start at the scene centre and push along a random free-ish
+        # direction until nothing touches
+        t = ctx.center + rng.normal(size=3) * ctx.scale
+        p = Pose.of(R, t)
+        if pose_cf(ctx, p) == EMPTY and _clear(ctx, p):
+            out.append(p)
+    return out
+
+
+def _clear(ctx: _Scene, pose: Pose) -> bool:
+    R, t = pose.rotation, pose.translation
+    X = ctx.V @ R.T + t
+    for S in ctx.env.solids:
+        if _solid_contact(ctx, S, R, X, ctx.tol) is not None:
+            return False
+    return True
+
+
+def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
+                        spread: float) -> Pose | None:
+    """A random pose near witness ``w`` that keeps the orientation constraints of ``cf`` exactly
+    and re-solves the contact distances; None when the result is not ``cf``."""
+    R0 = w.rotation
+    W, D = [], []
+    for pc in cf:
+        a = ctx.obj.primitive(pc.obj)
+        b = ctx.env.feature(pc.other)
+        S = ctx.env.solids[b.solid]
+        if b.kind == "face":
+            n = S.A[next(iter(b.planes))]
+            if a.kind in ("edge", "face"):
+                for e in _prim_edges(ctx, pc.obj):
+                    W.append(n)
+                    D.append(ctx.E[e])
+        elif b.kind == "edge" and a.kind == "face":
+            f = next(iter(a.faces))
+            W.append(np.asarray(b.direction))
+            D.append(ctx.FN[f])
+    R = R0 @ Rotation.from_rotvec(rng.normal(size=3) * spread).as_matrix()
+    if W:
+        Rr, res = _project(R[None], np.array(W)[None], np.array(D)[None])
+        if res[0] > 1e3 * TOL.align:
+            return None
+        R = Rr[0]
+    planes = [p for p in _co_planes(ctx, R) if p.pc is not None]
+    want = {(pc.obj, pc.other) for pc in cf}
+    rows = [p for p in planes if p.pc in want]
+    if len({p.pc for p in rows}) != len(want):
+        return None
+    t0 = w.translation + rng.normal(size=3) * spread * ctx.scale
+    M = np.array([p.u for p in rows])
+    rhs = np.array([p.c for p in rows])
+    t = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
+    p = Pose.of(R, t)
+    return p if pose_cf(ctx, p) == cf else None
+
+
+def _prim_edges(ctx: _Scene, label: str) -> list[int]:
+    p = ctx.obj.primitive(label)
+    if p.kind == "edge":
+        return [int(label[1:]) - 1]
+    # a face: two non-parallel edges suffice
+    es = [i for i, (a, b) in enumerate(ctx.obj.edge_vertices) if {a, b} <= p.vertices]
+    out = [es[0]]
+    for e in es[1:]:
+        if abs(abs(float(ctx.E[e] @ ctx.E[out[0]])) - 1) > 1e-6:
+            out.append(e)
+            break
+    return out

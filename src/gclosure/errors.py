@@ -1,0 +1,30 @@
+"""The exceptions gclosure raises.
+
+Every error a user can cause derives from :class:`GClosureError`; the command line turns it into one
+line on standard error and exit status 2.  Messages name the place (file, key), the value and what
+would be valid.
+"""
+
+from __future__ import annotations
+
+__all__ = ["GClosureError", "ScenarioError", "GeometryError", "LabelError", "SolverError"]
+
+
+class GClosureError(Exception):
+    """Base class of all gclosure errors."""
+
+
+class ScenarioError(GClosureError):
+    """A scenario file or scenario value is malformed or inconsistent."""
+
+
+class GeometryError(GClosureError):
+    """A shape is unusable: non-convex, open, degenerate or of zero volume."""
+
+
+class LabelError(GClosureError):
+    """A primitive label, robot label or principal-contact string is unknown or malformed."""
+
+
+class SolverError(GClosureError):
+    """A numerical solver failed in a way that cannot be reported as 'undetermined'."""

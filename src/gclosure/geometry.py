@@ -1,0 +1,616 @@
+"""Labelled convex geometry: the object and the environment solids (method.md §1).
+
+The object is a rigid convex polyhedron with faces ``f1…``, edges ``e1…`` and vertices ``v1…``.
+The environment is a list of rigid convex solids, each an intersection of half-spaces (possibly
+unbounded: a single half-space is a floor or a wall); their boundary faces ``F1…``, convex edges
+``E1…`` and vertices ``V1…`` carry labels and friction.
+
+Labelling rules (deterministic, documented in ``docs/geometry.md``):
+
+* object faces are ordered by the principal direction nearest to their outward normal, in the
+  order −y, −z, +x, +y, +z, −x (so a box gets ``f1=-y, f2=-z, f3=+x, f4=+y, f5=+z, f6=-x``), ties
+  broken by the normal's components rounded to 9 decimals;
+* object edges are ordered by the pair (lower, higher) of the numbers of the two faces they join;
+* object vertices by the sorted tuple of the numbers of the faces that meet there;
+* environment faces are numbered in the order the scenario lists them, unless labelled there;
+  environment edges and vertices likewise by the numbers of the faces they join, unless labelled.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linprog, nnls
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from .errors import GeometryError
+from .tolerances import TOL
+
+__all__ = [
+    "Primitive",
+    "ConvexObject",
+    "EnvFeature",
+    "Solid",
+    "Environment",
+    "FACE_ORDER",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Principal directions whose order fixes the face numbering (method.md §1 cuboid convention).
+FACE_ORDER = np.array(
+    [[0, -1, 0], [0, 0, -1], [1, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0]], dtype=float
+)
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """A labelled face, edge or vertex of the object.
+
+    ``vertices`` are indices into :attr:`ConvexObject.vertices`; ``faces`` are the indices of the
+    faces whose closure contains the primitive (one for a face, two for an edge, three or more for
+    a vertex).
+    """
+
+    label: str
+    kind: str  # "face" | "edge" | "vertex"
+    vertices: frozenset[int]
+    faces: frozenset[int]
+
+
+def _unit(v: FloatArray) -> FloatArray:
+    return v / np.linalg.norm(v)
+
+
+@dataclass
+class ConvexObject:
+    """A convex polyhedron with labelled primitives, in its own frame.
+
+    Build it with :meth:`box` or :meth:`from_mesh` (or :meth:`from_points`).
+    """
+
+    vertices: FloatArray
+    face_normals: FloatArray
+    face_offsets: FloatArray
+    face_vertices: list[tuple[int, ...]]  # counter-clockwise seen from outside
+    edge_vertices: list[tuple[int, int]]
+    edge_faces: list[tuple[int, int]]
+    vertex_faces: list[tuple[int, ...]]
+    center_of_mass: FloatArray
+    mass: float = 1.0
+    primitives: dict[str, Primitive] = field(default_factory=dict)
+    by_vertex_set: dict[frozenset[int], str] = field(default_factory=dict)
+    by_face_set: dict[frozenset[int], str] = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def box(
+        cls, size: tuple[float, float, float] | list[float], mass: float = 1.0,
+        center_of_mass: FloatArray | None = None,
+    ) -> "ConvexObject":
+        """A cuboid centred at its centroid with full side lengths ``size`` along x, y, z."""
+        a, b, c = (0.5 * float(s) for s in size)
+        if min(a, b, c) <= 0:
+            raise GeometryError(f"box size {list(size)}: every side must be positive")
+        pts = np.array(list(itertools.product([-a, a], [-b, b], [-c, c])), dtype=float)
+        return cls.from_points(pts, mass=mass, center_of_mass=center_of_mass)
+
+    @classmethod
+    def from_mesh(
+        cls, path: str | Path, mass: float = 1.0, center_of_mass: FloatArray | None = None,
+        where: str = "",
+    ) -> "ConvexObject":
+        """Read a closed convex mesh file (STL, OBJ, PLY, … anything trimesh reads).
+
+        A mesh that is open, non-convex or of zero volume is refused, never silently hulled.
+        """
+        import trimesh
+
+        place = where or str(path)
+        p = Path(path)
+        if not p.is_file():
+            raise GeometryError(f"{place}: mesh file '{path}' does not exist")
+        try:
+            mesh = trimesh.load(p, force="mesh", process=True)
+        except Exception as exc:  # trimesh raises many types on bad files
+            raise GeometryError(f"{place}: cannot read mesh '{p.name}': {exc}") from None
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise GeometryError(f"{place}: mesh '{p.name}' has no triangles")
+        if not mesh.is_watertight:
+            raise GeometryError(f"{place}: mesh '{p.name}' is not closed (not watertight)")
+        if abs(mesh.volume) <= 1e-12 * max(1.0, float(np.ptp(mesh.vertices, axis=0).max())) ** 3:
+            raise GeometryError(f"{place}: mesh '{p.name}' has zero volume")
+        if not mesh.is_convex:
+            raise GeometryError(
+                f"{place}: mesh '{p.name}' is not convex (gclosure needs a convex polyhedron; "
+                "it does not hull shapes silently)"
+            )
+        return cls.from_points(np.asarray(mesh.vertices, dtype=float), mass=mass,
+                               center_of_mass=center_of_mass, where=place)
+
+    @classmethod
+    def from_points(
+        cls, points: FloatArray, mass: float = 1.0, center_of_mass: FloatArray | None = None,
+        where: str = "object",
+    ) -> "ConvexObject":
+        """The convex hull of ``points`` with merged coplanar faces and labelled primitives."""
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 4:
+            raise GeometryError(f"{where}: need at least 4 points in 3-D, got shape {pts.shape}")
+        scale = float(np.ptp(pts, axis=0).max())
+        if scale <= 0:
+            raise GeometryError(f"{where}: all points coincide")
+        try:
+            hull = ConvexHull(pts)
+        except Exception:
+            raise GeometryError(f"{where}: the shape has zero volume") from None
+        if hull.volume <= 1e-12 * scale**3:
+            raise GeometryError(f"{where}: the shape has zero volume")
+        tol = TOL.contact * scale
+        # Merge the hull's triangles into planar faces by their plane equations.
+        planes: list[tuple[FloatArray, float]] = []
+        for eq in hull.equations:
+            n, d = eq[:3], -eq[3]
+            for pn, pd in planes:
+                if np.linalg.norm(pn - n) < TOL.normal_merge and abs(pd - d) < 1e3 * tol:
+                    break
+            else:
+                planes.append((n / np.linalg.norm(n), float(d)))
+        normals = np.array([p[0] for p in planes])
+        offsets = np.array([p[1] for p in planes])
+        # True vertices lie on at least three face planes.
+        on = np.abs(pts @ normals.T - offsets) < 1e3 * tol
+        keep = np.flatnonzero(on.sum(axis=1) >= 3)
+        cand = pts[keep]
+        # drop duplicate points
+        uniq: list[int] = []
+        for i in range(len(cand)):
+            if all(np.linalg.norm(cand[i] - cand[j]) > 1e3 * tol for j in uniq):
+                uniq.append(i)
+        verts = cand[uniq]
+        on = np.abs(verts @ normals.T - offsets) < 1e3 * tol  # (nv, nf)
+
+        # Face numbering: nearest principal direction in FACE_ORDER, then rounded normal.
+        dots = np.round(normals @ FACE_ORDER.T, 9)
+        group = np.argmax(dots, axis=1)
+        order = sorted(range(len(normals)),
+                       key=lambda i: (int(group[i]), *np.round(-normals[i], 9).tolist()))
+        normals, offsets, on = normals[order], offsets[order], on[:, order]
+        nf = len(normals)
+
+        # Order each face's vertices counter-clockwise about its outward normal.
+        face_vertices: list[tuple[int, ...]] = []
+        for f in range(nf):
+            ids = np.flatnonzero(on[:, f])
+            c = verts[ids].mean(axis=0)
+            n = normals[f]
+            ref = _unit(np.cross(n, [1.0, 0, 0]) if abs(n[0]) < 0.9 else np.cross(n, [0, 1.0, 0]))
+            ref2 = np.cross(n, ref)
+            ang = np.arctan2((verts[ids] - c) @ ref2, (verts[ids] - c) @ ref)
+            face_vertices.append(tuple(int(i) for i in ids[np.argsort(ang)]))
+
+        # Vertex numbering by the sorted tuple of incident face numbers.
+        vfaces = [tuple(int(f) for f in np.flatnonzero(on[v])) for v in range(len(verts))]
+        vorder = sorted(range(len(verts)), key=lambda v: vfaces[v])
+        remap = {old: new for new, old in enumerate(vorder)}
+        verts = verts[vorder]
+        vfaces = [vfaces[v] for v in vorder]
+        face_vertices = [tuple(remap[v] for v in fv) for fv in face_vertices]
+
+        # Edges: consecutive vertices of a face polygon; each edge joins exactly two faces.
+        edges: dict[tuple[int, int], tuple[int, int]] = {}
+        for f, fv in enumerate(face_vertices):
+            for i in range(len(fv)):
+                a, b = fv[i], fv[(i + 1) % len(fv)]
+                key = (min(a, b), max(a, b))
+                common = sorted(set(vfaces[a]) & set(vfaces[b]))
+                if len(common) != 2:
+                    raise GeometryError(f"{where}: could not resolve the edge between two vertices")
+                edges[key] = (common[0], common[1])
+        eorder = sorted(edges, key=lambda k: edges[k])
+        edge_vertices = list(eorder)
+        edge_faces = [edges[k] for k in eorder]
+
+        com = verts.mean(axis=0) if center_of_mass is None else np.asarray(center_of_mass, float)
+        if center_of_mass is None:
+            # centroid of the solid (not of the vertices)
+            com = _solid_centroid(verts, face_vertices)
+        obj = cls(
+            vertices=verts,
+            face_normals=normals,
+            face_offsets=offsets,
+            face_vertices=face_vertices,
+            edge_vertices=edge_vertices,
+            edge_faces=edge_faces,
+            vertex_faces=vfaces,
+            center_of_mass=com,
+            mass=float(mass),
+        )
+        obj._index()
+        return obj
+
+    def _index(self) -> None:
+        prims: dict[str, Primitive] = {}
+        for f, fv in enumerate(self.face_vertices):
+            prims[f"f{f + 1}"] = Primitive(f"f{f + 1}", "face", frozenset(fv), frozenset([f]))
+        for e, (a, b) in enumerate(self.edge_vertices):
+            prims[f"e{e + 1}"] = Primitive(
+                f"e{e + 1}", "edge", frozenset([a, b]), frozenset(self.edge_faces[e])
+            )
+        for v, vf in enumerate(self.vertex_faces):
+            prims[f"v{v + 1}"] = Primitive(f"v{v + 1}", "vertex", frozenset([v]), frozenset(vf))
+        self.primitives = prims
+        self.by_vertex_set = {p.vertices: p.label for p in prims.values()}
+        self.by_face_set = {p.faces: p.label for p in prims.values()}
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def scale(self) -> float:
+        """Largest extent of the object (used to scale tolerances)."""
+        return float(np.ptp(self.vertices, axis=0).max())
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.face_vertices)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.edge_vertices)
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices)
+
+    def labels(self, kind: str | None = None) -> list[str]:
+        """Labels of all primitives (or of one kind), faces first, in numbering order."""
+        return [p.label for p in self.primitives.values() if kind is None or p.kind == kind]
+
+    def primitive(self, label: str) -> Primitive:
+        try:
+            return self.primitives[label]
+        except KeyError:
+            from .errors import LabelError
+
+            raise LabelError(
+                f"unknown object primitive '{label}' (the object has f1..f{self.n_faces}, "
+                f"e1..e{self.n_edges}, v1..v{self.n_vertices})"
+            ) from None
+
+    def boundary(self, label: str) -> list[str]:
+        """The primitives on the boundary of ``label``: a face's edges and vertices, an edge's two
+        vertices, nothing for a vertex."""
+        p = self.primitive(label)
+        out = []
+        for q in self.primitives.values():
+            if q.label != label and q.vertices < p.vertices and q.faces > p.faces:
+                out.append(q.label)
+        return out
+
+    def closure(self, label: str) -> list[str]:
+        """``label`` together with its boundary primitives."""
+        return [label, *self.boundary(label)]
+
+    def contains(self, a: str, b: str) -> bool:
+        """True when primitive ``b`` lies in the closure of primitive ``a`` (``b`` ⊆ cl ``a``)."""
+        pa, pb = self.primitive(a), self.primitive(b)
+        return pb.vertices <= pa.vertices and pb.faces >= pa.faces
+
+    def position(self, label: str) -> FloatArray:
+        """A representative point of the primitive (its centroid), object frame."""
+        p = self.primitive(label)
+        return self.vertices[sorted(p.vertices)].mean(axis=0)
+
+    def edge_direction(self, e: int) -> FloatArray:
+        a, b = self.edge_vertices[e]
+        return _unit(self.vertices[b] - self.vertices[a])
+
+
+def _solid_centroid(verts: FloatArray, faces: list[tuple[int, ...]]) -> FloatArray:
+    """Volume centroid by fan tetrahedralisation from an interior point."""
+    o = verts.mean(axis=0)
+    vol = 0.0
+    acc = np.zeros(3)
+    for fv in faces:
+        p0 = verts[fv[0]]
+        for i in range(1, len(fv) - 1):
+            p1, p2 = verts[fv[i]], verts[fv[i + 1]]
+            v = abs(np.dot(p0 - o, np.cross(p1 - o, p2 - o))) / 6.0
+            vol += v
+            acc += v * (o + p0 + p1 + p2) / 4.0
+    return acc / vol
+
+
+# ====================================================================== environment
+
+
+@dataclass(frozen=True)
+class EnvFeature:
+    """A labelled face, convex edge or vertex of an environment solid.
+
+    ``planes`` are indices into the solid's planes that are tight on the feature; ``point`` is a
+    point of it; ``direction`` the unit direction of an edge (zero otherwise); ``mu`` its
+    friction coefficient (0 = frictionless).
+    """
+
+    label: str
+    kind: str  # "face" | "edge" | "vertex"
+    solid: int
+    planes: frozenset[int]
+    point: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    mu: float
+    bounded: bool  # False when the feature reaches infinity (a half-space face, a line edge)
+
+
+@dataclass
+class Solid:
+    """A convex environment solid ``{x : A x <= b}`` with unit rows (possibly unbounded)."""
+
+    name: str
+    A: FloatArray
+    b: FloatArray
+    face_mu: list[float]
+    face_labels: list[str | None]
+    # filled by Environment
+    features: list[EnvFeature] = field(default_factory=list)
+    facet_of_plane: dict[int, EnvFeature] = field(default_factory=dict)
+    edge_of_planes: dict[frozenset[int], EnvFeature] = field(default_factory=dict)
+    vertices: list[EnvFeature] = field(default_factory=list)
+    finite_points: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def exposed(self, u: FloatArray, tol: float = 1e-9) -> EnvFeature | None:
+        """The feature of this solid exposed in direction ``u`` (unit), i.e. whose normal cone
+        contains ``u`` in its relative interior; ``None`` when the support in ``u`` is infinite or
+        ``u`` lies on a cone boundary not handled here."""
+        dots = self.A @ u
+        k = int(np.argmax(dots))
+        if np.linalg.norm(self.A[k] - u) < tol:
+            return self.facet_of_plane.get(k)
+        for key, e in self.edge_of_planes.items():
+            d = np.asarray(e.direction)
+            if abs(float(u @ d)) > tol:
+                continue
+            k, l = sorted(key)
+            M = np.stack([self.A[k], self.A[l]], axis=1)
+            coef, res = nnls(M, u)
+            if res < tol and coef.min() > tol:
+                return e
+        for v in self.vertices:
+            idx = sorted(v.planes)
+            M = self.A[idx].T
+            coef, res = nnls(M, u)
+            if res < tol:
+                # interior: not on an edge or facet cone of this vertex (those were tested above,
+                # but a boundary direction of a vertex cone whose edge is not listed counts as
+                # degenerate)
+                return v
+        return None
+
+    def support(self, u: FloatArray, feature: EnvFeature) -> float:
+        return float(np.dot(u, feature.point))
+
+
+class Environment:
+    """The environment: convex solids with labelled faces, convex edges and vertices."""
+
+    def __init__(self, solids: list[Solid], edge_labels: dict[str, tuple[str, str]] | None = None,
+                 vertex_labels: dict[str, tuple[str, ...]] | None = None,
+                 edge_friction: str = "min", where: str = "environment") -> None:
+        self.solids = solids
+        self.where = where
+        self.features: dict[str, EnvFeature] = {}
+        self.edge_friction = edge_friction
+        self._build(edge_labels or {}, vertex_labels or {})
+
+    # The bounding box used to compute the face lattice of unbounded solids.
+    _BIG = 1e4
+
+    def _build(self, edge_labels: dict[str, tuple[str, str]],
+               vertex_labels: dict[str, tuple[str, ...]]) -> None:
+        # 1. faces: numbered in the order listed, unless labelled
+        used = {lab for s in self.solids for lab in s.face_labels if lab}
+        counter = itertools.count(1)
+        face_num: dict[tuple[int, int], int] = {}
+        face_label: dict[tuple[int, int], str] = {}
+        for si, s in enumerate(self.solids):
+            for k in range(len(s.b)):
+                lab = s.face_labels[k]
+                if lab is None:
+                    while True:
+                        lab = f"F{next(counter)}"
+                        if lab not in used:
+                            break
+                    used.add(lab)
+                face_label[(si, k)] = lab
+        order = sorted(face_label, key=lambda sk: _label_key(face_label[sk]))
+        for i, sk in enumerate(order):
+            face_num[sk] = i
+        label_to_face = {v: k for k, v in face_label.items()}
+        explicit_edges = {}
+        for elab, (fa, fb) in edge_labels.items():
+            for f in (fa, fb):
+                if f not in label_to_face:
+                    raise GeometryError(
+                        f"{self.where}: edge label {elab} names unknown face '{f}'")
+            (sa, ka), (sb, kb) = label_to_face[fa], label_to_face[fb]
+            if sa != sb:
+                raise GeometryError(
+                    f"{self.where}: edge {elab} joins faces {fa} and {fb} of different solids; "
+                    "only convex edges of one solid are labelled")
+            explicit_edges[(sa, frozenset([ka, kb]))] = elab
+        explicit_vertices = {}
+        for vlab, fs in vertex_labels.items():
+            keys = [label_to_face.get(f) for f in fs]
+            if any(k is None for k in keys) or len({k[0] for k in keys if k}) != 1:
+                raise GeometryError(f"{self.where}: vertex label {vlab} must name faces of one solid")
+            explicit_vertices[(keys[0][0], frozenset(k[1] for k in keys if k))] = vlab
+
+        finite_pts = []
+        pending_edges = []
+        pending_vertices = []
+        for si, s in enumerate(self.solids):
+            lattice = _face_lattice(s.A, s.b, self._BIG, f"{self.where}: solid '{s.name}'")
+            facets, edges, verts, pts = lattice
+            for k in range(len(s.b)):
+                if k not in facets:
+                    raise GeometryError(
+                        f"{self.where}: face {face_label[(si, k)]} of solid '{s.name}' is redundant "
+                        "(it does not bound the solid)")
+            for k, (p, bounded) in facets.items():
+                feat = EnvFeature(face_label[(si, k)], "face", si, frozenset([k]), tuple(p),
+                                  (0.0, 0.0, 0.0), float(s.face_mu[k]), bounded)
+                s.facet_of_plane[k] = feat
+                s.features.append(feat)
+                self.features[feat.label] = feat
+            for key, (p, d, bounded) in edges.items():
+                pending_edges.append((si, key, p, d, bounded))
+            for key, p in verts.items():
+                pending_vertices.append((si, key, p))
+            finite_pts.append(pts)
+            s.finite_points = pts
+
+        def mu_of(si: int, planes: frozenset[int]) -> float:
+            mus = [self.solids[si].face_mu[k] for k in planes]
+            return float(min(mus) if self.edge_friction == "min" else max(mus))
+
+        used_e = set(explicit_edges.values())
+        pending_edges.sort(key=lambda x: sorted(face_num[(x[0], k)] for k in x[1]))
+        ecount = itertools.count(1)
+        for si, key, p, d, bounded in pending_edges:
+            lab = explicit_edges.get((si, key))
+            if lab is None:
+                while True:
+                    lab = f"E{next(ecount)}"
+                    if lab not in used_e:
+                        break
+                used_e.add(lab)
+            feat = EnvFeature(lab, "edge", si, key, tuple(p), tuple(d), mu_of(si, key), bounded)
+            self.solids[si].edge_of_planes[key] = feat
+            self.solids[si].features.append(feat)
+            self.features[lab] = feat
+        for (si, key) in explicit_edges:
+            if key not in self.solids[si].edge_of_planes:
+                lab = explicit_edges[(si, key)]
+                raise GeometryError(f"{self.where}: {lab} does not name a convex edge of a solid")
+        used_v = set(explicit_vertices.values())
+        pending_vertices.sort(key=lambda x: sorted(face_num[(x[0], k)] for k in x[1]))
+        vcount = itertools.count(1)
+        for si, key, p in pending_vertices:
+            lab = explicit_vertices.get((si, key))
+            if lab is None:
+                while True:
+                    lab = f"V{next(vcount)}"
+                    if lab not in used_v:
+                        break
+                used_v.add(lab)
+            feat = EnvFeature(lab, "vertex", si, key, tuple(p), (0.0, 0.0, 0.0),
+                              mu_of(si, key), True)
+            self.solids[si].vertices.append(feat)
+            self.solids[si].features.append(feat)
+            self.features[lab] = feat
+        self.finite_points = np.concatenate(finite_pts) if finite_pts else np.zeros((0, 3))
+
+    def feature(self, label: str) -> EnvFeature:
+        try:
+            return self.features[label]
+        except KeyError:
+            from .errors import LabelError
+
+            raise LabelError(
+                f"unknown environment primitive '{label}' (known: {', '.join(self.labels())})"
+            ) from None
+
+    def labels(self) -> list[str]:
+        kinds = {"face": 0, "edge": 1, "vertex": 2}
+        return sorted(self.features, key=lambda lab: (kinds[self.features[lab].kind],
+                                                      _label_key(lab)))
+
+    def contains(self, a: str, b: str) -> bool:
+        """True when feature ``b`` lies in the closure of feature ``a``."""
+        fa, fb = self.feature(a), self.feature(b)
+        return fa.solid == fb.solid and fa.planes <= fb.planes
+
+
+def _label_key(label: str) -> tuple[str, int]:
+    head = label.rstrip("0123456789")
+    tail = label[len(head):]
+    return (head, int(tail) if tail else 0)
+
+
+def _face_lattice(A: FloatArray, b: FloatArray, big: float, where: str):
+    """Facets, edges and vertices of ``{x: A x <= b}`` (possibly unbounded).
+
+    Returns ``(facets, edges, vertices, finite_points)``: ``facets`` maps plane index → (a point
+    on the facet, bounded?); ``edges`` maps frozenset({k, l}) → (point, unit direction, bounded?);
+    ``vertices`` maps frozenset(planes) → point.  Computed by clipping with a large box; features
+    that touch the box only are at infinity and are not features.
+    """
+    m = len(b)
+    box_A = np.vstack([np.eye(3), -np.eye(3)])
+    box_b = np.full(6, big)
+    AA = np.vstack([A, box_A])
+    bb = np.concatenate([b, box_b])
+    # Chebyshev centre: a strictly interior point.
+    norms = np.linalg.norm(AA, axis=1)
+    res = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.hstack([AA, norms[:, None]]), b_ub=bb,
+                  bounds=[(None, None)] * 3 + [(0, 1.0)], method="highs")
+    if res.status != 0 or res.x[3] <= 1e-9:
+        raise GeometryError(f"{where}: the solid has no interior (its faces enclose no volume)")
+    x0 = res.x[:3]
+    hs = HalfspaceIntersection(np.hstack([AA, -bb[:, None]]), x0)
+    pts = hs.intersections
+    tol = 1e-7
+    tight = np.abs(pts @ AA.T - bb) < tol * (1 + np.abs(bb))
+    # merge duplicate points
+    uniq: list[int] = []
+    for i in range(len(pts)):
+        if all(np.linalg.norm(pts[i] - pts[j]) > 1e-9 * big for j in uniq):
+            uniq.append(i)
+    pts, tight = pts[uniq], tight[uniq]
+    is_box = np.zeros(m + 6, bool)
+    is_box[m:] = True
+    at_inf = tight[:, m:].any(axis=1)
+    facets = {}
+    for k in range(m):
+        ids = np.flatnonzero(tight[:, k])
+        if len(ids) < 3:
+            continue
+        P = pts[ids]
+        if np.linalg.matrix_rank(P[1:] - P[0], tol=1e-9 * big) < 2:
+            continue
+        fin = ids[~at_inf[ids]]
+        point = _project_to_plane(np.zeros(3), A[k], b[k])
+        if np.any(A @ point > b + 1e-9 * (1 + np.abs(b))):
+            point = pts[fin].mean(axis=0) if len(fin) else _project_to_plane(x0, A[k], b[k])
+        facets[k] = (point, not at_inf[ids].any())
+    edges = {}
+    for k, l in itertools.combinations(sorted(facets), 2):
+        ids = np.flatnonzero(tight[:, k] & tight[:, l])
+        if len(ids) < 2:
+            continue
+        d = np.cross(A[k], A[l])
+        if np.linalg.norm(d) < 1e-9:
+            continue
+        d = _unit(d)
+        fin = ids[~at_inf[ids]]
+        M = np.vstack([A[k], A[l]])
+        point = np.linalg.lstsq(M, np.array([b[k], b[l]]), rcond=None)[0]  # nearest the origin
+        if np.any(A @ point > b + 1e-9 * (1 + np.abs(b))):
+            point = pts[fin].mean(axis=0) if len(fin) else (
+                x0 + np.linalg.lstsq(M, np.array([b[k], b[l]]) - M @ x0, rcond=None)[0])
+        edges[frozenset([k, l])] = (point, d, not at_inf[ids].any())
+    verts = {}
+    for i in np.flatnonzero(~at_inf):
+        planes = frozenset(int(k) for k in np.flatnonzero(tight[i, :m]))
+        if len(planes) >= 3:
+            verts[planes] = pts[i]
+    finite = pts[~at_inf]
+    return facets, edges, verts, finite
+
+
+def _project_to_plane(x: FloatArray, n: FloatArray, d: float) -> FloatArray:
+    return x - (x @ n - d) * n

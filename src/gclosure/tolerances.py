@@ -1,0 +1,33 @@
+"""Numerical tolerances, in one place, each with the reason for its value.
+
+Lengths are *relative*: they are multiplied by the scene scale (the largest extent of the object
+and of the finite environment features), so a refrigerator in metres and a part in millimetres
+behave alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Tolerances", "TOL"]
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    # Two unit normals are "the same direction" when they differ by less than this.  Mesh files
+    # written with single-precision floats carry ~1e-7 noise in their normals; 1e-6 merges such
+    # coplanar triangles while keeping genuinely distinct faces (angles above ~0.06 degrees) apart.
+    normal_merge: float = 1e-6
+    # A point lies on a plane when its distance is below this times the scene scale.  Poses built
+    # by the enumerator are exact to ~1e-15; 1e-9 leaves six orders of magnitude of margin while
+    # being far below any gap a real contact analysis would care about.
+    contact: float = 1e-9
+    # Gauss-Newton projection onto orientation constraints stops below this residual (unitless,
+    # a cosine).  It must be well below `contact` so that aligned primitives register as aligned.
+    align: float = 1e-13
+    # Dimensionless offset, relative to the scene scale, used to step off a constraint surface
+    # into a neighbouring cell of an arrangement (see ecf.py); adapted down when cells are thinner.
+    step: float = 1e-3
+
+
+TOL = Tolerances()
