@@ -219,6 +219,8 @@ class ConvexObject:
         if center_of_mass is None:
             # centroid of the solid (not of the vertices)
             com = _solid_centroid(verts, face_vertices)
+        normals = np.where(np.abs(normals) < 1e-15, 0.0, normals) + 0.0
+        com = np.where(np.abs(com) < 1e-12 * scale, 0.0, com) + 0.0
         obj = cls(
             vertices=verts,
             face_normals=normals,

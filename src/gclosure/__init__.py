@@ -1,0 +1,23 @@
+"""gclosure: contact modes, gravity closure and mode transition graphs for cooperative
+non-prehensile manipulation by mobile robots, after Fan, Shirafuji & Ota (Applied Sciences, 2019).
+
+The pipeline, one module per stage: :mod:`geometry` → :mod:`contacts` → :mod:`ecf`; scenario
+files in :mod:`scenario`; the report and command line at the edge.
+"""
+
+from .contacts import CF, EMPTY, PC, Mode, parse_cf, parse_pc
+from .ecf import ECFEnumeration, EnumerationSettings, Pose, enumerate_ecfs, pose_cf, split_states
+from .errors import GClosureError, GeometryError, LabelError, ScenarioError, SolverError
+from .geometry import ConvexObject, Environment, Solid
+from .scenario import RobotType, Scenario, load_scenario, shipped_scenarios
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CF", "EMPTY", "PC", "Mode", "parse_cf", "parse_pc",
+    "ECFEnumeration", "EnumerationSettings", "Pose", "enumerate_ecfs", "pose_cf", "split_states",
+    "GClosureError", "GeometryError", "LabelError", "ScenarioError", "SolverError",
+    "ConvexObject", "Environment", "Solid",
+    "RobotType", "Scenario", "load_scenario", "shipped_scenarios",
+    "__version__",
+]

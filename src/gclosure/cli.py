@@ -1,0 +1,139 @@
+"""The ``gclosure`` command (interfaces.md).
+
+Exit status 0 on success, 2 on a bad scenario or bad arguments (one line on standard error that
+names the file, the key and the problem), 1 on anything else (also one line; set
+``GCLOSURE_DEBUG=1`` for the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from .errors import GClosureError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        sys.stderr.write(f"gclosure: {message}\n")
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="gclosure", description="Modes and mode graphs for cooperative "
+                "non-prehensile manipulation (after Fan, Shirafuji & Ota, 2019).")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub.add_parser("list", help="the shipped scenarios, one line each")
+    d = sub.add_parser("describe", help="labelled primitives of the object and environment, "
+                       "and the robots")
+    d.add_argument("scenario", help="a shipped scenario name or a scenario file")
+    c = sub.add_parser("count", help="ECFs (later: RCFs, tier 1, transitions, search)")
+    c.add_argument("scenario", help="a shipped scenario name or a scenario file")
+    c.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the enumerator's randomness")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except GClosureError as exc:
+        sys.stderr.write(f"gclosure: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("gclosure: interrupted\n")
+        return 1
+    except Exception as exc:  # pragma: no cover - the safety net
+        if os.environ.get("GCLOSURE_DEBUG"):
+            raise
+        sys.stderr.write(f"gclosure: internal error: {type(exc).__name__}: {exc} "
+                         "(set GCLOSURE_DEBUG=1 for a traceback)\n")
+        return 1
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario, shipped_scenarios
+
+    if args.command == "list":
+        items = shipped_scenarios()
+        w = max(len(k) for k in items)
+        for name, desc in items.items():
+            print(f"{name:<{w}}  {desc}")
+        return 0
+    if args.command == "describe":
+        print(_describe(load_scenario(args.scenario)))
+        return 0
+    if args.command == "count":
+        from .ecf import EnumerationSettings
+        from .report import count_report, dumps, format_counts
+
+        if args.seed < 0:
+            raise GClosureError(f"--seed must be >= 0, got {args.seed}")
+        sc = load_scenario(args.scenario)
+        report, _ = count_report(sc, EnumerationSettings(seed=args.seed))
+        _emit(report, args.json, dumps, format_counts)
+        return 0
+    raise AssertionError(args.command)
+
+
+def _emit(report: dict, json_path: str | None, dumps, fmt) -> None:
+    if json_path == "-":
+        sys.stdout.write(dumps(report))
+        return
+    print(fmt(report))
+    if json_path:
+        try:
+            Path(json_path).write_text(dumps(report), encoding="utf-8")
+        except OSError as exc:
+            raise GClosureError(f"--json {json_path}: cannot write ({exc.strerror})") from None
+
+
+def _describe(sc) -> str:
+    import numpy as np
+
+    def fmt(v) -> str:
+        a = np.asarray(v, float)
+        a = np.where(np.abs(a) < 1e-12, 0.0, a) + 0.0  # no "-0" or round-off noise
+        return "(" + ", ".join(f"{x:+.4g}" for x in a) + ")"
+
+    o = sc.obj
+    out = [f"scenario {sc.name}: {sc.description.splitlines()[0] if sc.description else ''}",
+           f"object: {o.n_faces} faces, {o.n_edges} edges, {o.n_vertices} vertices; "
+           f"mass {o.mass:g}; centre of mass {fmt(o.center_of_mass)} (object frame)"]
+    for p in o.primitives.values():
+        extra = ""
+        if p.kind == "face":
+            extra = f"  normal {fmt(o.face_normals[next(iter(p.faces))])}"
+        bnd = o.boundary(p.label)
+        if p.kind != "vertex":
+            extra += f"  boundary {' '.join(bnd)}"
+        out.append(f"  {p.label:<4} {p.kind:<6} at {fmt(o.position(p.label))}{extra}")
+    out.append("environment:")
+    for lab in sc.env.labels():
+        f = sc.env.features[lab]
+        s = sc.env.solids[f.solid]
+        extra = ""
+        if f.kind == "face":
+            extra = f"  normal {fmt(s.A[next(iter(f.planes))])}"
+        elif f.kind == "edge":
+            extra = f"  direction {fmt(f.direction)}"
+        out.append(f"  {lab:<4} {f.kind:<6} of {s.name:<10} at {fmt(f.point)}{extra}  "
+                   f"mu {f.mu:g}{'' if f.bounded else '  (unbounded)'}")
+    if sc.robot_types:
+        out.append("robots:")
+        for rt in sc.robot_types:
+            labs = f"{rt.labels[0]}..{rt.labels[-1]}" if len(rt.labels) > 1 else rt.labels[0]
+            prims = " ".join(rt.primitives)
+            out.append(f"  {labs:<7} {rt.name}: {rt.role}, {rt.model}, at most "
+                       f"{rt.max_per_primitive} per primitive, mu {rt.mu:g}; touches {prims}")
+    if sc.initial is not None:
+        out.append(f"initial: ECF {sc.initial.ecf}  RCF {sc.initial.rcf}")
+    if sc.goal is not None:
+        out.append(f"goal:    ECF {sc.goal.ecf}  RCF {sc.goal.rcf}")
+    return "\n".join(out)
