@@ -168,6 +168,14 @@ class _Object:
         self.edges = np.array(sorted(set(edges)), dtype=int).reshape(-1, 2)
         self.edirs = _dedupe_dirs([V[j] - V[i] for i, j in self.edges])
         self.vface = [[f for f, s in enumerate(fsets) if i in s] for i in range(len(V))]
+        # primitives: (dim, vertex set, normal-cone generators)
+        prims = [(2, fsets[f], self.fn[[f]]) for f in range(len(fsets))]
+        for i, j in self.edges:
+            fs = [f for f in range(len(fsets)) if i in fsets[f] and j in fsets[f]]
+            prims.append((1, frozenset((int(i), int(j))), self.fn[fs]))
+        for i in range(len(V)):
+            prims.append((0, frozenset((i,)), self.fn[self.vface[i]]))
+        self.prims = prims
 
 
 class _Solid:
@@ -233,7 +241,26 @@ class _Solid:
             k = int(np.sum(s_ > 1e-7))
             return k, vt_[0]
 
+        def face_tight(T):
+            T = list(T)
+            vu = np.all(self.TU[T], axis=0)
+            vr = np.all(self.TR[T], axis=0)
+            return frozenset(np.flatnonzero(np.all(self.TU[:, vu], axis=1)
+                                            & np.all(self.TR[:, vr], axis=1)).tolist())
+
         self.facets = [k for k in range(m) if face_dim([k])[0] == 2]
+        # primitives: (dim, tight plane set, normal-cone generators)
+        prims = {}
+        for k in self.facets:
+            prims.setdefault(face_tight([k]), 2)
+        for k, l_ in itertools.combinations(range(m), 2):
+            if face_dim([k, l_])[0] == 1:
+                prims.setdefault(face_tight([k, l_]), 1)
+        for j in range(len(self.U)):
+            T = frozenset(np.flatnonzero(self.TU[:, j]).tolist())
+            if _rank(N[sorted(T)], 1e-9) == 3:
+                prims.setdefault(T, 0)
+        self.prims = [(dim, T, N[sorted(T)]) for T, dim in prims.items()]
         self.facet_normals = _dedupe_dirs(N[self.facets], signed=True) if self.facets else \
             np.zeros((0, 3))
         edirs = []
@@ -407,7 +434,7 @@ def _conditions(obj, sol):
     return conds
 
 
-def _solve_group(combos, n_starts, rng, iters=30):
+def _solve_group(combos, n_starts, rng, iters=60):
     """combos: list of condition tuples with the same signature (FF conditions first).
     Returns list (per combo) of arrays of rotations satisfying all conditions."""
     nff = sum(1 for c in combos[0] if c[0] == "FF")
@@ -441,6 +468,8 @@ def _solve_group(combos, n_starts, rng, iters=30):
 
     for _ in range(iters):
         g, J = residual(R)
+        if np.max(np.abs(g)) < 1e-15:
+            break
         delta = -np.einsum("bij,bj->bi", np.linalg.pinv(J, rcond=1e-9), g)
         nrm = np.linalg.norm(delta, axis=1, keepdims=True)
         delta = np.where(nrm > 0.5, delta * 0.5 / np.maximum(nrm, 1e-300), delta)
@@ -448,7 +477,7 @@ def _solve_group(combos, n_starts, rng, iters=30):
     u, _, vt = np.linalg.svd(R)
     R = u @ vt
     g, _ = residual(R)
-    ok = np.max(np.abs(g), axis=1) < 1e-10
+    ok = np.max(np.abs(g), axis=1) < 1e-13
     out = []
     for i in range(nc):
         sel = R[i * S:(i + 1) * S][ok[i * S:(i + 1) * S]]
@@ -485,185 +514,545 @@ def _snapped_orientations(obj, sols, rng, n_snap, n_snap_single):
 
 
 # ----------------------------------------------------------------------------------------------
-# translations for a fixed orientation (exact C-obstacles)
+# targeted orientations: normal-cone sampling for single PCs and pairs of PCs
 # ----------------------------------------------------------------------------------------------
-def _cobstacles(obj, sols, R, scale):
-    tol = 1e-9 * scale
-    RV = obj.V @ R.T
-    fnw = obj.fn @ R.T
-    Re = obj.edirs @ R.T
-    res = []
-    for s, sol in enumerate(sols):
-        Wl = [sol.N, -fnw]
-        if len(sol.edirs) and len(Re):
-            C = np.cross(sol.edirs[:, None, :], Re[None, :, :]).reshape(-1, 3)
-            nr = np.linalg.norm(C, axis=1)
-            C = C[nr > 1e-9] / nr[nr > 1e-9, None]
-            Wl += [C, -C]
-        W = np.concatenate(Wl, axis=0)
-        if len(sol.rays):
-            W = W[np.all(W @ sol.rays.T <= _DTOL, axis=1)]
-        PU = W @ sol.U.T
-        hS = PU.max(axis=1)
-        P = W @ RV.T
-        mn = P.min(axis=1)
-        h = hS - mn
-        # remove duplicate planes
-        same = (np.linalg.norm(W[:, None] - W[None], axis=2) < 1e-9) & \
-            (np.abs(h[:, None] - h[None]) < tol)
-        dup = np.triu(same, 1).any(axis=0)
-        W, h, P, PU, hS, mn = W[~dup], h[~dup], P[~dup], PU[~dup], hS[~dup], mn[~dup]
-        osup = P <= mn[:, None] + tol
-        esup = PU >= hS[:, None] - tol
-        rsup = np.abs(W @ sol.rays.T) <= _DTOL if len(sol.rays) else np.zeros((len(W), 0), bool)
-        fo = np.argmax(osup, axis=1)
-        fe = np.argmax(esup, axis=1)
-        X = np.concatenate(
-            [
-                (RV[None] - RV[fo][:, None]) * osup[..., None] / scale,
-                (sol.U[None] - sol.U[fe][:, None]) * esup[..., None] / scale,
-                sol.rays[None] * rsup[..., None],
-            ],
-            axis=1,
-        )
-        sv = np.linalg.svd(X, compute_uv=False)
-        dim = np.sum(sv > 1e-7, axis=1)
-        facets = np.flatnonzero(dim == 2)
-        tight = np.all(sol.TU[None] | ~esup[:, None, :], axis=2) & \
-            np.all(sol.TR[None] | ~rsup[:, None, :], axis=2)
-        keys = {}
-        for i in facets:
-            keys[int(i)] = (frozenset(np.flatnonzero(osup[i]).tolist()),
-                            (s, frozenset(np.flatnonzero(tight[i]).tolist())))
-        res.append((W, h, [int(i) for i in facets], keys))
-    return res
+_ALLOWED = {(0, 2), (1, 2), (2, 2), (2, 1), (1, 1), (2, 0)}
 
 
-def _free_interval_points(p0, u, G, g, others, eps, lam_max, minlen):
-    """Points p0 + lam u with G p < g - eps (strict) and outside each closed (W, h) in others."""
-    a = G @ u
-    c = g - eps - G @ p0
-    lo, hi = -lam_max, lam_max
-    pos = a > 1e-12
-    neg = a < -1e-12
-    zer = ~(pos | neg)
-    if np.any(c[zer] <= 0):
-        return [], False
-    if pos.any():
-        hi = min(hi, float(np.min(c[pos] / a[pos])))
-    if neg.any():
-        lo = max(lo, float(np.max(c[neg] / a[neg])))
-    if hi - lo <= minlen:
-        return [], False
-    pieces = [(lo, hi)]
-    for W, h in others:
-        a2 = W @ u
-        c2 = h + eps - W @ p0
-        l2, h2 = -np.inf, np.inf
-        p2 = a2 > 1e-12
-        n2 = a2 < -1e-12
-        z2 = ~(p2 | n2)
-        if np.any(c2[z2] < 0):
-            continue
-        if p2.any():
-            h2 = float(np.min(c2[p2] / a2[p2]))
-        if n2.any():
-            l2 = float(np.max(c2[n2] / a2[n2]))
-        if h2 < l2:
-            continue
-        new = []
-        for pl, ph in pieces:
-            if h2 <= pl or l2 >= ph:
-                new.append((pl, ph))
-                continue
-            if l2 > pl:
-                new.append((pl, l2))
-            if h2 < ph:
-                new.append((h2, ph))
-        pieces = new
-    pts = [p0 + 0.5 * (pl + ph) * u for pl, ph in pieces if ph - pl > minlen]
-    return pts, True
-
-
-def _candidate_poses(obj, sols, R, scale, rng, n_lines, center, halfsize):
-    """Yield (predicted CF, t) for the orientation R."""
-    cob = _cobstacles(obj, sols, R, scale)
-    eps = 1e-9 * scale
-    minlen = 1e-7 * scale
-    lam_max = 4.0 * halfsize
-    nS = len(sols)
-    tcenter = center - R @ obj.center
+def _templates(obj, sol):
+    """(object cone generators, env cone generators, object vertex set, env plane set) of every
+    allowed PC type with this solid."""
     out = []
-
-    def strict_and_others(subset):
-        Gs, gs = [], []
-        chosen = dict(subset)
-        for s, i in subset:
-            W, h, _, _ = cob[s]
-            mask = np.ones(len(h), bool)
-            mask[i] = False
-            Gs.append(W[mask])
-            gs.append(h[mask])
-        others = [(cob[s][0], cob[s][1]) for s in range(nS) if s not in chosen]
-        return np.concatenate(Gs), np.concatenate(gs), others
-
-    def process(subset):
-        A = np.array([cob[s][0][i] for s, i in subset])
-        b = np.array([cob[s][1][i] for s, i in subset])
-        _, sv, vt = np.linalg.svd(A)
-        r = int(np.sum(sv > 1e-9))
-        p0 = np.linalg.lstsq(A, b, rcond=None)[0]
-        if np.max(np.abs(A @ p0 - b)) > eps:
-            return False
-        G, g, others = strict_and_others(subset)
-        key = frozenset(cob[s][3][i] for s, i in subset)
-        if r == 3:
-            if np.all(G @ p0 < g - eps):
-                if all(np.max(W @ p0 - h) > eps for W, h in others):
-                    out.append((key, p0))
-                return True
-            return False
-        if r == 2:
-            pts, feas = _free_interval_points(p0, vt[2], G, g, others, eps, lam_max, minlen)
-            out.extend((key, p) for p in pts)
-            return feas
-        # r == 1: a plane; random lines in it
-        e1, e2 = vt[1], vt[2]
-        for _ in range(n_lines):
-            q = tcenter + rng.uniform(-halfsize, halfsize, 3)
-            q = p0 + e1 * np.dot(q - p0, e1) + e2 * np.dot(q - p0, e2)
-            th = rng.uniform(0, np.pi)
-            u = np.cos(th) * e1 + np.sin(th) * e2
-            pts, _ = _free_interval_points(q, u, G, g, others, eps, lam_max, minlen)
-            out.extend((key, p) for p in pts)
-        return True
-
-    def rec(start, subset):
-        for s in range(start, nS):
-            for i in cob[s][2]:
-                new = subset + [(s, i)]
-                if process(new) and len(new) < nS:
-                    rec(s + 1, new)
-
-    rec(0, [])
+    for da, va, gu in obj.prims:
+        for db, tb, gw in sol.prims:
+            if (da, db) in _ALLOWED:
+                out.append((gu, gw, va, tb))
     return out
+
+
+def _pad(gens_list, K):
+    G = np.zeros((len(gens_list), K, 3))
+    k = np.zeros(len(gens_list), dtype=int)
+    for i, g in enumerate(gens_list):
+        G[i, :len(g)] = g
+        k[i] = len(g)
+    return G, k
+
+
+def _cone_points(rng, G, k):
+    """Random points in the relative interior of the cones spanned by G[i, :k[i]]."""
+    K = G.shape[1]
+    e = rng.exponential(size=(len(k), K)) * (np.arange(K)[None, :] < k[:, None])
+    x = np.einsum("nk,nki->ni", e, G)
+    return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+
+def _frames_rotation(u1, u2, w1, w2):
+    """Rotations with R u1 = -w1, R u2 = -w2 (angles assumed equal)."""
+    def frame(a, b):
+        e1 = a
+        e2 = b - np.sum(a * b, axis=1, keepdims=True) * a
+        e2 = e2 / np.linalg.norm(e2, axis=1, keepdims=True)
+        return np.stack([e1, e2, np.cross(e1, e2)], axis=2)  # columns
+    Fu = frame(u1, u2)
+    Fw = frame(-w1, -w2)
+    return Fw @ np.transpose(Fu, (0, 2, 1))
+
+
+def _single_targeted(rng, templates, n):
+    if not templates or n <= 0:
+        return np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros(0, int)
+    K = max(max(len(t[0]), len(t[1])) for t in templates)
+    GU, ku = _pad([t[0] for t in templates], K)
+    GW, kw = _pad([t[1] for t in templates], K)
+    GU, ku, GW, kw = (np.repeat(x, n, axis=0) for x in (GU, ku, GW, kw))
+    u = _cone_points(rng, GU, ku)
+    w = _cone_points(rng, GW, kw)
+    spin = rng.uniform(0, 2 * np.pi, len(u))
+    R = _rodrigues(-w * spin[:, None]) @ _align(u, -w)
+    ok = np.abs(np.einsum("nij,nj->ni", R, u) + w).max(1) < 1e-13
+    return R[ok], w[ok], np.repeat(np.arange(len(templates)), n)[ok]
+
+
+def _pair_targeted(rng, pairs, n, pool=None):
+    """pairs: list of (template1, template2) for two different solids.  For each pair, up to n
+    rotations R with R u1 = -w1 and R u2 = -w2 where u_i / w_i lie in the relative interiors of the
+    object / env normal cones of the two PC types.  A pool of random cone points is drawn; the
+    angle condition  u1.u2 = w1.w2  is then solved by bisection along segments (in cone-weight
+    space) joining a pool sample where u1.u2 < w1.w2 to one where u1.u2 > w1.w2."""
+    empty = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int))
+    if not pairs or n <= 0:
+        return empty
+    P = len(pairs)
+    K = pool or max(2 * n, 16)
+    cones = [[p[0][0] for p in pairs], [p[0][1] for p in pairs],
+             [p[1][0] for p in pairs], [p[1][1] for p in pairs]]
+    Kg = max(len(g) for c in cones for g in c)
+    Gs, ks = zip(*[_pad(c, Kg) for c in cones])
+    alphas, vecs = [], []
+    for j in range(4):
+        mask = np.arange(Kg)[None, None, :] < ks[j][:, None, None]
+        conc = np.where(rng.random((P, K, 1)) < 0.5, 1.0, 0.3)
+        al = rng.gamma(np.broadcast_to(conc, (P, K, Kg))) * mask
+        al = np.where(mask, np.maximum(al, 1e-12), 0.0)
+        al /= al.sum(axis=2, keepdims=True)
+        alphas.append(al)
+        vecs.append(np.einsum("pkg,pgi->pki", al, Gs[j]))  # unnormalised
+    def fval(x):
+        nx = [v / np.linalg.norm(v, axis=-1, keepdims=True) for v in x]
+        return np.sum(nx[0] * nx[2], -1) - np.sum(nx[1] * nx[3], -1)
+    F = fval(vecs)  # (P, K)
+    zero = np.abs(F) <= 1e-13
+    neg, pos = F < -1e-13, F > 1e-13
+    # attempts: n per pair; zero samples are used directly, otherwise neg/pos segments
+    r1 = rng.random((P, n, K))
+    ineg = np.argmax(r1 * neg[:, None, :], axis=2)
+    ipos = np.argmax(rng.random((P, n, K)) * pos[:, None, :], axis=2)
+    izer = np.argmax(rng.random((P, n, K)) * zero[:, None, :], axis=2)
+    seg_ok = (neg.any(1) & pos.any(1))[:, None] & np.ones((P, n), bool)
+    use_zero = zero.any(1)[:, None] & (~seg_ok | (rng.random((P, n)) < 0.5))
+    pi = np.arange(P)[:, None]
+    A = [vecs[j][pi, ineg] for j in range(4)]  # (P, n, 3)
+    D = [vecs[j][pi, ipos] - A[j] for j in range(4)]
+
+    def quad(i, j):
+        return (np.sum(A[i] * A[j], -1), np.sum(A[i] * D[j] + D[i] * A[j], -1),
+                np.sum(D[i] * D[j], -1))
+    Q = {ij: quad(*ij) for ij in [(0, 2), (1, 3), (0, 0), (1, 1), (2, 2), (3, 3)]}
+
+    def fl(lam):
+        def q(ij):
+            c0, c1, c2 = Q[ij]
+            return c0 + lam * (c1 + lam * c2)
+        return q((0, 2)) / np.sqrt(q((0, 0)) * q((2, 2))) - \
+            q((1, 3)) / np.sqrt(q((1, 1)) * q((3, 3)))
+    lo = np.zeros((P, n))
+    hi = np.ones((P, n))
+    for _ in range(55):
+        mid = 0.5 * (lo + hi)
+        left = fl(mid) < 0
+        lo = np.where(left, mid, lo)
+        hi = np.where(left, hi, mid)
+    lam = 0.5 * (lo + hi)
+    X = [A[j] + lam[..., None] * D[j] for j in range(4)]
+    Z = [vecs[j][pi, izer] for j in range(4)]
+    X = [np.where(use_zero[..., None], Z[j], X[j]) for j in range(4)]
+    ok = (seg_ok | use_zero).reshape(-1)
+    u1, w1, u2, w2 = [(x / np.linalg.norm(x, axis=-1, keepdims=True)).reshape(-1, 3) for x in X]
+    ns = len(u1)
+    cu = np.linalg.norm(np.cross(u1, u2), axis=1)
+    cw = np.linalg.norm(np.cross(w1, w2), axis=1)
+    regular = (cu > 1e-9) & (cw > 1e-9)
+    R = np.tile(np.eye(3), (ns, 1, 1))
+    if regular.any():
+        R[regular] = _frames_rotation(u1[regular], u2[regular], w1[regular], w2[regular])
+    # both pairs parallel (same object direction against parallel env normals)
+    par = ~regular & (cu <= 1e-9) & (cw <= 1e-9) & \
+        (np.abs(np.sum(u1 * u2, 1) - np.sum(w1 * w2, 1)) < 1e-9)
+    if par.any():
+        spin = rng.uniform(0, 2 * np.pi, par.sum())
+        R[par] = _rodrigues(-w1[par] * spin[:, None]) @ _align(u1[par], -w1[par])
+    ok &= regular | par
+    res = np.maximum(np.abs(np.einsum("nij,nj->ni", R, u1) + w1).max(1),
+                     np.abs(np.einsum("nij,nj->ni", R, u2) + w2).max(1))
+    ok &= res < 1e-10
+    return R[ok], w1[ok], w2[ok], np.repeat(np.arange(P), n)[ok]
+
+
+# ----------------------------------------------------------------------------------------------
+# vectorized exact C-obstacles for a batch of orientations
+# ----------------------------------------------------------------------------------------------
+def _cobst_normals(sol, fnw, Re):
+    """Candidate facet normals of C_S = S (+) (-R O) for a batch (fnw, Re: rotated object face
+    normals and edge directions), and which of them have a finite support value."""
+    B = len(fnw)
+    parts = [np.broadcast_to(sol.N, (B, len(sol.d), 3)), -fnw]
+    if len(sol.edirs) and Re.shape[1]:
+        C = np.cross(sol.edirs[None, :, None, :], Re[:, None, :, :]).reshape(B, -1, 3)
+        parts += [C, -C]
+    W = np.concatenate(parts, axis=1)
+    nr = np.linalg.norm(W, axis=2)
+    ok = nr > 1e-9
+    W = W / np.where(ok, nr, 1.0)[..., None]
+    if len(sol.rays):
+        ok &= np.all(W @ sol.rays.T <= _DTOL, axis=2)
+    return W, ok
+
+
+def _cobst_planes(obj, sols, Rs):
+    """H-representations of all C-obstacles (concatenated): W (B, M, 3), h (B, M), ok, sid."""
+    RV = np.einsum("bij,nj->bni", Rs, obj.V)
+    fnw = np.einsum("bij,fj->bfi", Rs, obj.fn)
+    Re = np.einsum("bij,ej->bei", Rs, obj.edirs)
+    Ws, hs, oks, sids = [], [], [], []
+    for s, sol in enumerate(sols):
+        W, ok = _cobst_normals(sol, fnw, Re)
+        h = (W @ sol.U.T).max(axis=2) - (W @ np.swapaxes(RV, 1, 2)).min(axis=2)
+        Ws.append(W)
+        hs.append(np.where(ok, h, 0.0))
+        oks.append(ok)
+        sids.append(np.full(W.shape[1], s))
+    return np.concatenate(Ws, 1), np.concatenate(hs, 1), np.concatenate(oks, 1), \
+        np.concatenate(sids), RV
+
+
+def _targeted_candidates(obj, sols, Rs, targets, scale, rng, geo_base):
+    """Translations realising given C-facets: targets is a list of (solid index array, normal
+    array (N, 3)) -- one entry per contacted solid, the normal being the env normal-cone point
+    used to build the orientation (it is the normal of the wanted C-facet).
+    Returns (sample index, translation)."""
+    eps, lam_max, minlen, n_lines, center, halfsize = geo_base
+    N = len(Rs)
+    nS = len(sols)
+    W, h, ok, sid, RV = _cobst_planes(obj, sols, Rs)
+    tcenter = center[None, :] - Rs @ obj.center
+    A, bvec, chosen = [], [], np.zeros((N, nS), bool)
+    excl = np.zeros(W.shape[:2], bool)
+    for s_arr, w in targets:
+        hSv = np.array([np.max(sols[s].U @ wi) for s, wi in zip(s_arr, w)])
+        hv = hSv - np.min(np.einsum("nvi,ni->nv", RV, w), axis=1)
+        A.append(w)
+        bvec.append(hv)
+        chosen[np.arange(N), s_arr] = True
+        excl |= (np.max(np.abs(W - w[:, None, :]), axis=2) < 1e-9) & \
+            (np.abs(h - hv[:, None]) < 1e-9 * scale) & (sid[None, :] == s_arr[:, None])
+    A = np.stack(A, 1)
+    bvec = np.stack(bvec, 1)
+    strict = ok & chosen[:, sid] & ~excl
+    others = [ok & (sid == s)[None, :] & ~chosen[:, s:s + 1] for s in range(nS)]
+    cs = dict(W=W, h=h)
+    bidx = np.arange(N)
+    k = A.shape[1]
+    if k == 1:
+        w = A[:, 0]
+        t_ = np.where(np.abs(w[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+        e1 = np.cross(w, t_)
+        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+        e2 = np.cross(w, e1)
+        rep = np.repeat(bidx, n_lines)
+        q = tcenter[rep] + rng.uniform(-halfsize, halfsize, (len(rep), 3))
+        p = q - w[rep] * (np.sum(w[rep] * q, 1) - bvec[rep, 0])[:, None]
+        th = rng.uniform(0, np.pi, len(rep))[:, None]
+        u = np.cos(th) * e1[rep] + np.sin(th) * e2[rep]
+        _, pts, li = _eval_lines(cs, rep, p, u, strict[rep], [o_[rep] for o_ in others],
+                                 eps, lam_max, minlen)
+        return rep[li], pts
+    if k == 2:
+        u = np.cross(A[:, 0], A[:, 1])
+        nu = np.linalg.norm(u, axis=1)
+        good = nu > 1e-9
+        u = u / np.where(good, nu, 1.0)[:, None]
+        M3 = np.concatenate([A, u[:, None, :]], axis=1)
+        rhs = np.concatenate([bvec, np.sum(u * tcenter, 1)[:, None]], axis=1)
+        M3[~good] = np.eye(3)
+        p0 = np.linalg.solve(M3, rhs[..., None])[..., 0]
+        sel = np.flatnonzero(good)
+        _, pts, li = _eval_lines(cs, sel, p0[sel], u[sel], strict[sel],
+                                 [o_[sel] for o_ in others], eps, lam_max, minlen)
+        return sel[li], pts
+    raise ValueError("targeted evaluation supports one or two contacts")
+
+
+def _cspace_batch(obj, sols, Rs, scale):
+    B = len(Rs)
+    tol = 1e-9 * scale
+    RV = np.einsum("bij,nj->bni", Rs, obj.V)
+    fnw = np.einsum("bij,fj->bfi", Rs, obj.fn)
+    Re = np.einsum("bij,ej->bei", Rs, obj.edirs)
+    n = len(obj.V)
+    pow_o = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
+    blocks = []
+    for s, sol in enumerate(sols):
+        m = len(sol.d)
+        W, ok = _cobst_normals(sol, fnw, Re)
+        PU = W @ sol.U.T
+        hS = PU.max(axis=2)
+        P = W @ np.swapaxes(RV, 1, 2)
+        mn = P.min(axis=2)
+        h = hS - mn
+        osup = P <= mn[..., None] + tol
+        esup = PU >= hS[..., None] - tol
+        rsup = (np.abs(W @ sol.rays.T) <= _DTOL) if len(sol.rays) else \
+            np.zeros(W.shape[:2] + (0,), bool)
+        M = W.shape[1]
+        fo = np.argmax(osup, axis=2)
+        fe = np.argmax(esup, axis=2)
+        base_o = RV[np.arange(B)[:, None], fo]
+        Do = (RV[:, None] - base_o[:, :, None]) * (osup[..., None] / scale)
+        De = (sol.U[None, None] - sol.U[fe][:, :, None]) * (esup[..., None] / scale)
+        Gm = np.swapaxes(Do, 2, 3) @ Do + np.swapaxes(De, 2, 3) @ De
+        if len(sol.rays):
+            Dr = rsup[..., None] * sol.rays[None, None]
+            Gm += np.swapaxes(Dr, 2, 3) @ Dr
+        ev = np.linalg.eigvalsh(Gm)
+        dim = np.sum(ev > 1e-14, axis=2)
+        facet = ok & (dim == 2)
+        # drop duplicate facet planes (keep the first column of each plane)
+        Kf = max(1, int(facet.sum(axis=1).max()) if B else 1)
+        fidx = np.argsort(~facet, axis=1, kind="stable")[:, :Kf]
+        fval = np.take_along_axis(facet, fidx, axis=1)
+        Wf = np.take_along_axis(W, fidx[..., None], axis=1)
+        hf = np.take_along_axis(h, fidx, axis=1)
+        samef = (np.max(np.abs(Wf[:, :, None] - Wf[:, None, :]), axis=3) < 1e-9) & \
+            (np.abs(hf[:, :, None] - hf[:, None, :]) < tol) & fval[:, :, None] & fval[:, None, :]
+        dupf = np.any(samef & np.tril(np.ones((Kf, Kf), bool), -1)[None], axis=2) & fval
+        if dupf.any():
+            bi, ki = np.nonzero(dupf)
+            facet[bi, fidx[bi, ki]] = False
+        same = None
+        tight = np.all(sol.TU[None, None] | ~esup[:, :, None, :], axis=3) & \
+            np.all(sol.TR[None, None] | ~rsup[:, :, None, :], axis=3)
+        pow_e = np.left_shift(np.int64(1), np.arange(m, dtype=np.int64))
+        ocode = np.sum(osup * pow_o, axis=2)
+        ecode = np.sum(tight * pow_e, axis=2)
+        blocks.append((W, np.where(ok, h, 0.0), ok, facet, same, ocode, ecode))
+    Wt = np.concatenate([b_[0] for b_ in blocks], axis=1)
+    ht = np.concatenate([b_[1] for b_ in blocks], axis=1)
+    okt = np.concatenate([b_[2] for b_ in blocks], axis=1)
+    fac = np.concatenate([b_[3] for b_ in blocks], axis=1)
+    ocode = np.concatenate([b_[5] for b_ in blocks], axis=1)
+    ecode = np.concatenate([b_[6] for b_ in blocks], axis=1)
+    sizes = [b_[0].shape[1] for b_ in blocks]
+    Mt = sum(sizes)
+    sid = np.repeat(np.arange(len(sols)), sizes)
+    return dict(W=Wt, h=ht, ok=okt, facet=fac, sid=sid, ocode=ocode, ecode=ecode, tol=1e-9 * scale)
+
+
+def _eval_lines(cs, b, p0, u, strict, others, eps, lam_max, minlen):
+    """Free points on lines p0 + lam u: strict interior of the chosen C-facets' other constraints,
+    outside the closed other C-obstacles.  Returns (feasible, points, line index)."""
+    W = cs["W"][b]
+    h = cs["h"][b]
+    a = (W @ u[:, :, None])[..., 0]
+    c = h - (W @ p0[:, :, None])[..., 0]
+    tiny = 1e-12
+    pos, neg = a > tiny, a < -tiny
+    zer = ~(pos | neg)
+    asafe = np.where(zer, 1.0, a)
+    r1 = (c - eps) / asafe
+    bad = np.any(strict & zer & (c - eps <= 0), axis=1)
+    hi = np.minimum(lam_max, np.min(np.where(strict & pos, r1, np.inf), axis=1))
+    lo = np.maximum(-lam_max, np.max(np.where(strict & neg, r1, -np.inf), axis=1))
+    feas = ~bad & (hi - lo > minlen)
+    r2 = (c + eps) / asafe
+    bounds = [lo, hi]
+    ins = []
+    for ms in others:
+        bad_s = np.any(ms & zer & (c + eps < 0), axis=1)
+        hs = np.min(np.where(ms & pos, r2, np.inf), axis=1)
+        ls = np.max(np.where(ms & neg, r2, -np.inf), axis=1)
+        empty = bad_s | (hs < ls) | ~ms.any(axis=1)
+        ls = np.where(empty, lo, np.clip(ls, lo, np.maximum(lo, hi)))
+        hs = np.where(empty, lo, np.clip(hs, lo, np.maximum(lo, hi)))
+        ins.append((ls, hs, empty))
+        bounds += [ls, hs]
+    Bd = np.sort(np.stack(bounds, axis=1), axis=1)
+    mids = 0.5 * (Bd[:, 1:] + Bd[:, :-1])
+    good = feas[:, None] & (np.diff(Bd, axis=1) > minlen)
+    for ls, hs, empty in ins:
+        good &= empty[:, None] | (mids < ls[:, None]) | (mids > hs[:, None])
+    li, mi = np.nonzero(good)
+    pts = p0[li] + mids[li, mi][:, None] * u[li]
+    return feas, pts, li
+
+
+def _eval_tasks(cs, b, cols, nS, rng, geo):
+    """Evaluate tasks (orientation b, chosen C-facet columns cols (T, k)).
+    Returns feasible (T,), points (P, 3), task index (P,)."""
+    eps, lam_max, minlen, n_lines, tcenter, halfsize = geo
+    W, h, sid = cs["W"], cs["h"], cs["sid"]
+    T, k = cols.shape
+    A = W[b[:, None], cols]
+    bb = h[b[:, None], cols]
+    _, sv, vt = np.linalg.svd(A)
+    r = np.sum(sv > 1e-9, axis=1)
+    p0 = np.einsum("tij,tj->ti", np.linalg.pinv(A, rcond=1e-9), bb)
+    consistent = np.max(np.abs(np.einsum("tki,ti->tk", A, p0) - bb), axis=1) <= eps
+    chosen = np.zeros((T, nS), bool)
+    for j in range(k):
+        chosen[np.arange(T), sid[cols[:, j]]] = True
+    okb = cs["ok"][b]
+    Wb = W[b]
+    hb = h[b]
+    excl = np.zeros((T, W.shape[1]), bool)
+    for j in range(k):
+        cj = cols[:, j]
+        excl |= (np.max(np.abs(Wb - W[b, cj][:, None, :]), axis=2) < 1e-9) & \
+            (np.abs(hb - h[b, cj][:, None]) < cs["tol"]) & (sid[None, :] == sid[cj][:, None])
+    strict = okb & chosen[:, sid] & ~excl
+    others = [okb & (sid == s)[None, :] & ~chosen[:, s:s + 1] for s in range(nS)]
+    feas = np.zeros(T, bool)
+    pts_all, idx_all = [], []
+    tc = tcenter[b]
+    # points
+    sel = np.flatnonzero(consistent & (r == 3))
+    if len(sel):
+        p = p0[sel]
+        g = (W[b[sel]] @ p[:, :, None])[..., 0] - h[b[sel]]
+        fs = ~np.any(strict[sel] & (g >= -eps), axis=1)
+        out = fs.copy()
+        for ms in others:
+            msel = ms[sel]
+            out &= ~msel.any(axis=1) | (np.max(np.where(msel, g, -np.inf), axis=1) > eps)
+        feas[sel] = fs
+        pts_all.append(p[out])
+        idx_all.append(sel[out])
+    # lines
+    sel = np.flatnonzero(consistent & (r == 2))
+    if len(sel):
+        u = vt[sel, 2]
+        p = p0[sel] + u * np.sum(u * (tc[sel] - p0[sel]), axis=1, keepdims=True)
+        fs, pts, li = _eval_lines(cs, b[sel], p, u, strict[sel], [o_[sel] for o_ in others],
+                                  eps, lam_max, minlen)
+        feas[sel] = fs
+        pts_all.append(pts)
+        idx_all.append(sel[li])
+    # planes: random lines inside
+    sel = np.flatnonzero(consistent & (r == 1))
+    if len(sel):
+        feas[sel] = True
+        rep = np.repeat(sel, n_lines)
+        e1, e2 = vt[rep, 1], vt[rep, 2]
+        q = tc[rep] + rng.uniform(-halfsize, halfsize, (len(rep), 3))
+        d = q - p0[rep]
+        p = p0[rep] + e1 * np.sum(d * e1, 1, keepdims=True) + e2 * np.sum(d * e2, 1, keepdims=True)
+        th = rng.uniform(0, np.pi, len(rep))[:, None]
+        u = np.cos(th) * e1 + np.sin(th) * e2
+        _, pts, li = _eval_lines(cs, b[rep], p, u, strict[rep], [o_[rep] for o_ in others],
+                                 eps, lam_max, minlen)
+        pts_all.append(pts)
+        idx_all.append(rep[li])
+    if pts_all:
+        return feas, np.concatenate(pts_all), np.concatenate(idx_all)
+    return feas, np.zeros((0, 3)), np.zeros(0, int)
+
+
+def _batch_candidates(obj, sols, Rs, scale, rng, geo_base):
+    """All (orientation index, translation, predicted key row) of a batch of orientations."""
+    eps, lam_max, minlen, n_lines, center, halfsize = geo_base
+    cs = _cspace_batch(obj, sols, Rs, scale)
+    nS = len(sols)
+    B = len(Rs)
+    tcenter = center[None, :] - Rs @ obj.center
+    geo = (eps, lam_max, minlen, n_lines, tcenter, halfsize)
+    sid = cs["sid"]
+    fac = cs["facet"]
+    # padded facet column lists per solid
+    fcols = []
+    for s in range(nS):
+        cols_s = np.flatnonzero(sid == s)
+        f_s = fac[:, cols_s]
+        K = max(1, int(f_s.sum(axis=1).max()) if B else 1)
+        arr = np.full((B, K), -1, dtype=int)
+        for bi in range(B):
+            c_ = cols_s[f_s[bi]]
+            arr[bi, :len(c_)] = c_
+        fcols.append(arr)
+    out_b, out_t, out_k = [], [], []
+
+    def emit(bt, cols, pts, idx):
+        if not len(idx):
+            return
+        key = np.full((len(idx), 2 * nS), -1, dtype=np.int64)
+        for j in range(cols.shape[1]):
+            cj = cols[idx, j]
+            sj = sid[cj]
+            key[np.arange(len(idx)), 2 * sj] = cs["ocode"][bt[idx], cj]
+            key[np.arange(len(idx)), 2 * sj + 1] = cs["ecode"][bt[idx], cj]
+        out_b.append(bt[idx])
+        out_t.append(pts)
+        out_k.append(key)
+
+    # level 1
+    bt_list, cols_list = [], []
+    for s in range(nS):
+        bi, ki = np.nonzero(fcols[s] >= 0)
+        bt_list.append(bi)
+        cols_list.append(fcols[s][bi, ki][:, None])
+    bt = np.concatenate(bt_list)
+    cols = np.concatenate(cols_list)
+    level = 1
+    while len(bt):
+        feas, pts, idx = _eval_tasks(cs, bt, cols, nS, rng, geo)
+        emit(bt, cols, pts, idx)
+        if level >= nS:
+            break
+        # extend feasible tasks by a facet of a later solid
+        fb, fc = bt[feas], cols[feas]
+        last = sid[fc[:, -1]]
+        nb_list, nc_list = [], []
+        for s in range(1, nS):
+            sel = np.flatnonzero(last < s)
+            if not len(sel):
+                continue
+            cand = fcols[s][fb[sel]]
+            ti, ki = np.nonzero(cand >= 0)
+            nb_list.append(fb[sel][ti])
+            nc_list.append(np.concatenate([fc[sel][ti], cand[ti, ki][:, None]], axis=1))
+        if not nb_list:
+            break
+        bt = np.concatenate(nb_list)
+        cols = np.concatenate(nc_list)
+        level += 1
+    if not out_b:
+        return np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 2 * nS), np.int64)
+    return np.concatenate(out_b), np.concatenate(out_t), np.concatenate(out_k)
+
+
+def _near_special(obj, sols, Rs, lo=1e-12, hi=1e-7):
+    """Orientations that are within (lo, hi) of an alignment (object edge parallel to an env
+    facet, object face parallel to an env edge, object edge parallel to an env edge) without
+    being exactly aligned.  Their contacts are numerically ambiguous, so they are dropped."""
+    bad = np.zeros(len(Rs), bool)
+    if not len(Rs):
+        return bad
+    Re = np.einsum("bij,ej->bei", Rs, obj.edirs)
+    Rf = np.einsum("bij,fj->bfi", Rs, obj.fn)
+    for sol in sols:
+        vals = []
+        if len(sol.facet_normals):
+            vals.append(np.abs(Re @ sol.facet_normals.T).reshape(len(Rs), -1))
+        if len(sol.edirs):
+            vals.append(np.abs(Rf @ sol.edirs.T).reshape(len(Rs), -1))
+            vals.append(np.linalg.norm(np.cross(Re[:, :, None, :], sol.edirs[None, None]),
+                                       axis=3).reshape(len(Rs), -1))
+        for v in vals:
+            bad |= np.any((v > lo) & (v < hi), axis=1)
+    return bad
+
+
+def _key_to_cf(row):
+    pcs = []
+    for s in range(len(row) // 2):
+        oc, ec = int(row[2 * s]), int(row[2 * s + 1])
+        if oc < 0:
+            continue
+        ov = frozenset(i for i in range(63) if oc >> i & 1)
+        ev = frozenset(i for i in range(63) if ec >> i & 1)
+        pcs.append((ov, (s, ev)))
+    return frozenset(pcs)
 
 
 # ----------------------------------------------------------------------------------------------
 # main entry point
 # ----------------------------------------------------------------------------------------------
-def sampled_cfs(vertices, solids, n_orient=300, seed=0, n_snap=10, n_snap_single=40, n_lines=3,
-                max_attempts=3, stats=None):
+def sampled_cfs(vertices, solids, n_orient=400, seed=0, n_single=30, n_pair=6, n_snap=12,
+                n_lines=3, n_target=40, target_rounds=6, max_attempts=3, batch=1000, stats=None):
     """Brute-force set of non-empty primitive contact formations of a convex polyhedron among
     convex environment solids.
 
-    vertices: (n, 3) array, vertices of a convex polyhedron O (object frame; all true vertices).
+    vertices: (n, 3) array, vertices of a convex polyhedron O (object frame; all true vertices;
+              at most 62).
     solids:   list of environment solids; each solid is a list of (normal, offset) pairs and means
               the convex set {x : normal_k . x <= offset_k for all k} (possibly unbounded).
-    n_orient: number of uniformly random (generic) orientations.
-    n_snap / n_snap_single: Gauss-Newton starts per combination of alignment conditions
-              (n_snap_single for the 1- and 2-parameter families of a single condition).
+    n_orient: number of uniformly random (generic) orientations (phase A).
+    n_single: targeted orientations per single PC type (object primitive, env primitive) (phase A).
+    n_pair:   targeted attempts per pair of PC types of two different solids (phase A).
+    n_snap:   Gauss-Newton starts per combination of >= 3 alignment conditions (>= 3 solids).
     n_lines:  random lines per planar translation region and orientation.
+    n_target, target_rounds: phase B -- for every single PC type / pair of PC types whose CF has
+              not been found yet, up to target_rounds rounds of n_target further targeted
+              orientations, each evaluated only for that CF.
     max_attempts: first-principles evaluations per predicted CF before giving up on it.
     stats:    optional dict that receives counters.
 
@@ -672,38 +1061,125 @@ def sampled_cfs(vertices, solids, n_orient=300, seed=0, n_snap=10, n_snap_single
     """
     rng = np.random.default_rng(seed)
     obj = _Object(vertices)
+    if len(obj.V) > 62 or any(len(p) > 62 for p in solids):
+        raise ValueError("at most 62 vertices / planes per solid supported")
     scale = _scene_scale(obj, None, solids)
     sols = [_Solid(p, scale) for p in solids]
+    nS = len(sols)
     feat = np.concatenate([s.U for s in sols], axis=0)
     center = feat.mean(axis=0)
     halfsize = float(np.max(np.abs(feat - center))) + 3.0 * obj.radius
-
-    rots = list(_random_rotations(rng, n_orient))
-    rots += _snapped_orientations(obj, sols, rng, n_snap, n_snap_single)
+    geo_base = (1e-9 * scale, 4.0 * halfsize, 1e-7 * scale, n_lines, center, halfsize)
+    temps = [_templates(obj, s) for s in sols]
 
     found = set()
     confirmed = set()
     attempts = Counter()
     st = Counter()
-    for R in rots:
-        for key, t in _candidate_poses(obj, sols, R, scale, rng, n_lines, center, halfsize):
-            st["candidates"] += 1
-            if key in confirmed or attempts[key] >= max_attempts:
+
+    def check(R, t, pred):
+        if pred in confirmed or attempts[pred] >= max_attempts:
+            return
+        attempts[pred] += 1
+        status, cf = _cf_from_first_principles(obj, sols, R, t, scale)
+        st[status] += 1
+        if status != "ok" or not cf:
+            return
+        found.add(cf)
+        if cf == pred:
+            confirmed.add(pred)
+        else:
+            st["mismatch"] += 1
+
+    # ---- phase A: broad sampling, every CF present at each orientation is enumerated
+    rot_parts = [_random_rotations(rng, n_orient)]
+    for s in range(nS):
+        rot_parts.append(_single_targeted(rng, temps[s], n_single)[0])
+    for s1, s2 in itertools.combinations(range(nS), 2):
+        pairs = [(t1, t2) for t1 in temps[s1] for t2 in temps[s2]]
+        for i in range(0, len(pairs), 4000):
+            rot_parts.append(_pair_targeted(rng, pairs[i:i + 4000], n_pair)[0])
+    if nS >= 3 and n_snap > 0:
+        rot_parts.append(np.array(_snapped_orientations(obj, sols, rng, n_snap, 3)).reshape(
+            -1, 3, 3))
+    rots = np.concatenate(rot_parts, axis=0)
+    n_gen = len(rots)
+    rots = rots[~_near_special(obj, sols, rots)]
+    st["near_special_dropped"] += n_gen - len(rots)
+    st["orientations_A"] = len(rots)
+    row_cf = {}
+    for i in range(0, len(rots), batch):
+        Rs = rots[i:i + batch]
+        bidx, T, K = _batch_candidates(obj, sols, Rs, scale, rng, geo_base)
+        st["candidates"] += len(bidx)
+        if not len(bidx):
+            continue
+        uk, first = np.unique(K, axis=0, return_index=True)
+        order = np.argsort(first)
+        _, inv = np.unique(K, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        for j in order:
+            key = tuple(int(x) for x in uk[j])
+            if key not in row_cf:
+                row_cf[key] = _key_to_cf(uk[j])
+            pred = row_cf[key]
+            if pred in confirmed or attempts[pred] >= max_attempts:
                 continue
-            attempts[key] += 1
-            status, cf = _cf_from_first_principles(obj, sols, R, t, scale)
-            st[status] += 1
-            if status != "ok" or not cf:
-                continue
-            found.add(cf)
-            if cf == key:
-                confirmed.add(key)
-            else:
-                st["mismatch"] += 1
+            for mi in np.flatnonzero(inv == j)[:max_attempts]:
+                check(Rs[bidx[mi]], T[mi], pred)
+                if pred in confirmed:
+                    break
+
+    # ---- phase B: adaptive targeted search for PC types / pairs of PC types not found yet
+    def targeted(kind, items):
+        """items: list of (solids tuple, templates tuple); returns nothing, updates found."""
+        pending = list(range(len(items)))
+        tried = Counter()
+        for rnd in range(target_rounds):
+            pending = [i for i in pending if items[i][2] not in found
+                       and attempts[items[i][2]] < max_attempts
+                       and (rnd == 0 or tried[i] > 0)]
+            if not pending:
+                break
+            for c0 in range(0, len(pending), 2000):
+                chunk = pending[c0:c0 + 2000]
+                if kind == 1:
+                    R, w, idx = _single_targeted(rng, [items[i][1][0] for i in chunk], n_target)
+                    ws = [w]
+                else:
+                    R, w1, w2, idx = _pair_targeted(rng, [items[i][1] for i in chunk], n_target)
+                    ws = [w1, w2]
+                keep = ~_near_special(obj, sols, R)
+                R, idx, ws = R[keep], idx[keep], [w[keep] for w in ws]
+                st["orientations_B"] += len(R)
+                for j in idx:
+                    tried[chunk[j]] += 1
+                if not len(R):
+                    continue
+                targets = [(np.full(len(R), items[chunk[0]][0][q]), ws[q]) for q in range(kind)]
+                # group by solids tuple (all items of one call share it)
+                si, pts = _targeted_candidates(obj, sols, R, targets, scale, rng, geo_base)
+                st["candidates_B"] += len(si)
+                done = set()
+                for q, p in zip(si, pts):
+                    it = chunk[idx[q]]
+                    if it in done:
+                        continue
+                    pred = items[it][2]
+                    check(R[q], p, pred)
+                    if pred in found:
+                        done.add(it)
+
+    for s in range(nS):
+        items = [((s,), (t,), frozenset({(t[2], (s, t[3]))})) for t in temps[s]]
+        targeted(1, items)
+    for s1, s2 in itertools.combinations(range(nS), 2):
+        items = [((s1, s2), (t1, t2), frozenset({(t1[2], (s1, t1[3])), (t2[2], (s2, t2[3]))}))
+                 for t1 in temps[s1] for t2 in temps[s2]]
+        targeted(2, items)
+
     if stats is not None:
         stats.update(st)
-        stats["orientations"] = len(rots)
         stats["predicted"] = len(attempts)
         stats["unconfirmed"] = len(set(attempts) - confirmed)
-        stats["unconfirmed_keys"] = set(attempts) - confirmed
     return found

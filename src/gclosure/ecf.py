@@ -89,10 +89,10 @@ class EnumerationSettings:
     per_curve: int = 10         # projections onto each pair of surfaces (1-D cells)
     per_point: int = 24         # starts for each triple of surfaces (0-D cells)
     witnesses: int = 8          # witness poses kept per primitive CF
-    # Orientations with the same combinatorial signature (the same principal contact on every
-    # supporting plane of every obstacle) give the same contact formations up to translation
-    # feasibility; this many of each are analysed in full (0 = all).
-    per_signature: int = 6
+    # step sizes (radians) off each constraint solution into the neighbouring cells: the
+    # smallest reaches the cells next to it, the larger ones change the object's extents enough
+    # to meet the metric conditions of contacts with several solids
+    radii: tuple[float, ...] = (1e-3, 0.03, 0.15)
 
 
 @dataclass
@@ -182,6 +182,11 @@ class _Scene:
                        else np.zeros(3))
         # object primitive kind by label
         self.kind = {p.label: p.kind for p in obj.primitives.values()}
+        # a fixed random 62-bit weight per vertex hashes exposed vertex sets
+        self.vhash = np.random.default_rng(20190201).integers(1, 2**62, size=len(self.V),
+                                                              dtype=np.int64)
+        self.by_hash = {int(self.vhash[sorted(p.vertices)].sum()): p.label
+                        for p in obj.primitives.values()}
 
     # ---------------------------------------------------------------- object exposure
     def exposed_object(self, X: FloatArray, u: FloatArray) -> str | None:
@@ -258,10 +263,7 @@ def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
     Dc = np.array([c[1] for c in circles]).reshape(-1, 3)
     nc = len(circles)
     out = [Rotation.random(st.generic, random_state=rng).as_matrix()] if st.generic else []
-    # several radii: the cells next to a solution are reached at the smallest, and at the larger
-    # ones the object's extents change enough to meet the metric conditions of multi-solid
-    # contacts (a vertex on a riser below the step's height, say)
-    radii = (TOL.step, 0.03, 0.15)
+    radii = st.radii
 
     def run(subsets: list[tuple[int, ...]], starts: int) -> tuple[FloatArray, list]:
         if not subsets:
@@ -546,25 +548,7 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
     st = settings or EnumerationSettings()
     ctx = _Scene(obj, env)
     Rs = _orientations(ctx, st)
-    if st.per_signature:
-        Rs = _representatives(ctx, Rs, st.per_signature)
-    found: dict[frozenset[tuple[str, str]], list[Pose]] = {}
-    cells = 0
-    for R in Rs:
-        planes = _co_planes(ctx, R)
-        if not planes:
-            continue
-        P = _arrangement_points(ctx, planes)
-        cfs, P = _classify(ctx, planes, P)
-        for cf, t in zip(cfs, P):
-            if not cf:
-                continue
-            cells += 1
-            lst = found.get(cf)
-            if lst is None:
-                found[cf] = [Pose.of(R, t)]
-            elif len(lst) < st.witnesses:
-                lst.append(Pose.of(R, t))
+    found, cells = _analyse(ctx, Rs, st)
     witnesses: dict[CF, list[Pose]] = {}
     for key, poses in found.items():
         cf = CF(PC(a, b) for a, b in key)
@@ -574,78 +558,268 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
     return ECFEnumeration(obj, env, witnesses, orientations=len(Rs), cells=cells, settings=st)
 
 
-def _signatures(ctx: _Scene, Rs: FloatArray) -> NDArray[np.int64]:
-    """A hash per orientation of the principal contact carried by every candidate supporting
-    plane of every obstacle (see :func:`_co_planes`), computed for all orientations at once."""
+@dataclass
+class _Columns:
+    """Every candidate supporting plane of every obstacle, for a batch of orientations."""
+
+    u: FloatArray                 # (N, ncol, 3)
+    c: FloatArray                 # (N, ncol)
+    solid: NDArray[np.int64]      # (ncol,)
+    feat: NDArray[np.int64]       # (N, ncol): index into feats, -1 where the support is infinite
+    obj: NDArray[np.int64]        # (N, ncol): hash of the exposed object vertex set
+    feats: list[EnvFeature]
+
+
+def _columns(ctx: _Scene, Rs: FloatArray) -> _Columns:
+    """Candidate planes ``u·t = c`` of every configuration obstacle S ⊕ (−R·O) for all ``Rs``:
+    S's face normals, the object's reversed face normals and the cross products of S's edges
+    with the object's edges (both signs) — the separating directions of two convex polyhedra."""
     N = len(Rs)
-    rng = np.random.default_rng(12345)
-    wv = rng.integers(1, 2**62, size=ctx.V.shape[0], dtype=np.int64)
     X = np.einsum("nij,vj->nvi", Rs, ctx.V)  # (N,nv,3)
-    tol = ctx.tol
-    cols: list[NDArray[np.int64]] = []
-
-    def expo(vals: FloatArray) -> NDArray[np.int64]:
-        mask = vals <= vals.min(axis=-1, keepdims=True) + tol
-        return (mask.astype(np.int64) * wv).sum(axis=-1)
-
-    RN = np.einsum("nij,fj->nfi", Rs, ctx.FN)  # (N,nf,3)
+    RN = np.einsum("nij,fj->nfi", Rs, ctx.FN)
     RE = np.einsum("nij,ej->nei", Rs, ctx.E)
+    feats: list[EnvFeature] = []
+    fidx: dict[str, int] = {}
     for S in ctx.env.solids:
-        for k in range(len(S.b)):
-            cols.append(expo(X @ S.A[k]))
-        # object faces: which feature of S their reversed normal exposes (facets only here;
-        # edges and vertices through the cone tests below)
-        dots = np.linalg.norm(-RN[:, :, None, :] - S.A[None, None], axis=-1)  # (N,nf,m)
-        cols.append(((dots < 1e-9).astype(np.int64) * (np.arange(len(S.b)) + 1)).sum(-1)
-                    .reshape(N, -1).sum(axis=1) * 1000003)
+        for f in S.features:
+            fidx[f.label] = len(feats)
+            feats.append(f)
+    us, feat, solid = [], [], []
+    for si, S in enumerate(ctx.env.solids):
+        m = len(S.b)
+        # S's faces
+        for k in range(m):
+            us.append(np.broadcast_to(S.A[k], (N, 3)))
+            feat.append(np.full(N, fidx[S.facet_of_plane[k].label]))
+            solid.append(si)
+        # the object's faces
+        for fi in range(ctx.FN.shape[0]):
+            u = -RN[:, fi]
+            code = np.full(N, -1)
+            near = np.linalg.norm(u[:, None, :] - S.A[None], axis=-1) < TOL.contact  # (N,m)
+            for k in range(m):
+                code[near[:, k]] = fidx[S.facet_of_plane[k].label]
+            for key, e in S.edge_of_planes.items():
+                inw = _in_wedge(S, key, e, u) & (code < 0)
+                code[inw] = fidx[e.label]
+            for v in S.vertices:
+                inside = _in_vertex_cone(S, v, u) & (code < 0)
+                code[inside] = fidx[v.label]
+            us.append(u)
+            feat.append(code)
+            solid.append(si)
+        # cross products with S's edges
         for key, e in S.edge_of_planes.items():
-            kk, ll = sorted(key)
-            a, b = S.A[kk], S.A[ll]
             d = np.asarray(e.direction)
-            Gm = np.array([[a @ a, a @ b], [a @ b, b @ b]])
-            Gi = np.linalg.inv(Gm)
-            # object face normals on the edge's wedge
-            u = -RN
-            perp = np.abs(u @ d) <= 1e-9
-            coef = np.stack([u @ a, u @ b], axis=-1) @ Gi.T
-            inw = perp & (coef.min(axis=-1) > 1e-9)
-            cols.append((inw.astype(np.int64) * (np.arange(inw.shape[1]) + 7)).sum(axis=1))
-            # cross axes with every object edge, both signs
             cr = np.cross(d, RE)  # (N,ne,3)
-            nr = np.linalg.norm(cr, axis=-1, keepdims=True)
-            cr = cr / np.maximum(nr, 1e-300)
-            for sgn in (1.0, -1.0):
-                uu = sgn * cr
-                coef = np.stack([uu @ a, uu @ b], axis=-1) @ Gi.T
-                inw = (coef.min(axis=-1) > 1e-9) & (nr[..., 0] > 1e-9)
-                vals = np.einsum("nvi,nei->nev", X, uu)
-                code = expo(vals) * inw
-                cols.append(code.sum(axis=1) * 31 + (code * np.arange(1, code.shape[1] + 1)).sum(1))
-        for v in S.vertices:
-            idx = sorted(v.planes)
-            M = S.A[idx].T
-            coef = np.linalg.lstsq(M, (-RN).reshape(-1, 3).T, rcond=None)[0].T
-            resid = np.linalg.norm(coef @ M.T - (-RN).reshape(-1, 3), axis=1)
-            inside = ((coef.min(axis=1) > 1e-9) & (resid < 1e-9)).reshape(N, -1)
-            cols.append((inside.astype(np.int64) * (np.arange(inside.shape[1]) + 3)).sum(1))
-    return np.column_stack(cols)
+            nr = np.linalg.norm(cr, axis=-1)
+            cr = cr / np.maximum(nr, 1e-300)[..., None]
+            for ei in range(RE.shape[1]):
+                for sgn in (1.0, -1.0):
+                    u = sgn * cr[:, ei]
+                    ok = (nr[:, ei] > 1e-9) & _in_wedge(S, key, e, u)
+                    us.append(u)
+                    feat.append(np.where(ok, fidx[e.label], -1))
+                    solid.append(si)
+    U = np.stack(us, axis=1)  # (N,ncol,3)
+    F = np.stack(feat, axis=1)
+    vals = np.einsum("nvi,nci->ncv", X, U)  # (N,ncol,nv)
+    vmin = vals.min(axis=-1)
+    mask = vals <= vmin[..., None] + ctx.tol
+    objh = (mask.astype(np.int64) * ctx.vhash).sum(axis=-1)
+    pts = np.array([f.point for f in feats])  # (nf,3)
+    fp = pts[np.maximum(F, 0)]  # (N,ncol,3)
+    c = np.einsum("nci,nci->nc", U, fp) - vmin
+    return _Columns(U, c, np.array(solid), F, objh, feats)
 
 
-def _representatives(ctx: _Scene, Rs: FloatArray, k: int) -> FloatArray:
-    """Up to ``k`` orientations per signature, spread over the order they were generated in."""
-    sig = _signatures(ctx, Rs)
-    _, inv = np.unique(sig, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    order = np.argsort(inv, kind="stable")
-    bounds = np.flatnonzero(np.diff(inv[order])) + 1
+def _in_wedge(S: Solid, key: frozenset[int], e: EnvFeature, u: FloatArray) -> NDArray[np.bool_]:
+    """``u`` (N,3) in the relative interior of the normal cone of edge ``e`` of ``S``."""
+    k, l = sorted(key)
+    a, b = S.A[k], S.A[l]
+    G = np.array([[a @ a, a @ b], [a @ b, b @ b]])
+    coef = np.stack([u @ a, u @ b], axis=-1) @ np.linalg.inv(G).T
+    perp = np.abs(u @ np.asarray(e.direction)) <= TOL.contact
+    resid = np.linalg.norm(coef[:, :1] * a + coef[:, 1:] * b - u, axis=-1)
+    return perp & (coef.min(axis=-1) > TOL.contact) & (resid < 1e-7)
+
+
+def _in_vertex_cone(S: Solid, v: EnvFeature, u: FloatArray) -> NDArray[np.bool_]:
+    """``u`` (N,3) in the interior of the normal cone of vertex ``v`` of ``S`` (cone boundary
+    points belong to edges and faces, tested before)."""
+    idx = sorted(v.planes)
+    M = S.A[idx].T  # (3,k)
+    coef = np.linalg.lstsq(M, u.T, rcond=None)[0].T  # (N,k)
+    resid = np.linalg.norm(coef @ M.T - u, axis=-1)
+    if len(idx) == 3:
+        return (coef.min(axis=-1) > TOL.contact) & (resid < 1e-7)
+    from scipy.optimize import nnls
+
+    out = np.zeros(len(u), bool)
+    for i in range(len(u)):
+        cf, r = nnls(M, u[i])
+        out[i] = r < 1e-7 and (cf > TOL.contact).sum() >= 3
+    return out
+
+
+def _analyse(ctx: _Scene, Rs: FloatArray, st: EnumerationSettings
+             ) -> tuple[dict[frozenset[tuple[str, str]], list[Pose]], int]:
+    """Contact formations of all orientations ``Rs``: orientations are grouped by signature (the
+    principal contact of every candidate plane), and each group's arrangements are analysed in
+    one batch."""
+    found: dict[frozenset[tuple[str, str]], list[Pose]] = {}
+    cells = 0
+    chunk = 2048
+    for lo in range(0, len(Rs), chunk):
+        R = Rs[lo:lo + chunk]
+        col = _columns(ctx, R)
+        sig = np.concatenate([col.feat, col.obj], axis=1)
+        _, inv = np.unique(sig, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        order = np.argsort(inv, kind="stable")
+        bounds = np.flatnonzero(np.diff(inv[order])) + 1
+        for grp in np.split(order, bounds):
+            cells += _analyse_group(ctx, R[grp], col, grp, found, st)
+    return found, cells
+
+
+def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int64],
+                   found: dict[frozenset[tuple[str, str]], list[Pose]],
+                   st: EnumerationSettings) -> int:
+    g0 = grp[0]
     keep: list[int] = []
-    for grp in np.split(order, bounds):
-        if len(grp) <= k:
-            keep.extend(grp.tolist())
-        else:
-            pick = np.linspace(0, len(grp) - 1, k).round().astype(int)
-            keep.extend(grp[pick].tolist())
-    return Rs[np.sort(np.array(keep, dtype=int))]
+    pcs: list[tuple[str, str] | None] = []
+    for j in range(col.u.shape[1]):
+        fi = int(col.feat[g0, j])
+        if fi < 0:
+            continue
+        u0 = col.u[g0, j]
+        if any(col.solid[k] == col.solid[j] and np.linalg.norm(col.u[g0, k] - u0) < 1e-9
+               for k in keep):
+            continue
+        keep.append(j)
+        a = ctx.by_hash.get(int(col.obj[g0, j]))
+        f = col.feats[fi]
+        pcs.append((a, f.label) if a is not None and (ctx.kind[a], f.kind) in PC_TYPES
+                   else None)
+    if not keep:
+        return 0
+    U = col.u[grp][:, keep]  # (N,m,3)
+    c = col.c[grp][:, keep]
+    solid = col.solid[keep]
+    P, valid = _arrangement_points_batch(ctx, U, c)  # (N,K,3), (N,K)
+    G = np.einsum("nki,nmi->nkm", P, U) - c[:, None, :]  # (N,K,m)
+    tol = ctx.tol
+    nS = len(ctx.env.solids)
+    gmax = np.full(G.shape[:2] + (nS,), np.inf)
+    for si in range(nS):
+        cols = solid == si
+        if cols.any():
+            gmax[..., si] = G[..., cols].max(axis=-1)
+    pen = (gmax < -tol).any(axis=-1)
+    touch = np.abs(gmax) <= tol
+    good = valid & ~pen & touch.any(axis=-1)
+    if not good.any():
+        return 0
+    tight = (np.abs(G) <= tol) & touch[..., solid]
+    m = len(keep)
+    words = (m + 61) // 62
+    wts = np.zeros((m, words), dtype=np.int64)
+    for j in range(m):
+        wts[j, j // 62] = 1 << (j % 62)
+    n_idx, k_idx = np.nonzero(good)
+    codes = tight[n_idx, k_idx].astype(np.int64) @ wts
+    uniq, first_inv = np.unique(codes, axis=0, return_inverse=True)
+    first_inv = first_inv.reshape(-1)
+    cells = 0
+    for ui, row in enumerate(uniq):
+        js = [j for j in range(m) if (int(row[j // 62]) >> (j % 62)) & 1]
+        per: dict[int, list[int]] = {}
+        for j in js:
+            per.setdefault(int(solid[j]), []).append(j)
+        if not per or any(len(v) != 1 or pcs[v[0]] is None for v in per.values()):
+            continue
+        cf = frozenset(pcs[v[0]] for v in per.values())  # type: ignore[misc]
+        hits = np.flatnonzero(first_inv == ui)
+        cells += len(hits)
+        lst = found.setdefault(cf, [])
+        seen_n = {id(x) for x in lst}
+        del seen_n
+        for h in hits:
+            if len(lst) >= st.witnesses:
+                break
+            n, k = int(n_idx[h]), int(k_idx[h])
+            if any(np.allclose(p.rotation, R[n]) for p in lst):
+                continue
+            lst.append(Pose.of(R[n], P[n, k]))
+    return cells
+
+
+def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray
+                              ) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """One point in every cell (of dimension 0, 1 and 2) of the arrangement of the planes
+    ``U·t = c`` that lies on at least one plane, for N orientations at once (same plane count):
+    every plane's foot point, every line's vertices and the midpoints of its segments (and points
+    beyond its ends), and beside each such point, on each of the line's two planes, a point at a
+    safe distance (half the way to the nearest other plane)."""
+    N, m, _ = U.shape
+    L = 4.0 * ctx.scale + 1.0
+    z0 = ctx.center
+    out = [z0 - (U @ z0 - c)[..., None] * U]  # (N,m,3)
+    outv = [np.ones((N, m), bool)]
+    if m >= 2:
+        pairs = np.array(list(itertools.combinations(range(m), 2)))
+        k, l = pairs[:, 0], pairs[:, 1]
+        uk, ul = U[:, k], U[:, l]  # (N,P,3)
+        d = np.cross(uk, ul)
+        dn = np.linalg.norm(d, axis=-1)
+        lok = dn > 1e-9
+        d = d / np.maximum(dn, 1e-300)[..., None]
+        G12 = np.einsum("npi,npi->np", uk, ul)
+        r1 = c[:, k] - uk @ z0
+        r2 = c[:, l] - ul @ z0
+        det = np.where(lok, 1 - G12**2, 1.0)
+        alpha = (r1 - G12 * r2) / det
+        beta = (r2 - G12 * r1) / det
+        p0 = z0 + alpha[..., None] * uk + beta[..., None] * ul  # (N,P,3)
+        ud = np.einsum("npi,nmi->npm", d, U)
+        up = np.einsum("npi,nmi->npm", p0, U)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (c[:, None, :] - up) / ud
+        s[np.abs(ud) < 1e-12] = np.nan
+        Pn = len(k)
+        s[:, np.arange(Pn), k] = np.nan
+        s[:, np.arange(Pn), l] = np.nan
+        s = np.sort(s, axis=-1)
+        sv = ~np.isnan(s)
+        cnt = sv.sum(axis=-1)
+        vert = p0[:, :, None, :] + np.nan_to_num(s)[..., None] * d[:, :, None, :]
+        out.append(vert.reshape(N, -1, 3))
+        outv.append((sv & lok[..., None]).reshape(N, -1))
+        mids = 0.5 * (s[..., 1:] + s[..., :-1])
+        first = np.where(cnt > 0, s[..., 0] - L, 0.0)
+        last = np.where(cnt > 0, np.nanmax(np.where(sv, s, -np.inf), axis=-1) + L, np.nan)
+        params = np.concatenate([first[..., None], mids, last[..., None]], axis=-1)
+        pv = ~np.isnan(params) & lok[..., None]
+        lp = p0[:, :, None, :] + np.nan_to_num(params)[..., None] * d[:, :, None, :]
+        out.append(lp.reshape(N, -1, 3))
+        outv.append(pv.reshape(N, -1))
+        Gl = np.einsum("npci,nmi->npcm", lp, U) - c[:, None, None, :]
+        for idx in (k, l):
+            w = np.cross(U[:, idx], d)
+            w /= np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), 1e-300)
+            uw = np.einsum("npi,nmi->npm", w, U)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dist = np.abs(Gl) / np.abs(uw)[:, :, None, :]
+            dist = np.where((np.abs(uw) < 1e-12)[:, :, None, :], np.inf, dist)
+            dist[:, np.arange(Pn), :, k] = np.inf
+            dist[:, np.arange(Pn), :, l] = np.inf
+            eps = np.minimum(0.5 * dist.min(axis=-1), L)  # (N,P,C)
+            for sgn in (1.0, -1.0):
+                q = lp + sgn * eps[..., None] * w[:, :, None, :]
+                out.append(q.reshape(N, -1, 3))
+                outv.append((pv & (eps > 100 * ctx.tol)).reshape(N, -1))
+    return np.concatenate(out, axis=1), np.concatenate(outv, axis=1)
 
 
 # ============================================================================ pose checking
