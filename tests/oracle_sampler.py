@@ -584,32 +584,54 @@ def _pair_targeted(rng, pairs, n, pool=None):
     if not pairs or n <= 0:
         return empty
     P = len(pairs)
-    K = pool or max(2 * n, 16)
     cones = [[p[0][0] for p in pairs], [p[0][1] for p in pairs],
              [p[1][0] for p in pairs], [p[1][1] for p in pairs]]
     Kg = max(len(g) for c in cones for g in c)
     Gs, ks = zip(*[_pad(c, Kg) for c in cones])
-    alphas, vecs = [], []
+    # pool: random cone points (uniform-ish, and concentrated near faces / generators of the
+    # cones, where the extremes of the angle condition lie) plus random generator combinations
+    Kr = pool or max(2 * n, 48)
+    Kc = 64
+    K = Kr + Kc
+    vecs = []
     for j in range(4):
         mask = np.arange(Kg)[None, None, :] < ks[j][:, None, None]
-        conc = np.where(rng.random((P, K, 1)) < 0.5, 1.0, 0.3)
-        al = rng.gamma(np.broadcast_to(conc, (P, K, Kg))) * mask
-        al = np.where(mask, np.maximum(al, 1e-12), 0.0)
-        al /= al.sum(axis=2, keepdims=True)
-        alphas.append(al)
+        conc = np.array([1.0, 0.3, 0.05])[rng.integers(0, 3, (P, Kr, 1))]
+        al = rng.gamma(np.broadcast_to(conc, (P, Kr, Kg))) + 1e-300
+        al = al / np.where(mask, al, 0.0).max(axis=2, keepdims=True)
+        al = np.where(mask, np.maximum(al, 1e-5), 0.0)  # keep clear of the cone boundary
+        gi = np.floor(rng.random((P, Kc)) * ks[j][:, None]).astype(int)
+        onehot = (np.arange(Kg)[None, None, :] == gi[..., None]).astype(float)
+        al = np.concatenate([al / al.sum(axis=2, keepdims=True), onehot], axis=1)
         vecs.append(np.einsum("pkg,pgi->pki", al, Gs[j]))  # unnormalised
     def fval(x):
         nx = [v / np.linalg.norm(v, axis=-1, keepdims=True) for v in x]
         return np.sum(nx[0] * nx[2], -1) - np.sum(nx[1] * nx[3], -1)
     F = fval(vecs)  # (P, K)
     zero = np.abs(F) <= 1e-13
+    zero[:, Kr:] = False  # generator combinations lie on cone boundaries: only segment ends
     neg, pos = F < -1e-13, F > 1e-13
     # attempts: n per pair; zero samples are used directly, otherwise neg/pos segments
-    r1 = rng.random((P, n, K))
-    ineg = np.argmax(r1 * neg[:, None, :], axis=2)
-    ipos = np.argmax(rng.random((P, n, K)) * pos[:, None, :], axis=2)
-    izer = np.argmax(rng.random((P, n, K)) * zero[:, None, :], axis=2)
-    seg_ok = (neg.any(1) & pos.any(1))[:, None] & np.ones((P, n), bool)
+    # one end of each segment is an interior pool point, the other any pool point of the
+    # opposite sign (so the root is in the relative interior of all cones)
+    inter = np.zeros(K, bool)
+    inter[:Kr] = True
+
+    def pick(mask):
+        """n random indices (per pair) among the True entries of mask (P, K)."""
+        cnt = mask.sum(axis=1)
+        order = np.argsort(~mask, axis=1, kind="stable")
+        r = np.floor(rng.random((P, n)) * np.maximum(cnt, 1)[:, None]).astype(int)
+        return np.take_along_axis(order, r, axis=1), (cnt > 0)[:, None] & np.ones((P, n), bool)
+    flip = rng.random((P, n)) < 0.5
+    n_in, ok_n_in = pick(neg & inter)
+    n_all, ok_n_all = pick(neg)
+    p_in, ok_p_in = pick(pos & inter)
+    p_all, ok_p_all = pick(pos)
+    ineg = np.where(flip, n_in, n_all)
+    ipos = np.where(flip, p_all, p_in)
+    seg_ok = np.where(flip, ok_n_in & ok_p_all, ok_n_all & ok_p_in)
+    izer, _ = pick(zero)
     use_zero = zero.any(1)[:, None] & (~seg_ok | (rng.random((P, n)) < 0.5))
     pi = np.arange(P)[:, None]
     A = [vecs[j][pi, ineg] for j in range(4)]  # (P, n, 3)
@@ -634,6 +656,7 @@ def _pair_targeted(rng, pairs, n, pool=None):
         lo = np.where(left, mid, lo)
         hi = np.where(left, hi, mid)
     lam = 0.5 * (lo + hi)
+    seg_ok &= (lam > 1e-6) & (lam < 1 - 1e-6)
     X = [A[j] + lam[..., None] * D[j] for j in range(4)]
     Z = [vecs[j][pi, izer] for j in range(4)]
     X = [np.where(use_zero[..., None], Z[j], X[j]) for j in range(4)]
@@ -709,7 +732,10 @@ def _targeted_candidates(obj, sols, Rs, targets, scale, rng, geo_base):
     A, bvec, chosen = [], [], np.zeros((N, nS), bool)
     excl = np.zeros(W.shape[:2], bool)
     for s_arr, w in targets:
-        hSv = np.array([np.max(sols[s].U @ wi) for s, wi in zip(s_arr, w)])
+        hSv = np.zeros(N)
+        for s in np.unique(s_arr):
+            m_ = s_arr == s
+            hSv[m_] = np.max(w[m_] @ sols[s].U.T, axis=1)
         hv = hSv - np.min(np.einsum("nvi,ni->nv", RV, w), axis=1)
         A.append(w)
         bvec.append(hv)
@@ -999,7 +1025,7 @@ def _batch_candidates(obj, sols, Rs, scale, rng, geo_base):
     return np.concatenate(out_b), np.concatenate(out_t), np.concatenate(out_k)
 
 
-def _near_special(obj, sols, Rs, lo=1e-12, hi=1e-7):
+def _near_special(obj, sols, Rs, lo=1e-13, hi=1e-7):
     """Orientations that are within (lo, hi) of an alignment (object edge parallel to an env
     facet, object face parallel to an env edge, object edge parallel to an env edge) without
     being exactly aligned.  Their contacts are numerically ambiguous, so they are dropped."""

@@ -85,14 +85,17 @@ class EnumerationSettings:
 
     seed: int = 0
     generic: int = 256          # random orientations (3-D cells)
-    per_surface: int = 24       # projections onto each alignment surface (2-D cells)
-    per_curve: int = 10         # projections onto each pair of surfaces (1-D cells)
+    # projections onto each alignment surface (2-D cells).  Contacts with two solids carve
+    # small metric regions out of these cells (an edge on the floor while another edge crosses
+    # the step's edge), so they are sampled densely.
+    per_surface: int = 400
+    per_curve: int = 24         # projections onto each pair of surfaces (1-D cells)
     per_point: int = 24         # starts for each triple of surfaces (0-D cells)
     witnesses: int = 8          # witness poses kept per primitive CF
     # step sizes (radians) off each constraint solution into the neighbouring cells: the
     # smallest reaches the cells next to it, the larger ones change the object's extents enough
     # to meet the metric conditions of contacts with several solids
-    radii: tuple[float, ...] = (1e-3, 0.03, 0.15)
+    radii: tuple[float, ...] = (1e-3,)
 
 
 @dataclass
@@ -273,7 +276,7 @@ def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
         idx = np.repeat(idx, starts, axis=0)
         R0 = Rotation.random(len(idx), random_state=rng).as_matrix()
         R, res = _project(R0, Wc[idx], Dc[idx])
-        ok = res < 1e3 * TOL.align
+        ok = res < TOL.align_accept
         # well-conditioned solutions only (transversal intersections)
         R, idx = R[ok], idx[ok]
         del k
@@ -304,7 +307,7 @@ def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
     # breadth from an alignment would be classified inconsistently by the contact tolerance.
     if nc:
         G = np.abs(np.einsum("ci,nij,cj->nc", Wc, Rs, Dc))
-        clean = ((G < 1e3 * TOL.align) | (G > 1e-7)).all(axis=1)
+        clean = ((G < TOL.align_accept) | (G > TOL.align_off)).all(axis=1)
         Rs = Rs[clean]
     return _dedupe_rotations(Rs, 1e-10)
 
@@ -334,7 +337,7 @@ def _offsets(R: FloatArray, subsets: list[tuple[int, ...]], Wc: FloatArray, Dc: 
         zero = [i for i in range(k) if signs[i] == 0]
         if zero:
             Rn, res = _project(Rn, W[:, zero], D[:, zero])
-            Rn = Rn[res < 1e3 * TOL.align]
+            Rn = Rn[res < TOL.align_accept]
         outs.append(Rn)
     return np.concatenate(outs)
 
@@ -863,51 +866,67 @@ def _support_axes(ctx: _Scene, S: Solid, R: FloatArray) -> list[FloatArray]:
 
 
 def _solid_contact(ctx: _Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float):
-    best, best_u = -np.inf, None
+    """The PC of the object (world vertices ``X``) with solid ``S``: ``None`` if apart, "pen" if
+    they interpenetrate, "deg" for a degenerate contact.
+
+    Separating axes decide apart / touching / penetrating.  Every axis that is tight names a pair
+    (object primitive exposed along it, feature of S exposed along it); touching along a facet of
+    the obstacle means all tight axes name one pair.  The contact set (the exposed object face
+    clipped by S) is then computed and must lie on both primitives.
+    """
+    gaps, pairs = [], []
     for u in _support_axes(ctx, S, R):
         feat = _exposed_env(S, u)
         if feat is None:
-            # u may still separate if its support is finite at a lower-dimensional feature;
-            # such axes are always matched by a neighbouring listed axis.
             continue
         gap = float((X @ u).min() - u @ np.asarray(feat.point))
-        if gap > best:
-            best, best_u = gap, u
-    if best_u is None or best > tol:
+        gaps.append(gap)
+        pairs.append((u, feat))
+    if not gaps or max(gaps) > tol:
         return None
-    if best < -tol:
+    if max(gaps) < -tol:
         return "pen"
-    u = best_u
-    vals = X @ u
-    ids = np.flatnonzero(vals <= vals.min() + tol)
-    poly = _ordered_polygon(X[ids], u)
-    for k in range(len(S.b)):
-        poly = _clip(poly, S.A[k], S.b[k] + tol)
-        if len(poly) == 0:
-            return "deg"
-    cpt = poly.mean(axis=0)
-    # smallest object primitive containing the centroid
-    xo = R.T @ (cpt - (X[0] - R @ ctx.V[0]))
-    fs = frozenset(int(f) for f in np.flatnonzero(np.abs(ctx.FN @ xo - ctx.FD) <= 10 * tol))
-    a = ctx.obj.by_face_set.get(fs)
-    if a is None and len(fs) >= 3:
-        a = next((p.label for p in ctx.obj.primitives.values()
-                  if p.kind == "vertex" and p.faces == fs), None)
-    planes = frozenset(int(k) for k in np.flatnonzero(np.abs(S.A @ cpt - S.b) <= 10 * tol))
-    if len(planes) == 1:
-        b = S.facet_of_plane.get(next(iter(planes)))
-    elif len(planes) == 2:
-        b = S.edge_of_planes.get(planes)
-    else:
-        b = next((v for v in S.vertices if v.planes == planes), None)
-    if a is None or b is None:
+    found = set()
+    u_star = None
+    for gap, (u, feat) in zip(gaps, pairs):
+        if gap >= -tol:
+            a = ctx.exposed_object(X, u)
+            found.add((a, feat.label))
+            u_star = u
+    if len(found) != 1:
         return "deg"
+    a, blab = next(iter(found))
+    if a is None:
+        return "deg"
+    b = ctx.env.feature(blab)
     if (ctx.kind[a], b.kind) not in PC_TYPES:
         return "deg"
-    if ctx.kind[a] == "edge" and b.kind == "edge":
-        # a crossing touches in a point; a collinear overlap is degenerate
-        if len(poly) >= 2 and np.ptp(poly, axis=0).max() > 10 * tol:
-            return "deg"
+    # the geometric contact set must lie on both primitives
+    assert u_star is not None
+    vals = X @ u_star
+    ids = np.flatnonzero(vals <= vals.min() + tol)
+    poly = _ordered_polygon(X[ids], u_star)
+    exact = poly
+    for k in range(len(S.b)):
+        exact = _clip(exact, S.A[k], S.b[k])
+    if len(exact) == 0:
+        for k in range(len(S.b)):
+            poly = _clip(poly, S.A[k], S.b[k] + tol)
+        exact = poly
+    if len(exact) == 0:
+        return "deg"
+    cpt = exact.mean(axis=0)
+    loose = 1e-6 * ctx.scale  # a sanity bound: steep clipping moves the centroid by ~tol/slope
+    t = X[0] - R @ ctx.V[0]
+    xo = R.T @ (cpt - t)
+    pa = ctx.obj.primitive(a)
+    if np.abs(ctx.FN[sorted(pa.faces)] @ xo - ctx.FD[sorted(pa.faces)]).max() > loose:
+        return "deg"
+    if np.abs(S.A[sorted(b.planes)] @ cpt - S.b[sorted(b.planes)]).max() > loose:
+        return "deg"
+    if ctx.kind[a] == "edge" and b.kind == "edge" and len(exact) >= 2 \
+            and np.ptp(exact, axis=0).max() > loose:
+        return "deg"  # collinear overlap, not a crossing
     return PC(a, b.label)
 
 
@@ -998,7 +1017,7 @@ def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
     R = R0 @ Rotation.from_rotvec(rng.normal(size=3) * spread).as_matrix()
     if W:
         Rr, res = _project(R[None], np.array(W)[None], np.array(D)[None])
-        if res[0] > 1e3 * TOL.align:
+        if res[0] > TOL.align_accept:
             return None
         R = Rr[0]
     planes = [p for p in _co_planes(ctx, R) if p.pc is not None]

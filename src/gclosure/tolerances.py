@@ -25,6 +25,13 @@ class Tolerances:
     # Gauss-Newton projection onto orientation constraints stops below this residual (unitless,
     # a cosine).  It must be well below `contact` so that aligned primitives register as aligned.
     align: float = 1e-13
+    # An orientation counts as lying on an alignment surface when its residual is below
+    # `align_accept`, and as clearly off it above `align_off`; orientations in between are
+    # dropped.  The gap must exceed the product rule: near a point where two branches of
+    # alignment curves cross, two "off" quantities b, c multiply into a residual b·c, so
+    # align_off**2 >= align_accept keeps hybrid, inconsistent orientations out.
+    align_accept: float = 1e-12
+    align_off: float = 1e-6
     # Dimensionless offset, relative to the scene scale, used to step off a constraint surface
     # into a neighbouring cell of an arrangement (see ecf.py); adapted down when cells are thinner.
     step: float = 1e-3
