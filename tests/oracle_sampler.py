@@ -45,7 +45,7 @@ from collections import Counter
 import numpy as np
 from scipy.spatial import ConvexHull
 
-__all__ = ["sampled_cfs", "cf_at_pose", "pc_type"]
+__all__ = ["cf_at_pose", "pc_type", "sampled_cfs"]
 
 _DTOL = 1e-9  # tolerance on unit-vector dot products
 
@@ -358,7 +358,7 @@ def _cf_from_first_principles(obj, sols, R, t, scale):
         c = P.mean(axis=0)
         X = P - c
         if len(P) >= 4:
-            _, sv, vt = np.linalg.svd(X, full_matrices=False)
+            vt = np.linalg.svd(X, full_matrices=False)[2]
             if np.max(np.abs(X @ vt[-1])) > flat_tol:
                 return "invalid", None
         # object primitive: intersection of the vertex sets of the faces tight on K
@@ -489,11 +489,13 @@ def _solve_group(combos, n_starts, rng, iters=60):
     return out
 
 
-def _snapped_orientations(obj, sols, rng, n_snap, n_snap_single):
+def _snapped_orientations(obj, sols, rng, n_snap, min_size=3):
+    """Rotations satisfying one alignment condition for each solid of every subset of at least
+    min_size solids (single conditions and pairs are covered by the normal-cone sampling)."""
     per_solid = [_conditions(obj, s) for s in sols]
     combos = []
-    # at most one condition per solid, any non-empty subset of solids
-    for k in range(1, len(sols) + 1):
+    # at most one condition per solid
+    for k in range(min_size, len(sols) + 1):
         for subset in itertools.combinations(range(len(sols)), k):
             for choice in itertools.product(*[per_solid[s] for s in subset]):
                 combos.append(tuple(sorted(choice, key=lambda c: c[0] != "FF")))
@@ -504,13 +506,11 @@ def _snapped_orientations(obj, sols, rng, n_snap, n_snap_single):
     rots = []
     for sig in sorted(groups):
         cbs = groups[sig]
-        # only one scalar condition (2-D family) or a single FF (1-D family): more samples
-        n_st = n_snap_single if sig in ((0, 1), (1, 0)) else n_snap
-        chunk = max(1, 20000 // n_st)
+        chunk = max(1, 20000 // n_snap)
         for i in range(0, len(cbs), chunk):
-            for arr in _solve_group(cbs[i:i + chunk], n_st, rng):
+            for arr in _solve_group(cbs[i:i + chunk], n_snap, rng):
                 rots.extend(arr)
-    return rots
+    return np.array(rots).reshape(-1, 3, 3)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -556,7 +556,8 @@ def _frames_rotation(u1, u2, w1, w2):
         return np.stack([e1, e2, np.cross(e1, e2)], axis=2)  # columns
     Fu = frame(u1, u2)
     Fw = frame(-w1, -w2)
-    return Fw @ np.transpose(Fu, (0, 2, 1))
+    u, _, vt = np.linalg.svd(Fw @ np.transpose(Fu, (0, 2, 1)))
+    return u @ vt  # exactly orthonormal
 
 
 def _single_targeted(rng, templates, n):
@@ -579,7 +580,8 @@ def _pair_targeted(rng, pairs, n, pool=None):
     rotations R with R u1 = -w1 and R u2 = -w2 where u_i / w_i lie in the relative interiors of the
     object / env normal cones of the two PC types.  A pool of random cone points is drawn; the
     angle condition  u1.u2 = w1.w2  is then solved by bisection along segments (in cone-weight
-    space) joining a pool sample where u1.u2 < w1.w2 to one where u1.u2 > w1.w2."""
+    space) joining a pool sample where u1.u2 < w1.w2 to one where u1.u2 > w1.w2.
+    Returns R, w1, w2 (env cone points = normals of the wanted C-facets), pair index."""
     empty = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int))
     if not pairs or n <= 0:
         return empty
@@ -665,7 +667,7 @@ def _pair_targeted(rng, pairs, n, pool=None):
     ns = len(u1)
     cu = np.linalg.norm(np.cross(u1, u2), axis=1)
     cw = np.linalg.norm(np.cross(w1, w2), axis=1)
-    regular = (cu > 1e-9) & (cw > 1e-9)
+    regular = (cu > 1e-6) & (cw > 1e-6)
     R = np.tile(np.eye(3), (ns, 1, 1))
     if regular.any():
         R[regular] = _frames_rotation(u1[regular], u2[regular], w1[regular], w2[regular])
@@ -699,7 +701,10 @@ def _cobst_normals(sol, fnw, Re):
     W = W / np.where(ok, nr, 1.0)[..., None]
     if len(sol.rays):
         ok &= np.all(W @ sol.rays.T <= _DTOL, axis=2)
-    return W, ok
+    # compact: valid columns first, drop columns that are invalid for the whole batch
+    mv = max(1, int(ok.sum(axis=1).max())) if B else 1
+    order = np.argsort(~ok, axis=1, kind="stable")[:, :mv]
+    return np.take_along_axis(W, order[..., None], axis=1), np.take_along_axis(ok, order, axis=1)
 
 
 def _cobst_planes(obj, sols, Rs):
@@ -746,7 +751,7 @@ def _targeted_candidates(obj, sols, Rs, targets, scale, rng, geo_base):
     bvec = np.stack(bvec, 1)
     strict = ok & chosen[:, sid] & ~excl
     others = [ok & (sid == s)[None, :] & ~chosen[:, s:s + 1] for s in range(nS)]
-    cs = dict(W=W, h=h)
+    cs = {"W": W, "h": h}
     bidx = np.arange(N)
     k = A.shape[1]
     if k == 1:
@@ -800,7 +805,6 @@ def _cspace_batch(obj, sols, Rs, scale):
         esup = PU >= hS[..., None] - tol
         rsup = (np.abs(W @ sol.rays.T) <= _DTOL) if len(sol.rays) else \
             np.zeros(W.shape[:2] + (0,), bool)
-        M = W.shape[1]
         fo = np.argmax(osup, axis=2)
         fe = np.argmax(esup, axis=2)
         base_o = RV[np.arange(B)[:, None], fo]
@@ -825,23 +829,22 @@ def _cspace_batch(obj, sols, Rs, scale):
         if dupf.any():
             bi, ki = np.nonzero(dupf)
             facet[bi, fidx[bi, ki]] = False
-        same = None
         tight = np.all(sol.TU[None, None] | ~esup[:, :, None, :], axis=3) & \
             np.all(sol.TR[None, None] | ~rsup[:, :, None, :], axis=3)
         pow_e = np.left_shift(np.int64(1), np.arange(m, dtype=np.int64))
         ocode = np.sum(osup * pow_o, axis=2)
         ecode = np.sum(tight * pow_e, axis=2)
-        blocks.append((W, np.where(ok, h, 0.0), ok, facet, same, ocode, ecode))
+        blocks.append((W, np.where(ok, h, 0.0), ok, facet, ocode, ecode))
     Wt = np.concatenate([b_[0] for b_ in blocks], axis=1)
     ht = np.concatenate([b_[1] for b_ in blocks], axis=1)
     okt = np.concatenate([b_[2] for b_ in blocks], axis=1)
     fac = np.concatenate([b_[3] for b_ in blocks], axis=1)
-    ocode = np.concatenate([b_[5] for b_ in blocks], axis=1)
-    ecode = np.concatenate([b_[6] for b_ in blocks], axis=1)
+    ocode = np.concatenate([b_[4] for b_ in blocks], axis=1)
+    ecode = np.concatenate([b_[5] for b_ in blocks], axis=1)
     sizes = [b_[0].shape[1] for b_ in blocks]
-    Mt = sum(sizes)
     sid = np.repeat(np.arange(len(sols)), sizes)
-    return dict(W=Wt, h=ht, ok=okt, facet=fac, sid=sid, ocode=ocode, ecode=ecode, tol=1e-9 * scale)
+    return {"W": Wt, "h": ht, "ok": okt, "facet": fac, "sid": sid, "ocode": ocode,
+            "ecode": ecode, "tol": 1e-9 * scale}
 
 
 def _eval_lines(cs, b, p0, u, strict, others, eps, lam_max, minlen):
@@ -1063,7 +1066,8 @@ def _key_to_cf(row):
 # main entry point
 # ----------------------------------------------------------------------------------------------
 def sampled_cfs(vertices, solids, n_orient=400, seed=0, n_single=30, n_pair=6, n_snap=12,
-                n_lines=3, n_target=40, target_rounds=6, max_attempts=3, batch=1000, stats=None):
+                n_lines=3, n_target=80, target_rounds=6, max_attempts=3, batch=1000, stats=None,
+                witnesses=None):
     """Brute-force set of non-empty primitive contact formations of a convex polyhedron among
     convex environment solids.
 
@@ -1081,6 +1085,8 @@ def sampled_cfs(vertices, solids, n_orient=400, seed=0, n_single=30, n_pair=6, n
               orientations, each evaluated only for that CF.
     max_attempts: first-principles evaluations per predicted CF before giving up on it.
     stats:    optional dict that receives counters.
+    witnesses: optional dict that receives, for every returned CF, one pose (R, t) realising it
+              (world point = R @ x + t); re-checkable with cf_at_pose.
 
     Returns a set of CFs; CF = frozenset of PCs; PC = (frozenset of object vertex indices,
     (solid index, frozenset of tight plane indices)).
@@ -1112,6 +1118,8 @@ def sampled_cfs(vertices, solids, n_orient=400, seed=0, n_single=30, n_pair=6, n
         if status != "ok" or not cf:
             return
         found.add(cf)
+        if witnesses is not None and cf not in witnesses:
+            witnesses[cf] = (np.array(R, float), np.array(t, float))
         if cf == pred:
             confirmed.add(pred)
         else:
@@ -1126,8 +1134,7 @@ def sampled_cfs(vertices, solids, n_orient=400, seed=0, n_single=30, n_pair=6, n
         for i in range(0, len(pairs), 4000):
             rot_parts.append(_pair_targeted(rng, pairs[i:i + 4000], n_pair)[0])
     if nS >= 3 and n_snap > 0:
-        rot_parts.append(np.array(_snapped_orientations(obj, sols, rng, n_snap, 3)).reshape(
-            -1, 3, 3))
+        rot_parts.append(_snapped_orientations(obj, sols, rng, n_snap))
     rots = np.concatenate(rot_parts, axis=0)
     n_gen = len(rots)
     rots = rots[~_near_special(obj, sols, rots)]
@@ -1156,9 +1163,10 @@ def sampled_cfs(vertices, solids, n_orient=400, seed=0, n_single=30, n_pair=6, n
                 if pred in confirmed:
                     break
 
-    # ---- phase B: adaptive targeted search for PC types / pairs of PC types not found yet
+    # ---- phase B: adaptive targeted search for PC types / pairs of PC types not found yet.
+    # Each round draws n_target orientations per pending target in its normal cones and
+    # evaluates only the targeted C-facet(s); targets whose cones admit no orientation are dropped.
     def targeted(kind, items):
-        """items: list of (solids tuple, templates tuple); returns nothing, updates found."""
         pending = list(range(len(items)))
         tried = Counter()
         for rnd in range(target_rounds):
@@ -1168,27 +1176,26 @@ def sampled_cfs(vertices, solids, n_orient=400, seed=0, n_single=30, n_pair=6, n
             if not pending:
                 break
             for c0 in range(0, len(pending), 2000):
-                chunk = pending[c0:c0 + 2000]
+                lst = pending[c0:c0 + 2000]
                 if kind == 1:
-                    R, w, idx = _single_targeted(rng, [items[i][1][0] for i in chunk], n_target)
+                    R, w, idx = _single_targeted(rng, [items[i][1][0] for i in lst], n_target)
                     ws = [w]
                 else:
-                    R, w1, w2, idx = _pair_targeted(rng, [items[i][1] for i in chunk], n_target)
+                    R, w1, w2, idx = _pair_targeted(rng, [items[i][1] for i in lst], n_target)
                     ws = [w1, w2]
                 keep = ~_near_special(obj, sols, R)
                 R, idx, ws = R[keep], idx[keep], [w[keep] for w in ws]
                 st["orientations_B"] += len(R)
                 for j in idx:
-                    tried[chunk[j]] += 1
+                    tried[lst[j]] += 1
                 if not len(R):
                     continue
-                targets = [(np.full(len(R), items[chunk[0]][0][q]), ws[q]) for q in range(kind)]
-                # group by solids tuple (all items of one call share it)
+                targets = [(np.full(len(R), items[lst[0]][0][q]), ws[q]) for q in range(kind)]
                 si, pts = _targeted_candidates(obj, sols, R, targets, scale, rng, geo_base)
                 st["candidates_B"] += len(si)
                 done = set()
                 for q, p in zip(si, pts):
-                    it = chunk[idx[q]]
+                    it = lst[idx[q]]
                     if it in done:
                         continue
                     pred = items[it][2]

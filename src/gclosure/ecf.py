@@ -90,7 +90,6 @@ class EnumerationSettings:
     # the step's edge), so they are sampled densely.
     per_surface: int = 400
     per_curve: int = 24         # projections onto each pair of surfaces (1-D cells)
-    per_point: int = 24         # starts for each triple of surfaces (0-D cells)
     witnesses: int = 8          # witness poses kept per primitive CF
     # step sizes (radians) off each constraint solution into the neighbouring cells: the
     # smallest reaches the cells next to it, the larger ones change the object's extents enough
@@ -243,7 +242,30 @@ def _dedupe_rotations(R: FloatArray, tol: float = 1e-7) -> FloatArray:
     return R[np.sort(idx)]
 
 
-def _alignment_circles(ctx: _Scene) -> list[tuple[FloatArray, FloatArray]]:
+@dataclass
+class _Circles:
+    """Alignment surfaces ``w·(R d) = 0`` with the structure used to prune their combinations."""
+
+    W: FloatArray                 # (nc,3) world directions
+    D: FloatArray                 # (nc,3) object directions
+    group: NDArray[np.int64]      # circles with the same world direction share a group
+    kind: list[str]               # "face": w is an environment face normal, d an object edge
+                                  # direction; "edge": w an environment edge, d an object normal
+    dfaces: list[frozenset[int]]  # for "face" circles: object faces having an edge along d
+
+    def pairs(self) -> list[tuple[int, int]]:
+        """Pairs whose curve can matter: different world directions, or two edge directions of
+        one object face against the same environment face (that face lying flat on it)."""
+        out = []
+        for i, j in itertools.combinations(range(len(self.W)), 2):
+            if self.group[i] != self.group[j]:
+                out.append((i, j))
+            elif self.kind[i] == "face" and self.dfaces[i] & self.dfaces[j]:
+                out.append((i, j))
+        return out
+
+
+def _alignment_circles(ctx: _Scene) -> _Circles:
     """The alignment surfaces (w, d): rotations with ``w·(R d) = 0``."""
     env = ctx.env
     WF = _unique_dirs(np.array([s.A[k] for s in env.solids for k in range(len(s.b))]))
@@ -251,49 +273,189 @@ def _alignment_circles(ctx: _Scene) -> list[tuple[FloatArray, FloatArray]]:
     WE = _unique_dirs(np.array([f.direction for f in edges])) if edges else np.zeros((0, 3))
     DE = _unique_dirs(ctx.E)
     DF = _unique_dirs(ctx.FN)
-    circles = [(w, d) for w in WF for d in DE] + [(w, d) for w in WE for d in DF]
-    out: list[tuple[FloatArray, FloatArray]] = []
-    for w, d in circles:
-        if not any(abs(abs(w @ w2) - 1) < 1e-9 and abs(abs(d @ d2) - 1) < 1e-9 for w2, d2 in out):
-            out.append((w, d))
-    return out
+    faces_of_dir = []
+    for d in DE:
+        fs = set()
+        for e in range(len(ctx.E)):
+            if abs(abs(float(ctx.E[e] @ d)) - 1) < 1e-9:
+                fs.update(ctx.obj.edge_faces[e])
+        faces_of_dir.append(frozenset(fs))
+    W, D, group, kind, dfaces = [], [], [], [], []
+    worlds: list[FloatArray] = []
+
+    def gid(w: FloatArray) -> int:
+        for i, v in enumerate(worlds):
+            if abs(abs(float(w @ v)) - 1) < 1e-9:
+                return i
+        worlds.append(w)
+        return len(worlds) - 1
+
+    for w in WF:
+        g = gid(w)
+        for d, fs in zip(DE, faces_of_dir):
+            W.append(w), D.append(d), group.append(g), kind.append("face"), dfaces.append(fs)
+    for w in WE:
+        g = gid(w)
+        for d in DF:
+            if any(group[i] == g and abs(abs(float(D[i] @ d)) - 1) < 1e-9 for i in range(len(W))):
+                continue
+            W.append(w), D.append(d), group.append(g), kind.append("edge")
+            dfaces.append(frozenset())
+    return _Circles(np.array(W).reshape(-1, 3), np.array(D).reshape(-1, 3),
+                    np.array(group, dtype=np.int64), kind, dfaces)
+
+
+def _frame(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Right-handed orthonormal frames (..,3,3) with first column a and b in the first plane."""
+    e1 = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    e2 = b - np.sum(b * e1, axis=-1, keepdims=True) * e1
+    e2 = e2 / np.maximum(np.linalg.norm(e2, axis=-1, keepdims=True), 1e-300)
+    return np.stack([e1, e2, np.cross(e1, e2)], axis=-1)
+
+
+def _rotation_from(w1: FloatArray, w2: FloatArray, q1: FloatArray, q2: FloatArray) -> FloatArray:
+    """The rotation R with R^T w1 = q1 and R^T w2 = q2 (given q1·q2 = w1·w2)."""
+    return _frame(w1, w2) @ np.swapaxes(_frame(q1, q2), -1, -2)
+
+
+def _sphere_line(q: FloatArray, c: FloatArray, d: FloatArray
+                 ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """The unit vectors x with x·q = c and x·d = 0 (q, d unit; broadcast): two branches and a
+    mask of where they exist."""
+    qd = np.sum(q * d, axis=-1)
+    det = 1 - qd**2
+    ok = det > 1e-12
+    det = np.where(ok, det, 1.0)
+    alpha = c / det
+    beta = -c * qd / det
+    x0 = alpha[..., None] * q + beta[..., None] * d
+    m = np.cross(q, d)
+    m = m / np.maximum(np.linalg.norm(m, axis=-1, keepdims=True), 1e-300)
+    r2 = 1 - np.sum(x0 * x0, axis=-1)
+    ok &= r2 >= 0
+    tau = np.sqrt(np.maximum(r2, 0))[..., None]
+    return x0 + tau * m, x0 - tau * m, ok
+
+
+def _point_solutions(C: _Circles, grid: int = 720) -> tuple[FloatArray, list[tuple[int, ...]]]:
+    """Every rotation on three alignment surfaces at once (0-D cells), found in closed form or by
+    bracketing the roots of a one-parameter function — not by random starts, which miss some."""
+    Rs: list[FloatArray] = []
+    subs: list[tuple[int, ...]] = []
+    groups = sorted(set(C.group.tolist()))
+    by_group = {g: np.flatnonzero(C.group == g) for g in groups}
+    pairs = C.pairs()
+    # (b) a face lying flat (two circles of one world direction) plus a third circle elsewhere
+    for i, j in pairs:
+        if C.group[i] != C.group[j]:
+            continue
+        w1 = C.W[i]
+        n = np.cross(C.D[i], C.D[j])
+        n /= np.linalg.norm(n)
+        others = np.flatnonzero(C.group != C.group[i])
+        if len(others) == 0:
+            continue
+        for sgn in (1.0, -1.0):
+            q1 = np.broadcast_to(sgn * n, (len(others), 3))
+            w3 = C.W[others]
+            xa, xb, ok = _sphere_line(q1, w3 @ w1, C.D[others])
+            for x in (xa, xb):
+                good = ok & (np.linalg.norm(np.cross(np.broadcast_to(w1, w3.shape), w3), axis=1)
+                             > 1e-9)
+                if good.any():
+                    R = _rotation_from(np.broadcast_to(w1, w3[good].shape), w3[good], q1[good],
+                                       x[good])
+                    Rs.append(R)
+                    subs.extend((i, j, int(k)) for k in others[good])
+    # (a) three circles of three different world directions
+    if len(groups) >= 3:
+        ph = np.linspace(0, 2 * np.pi, grid + 1)
+        for g1, g2, g3 in itertools.combinations(groups, 3):
+            I = np.array(list(itertools.product(by_group[g1], by_group[g2], by_group[g3])))
+            w1, w2, w3 = C.W[I[:, 0]][0], C.W[I[:, 1]][0], C.W[I[:, 2]][0]
+            d1, d2, d3 = C.D[I[:, 0]], C.D[I[:, 1]], C.D[I[:, 2]]
+            a1 = np.cross(d1, np.where(np.abs(d1[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+            a1 /= np.linalg.norm(a1, axis=1, keepdims=True)
+            b1 = np.cross(d1, a1)
+
+            def g_of(phi: FloatArray, branch: int, rows: NDArray[np.int64] | slice = slice(None)):
+                q1 = np.cos(phi)[..., None] * a1[rows, None] + np.sin(phi)[..., None] * b1[rows, None]
+                xa, xb, ok = _sphere_line(q1, np.full(q1.shape[:-1], w1 @ w2),
+                                          d2[rows, None])
+                q2 = xa if branch == 0 else xb
+                Fw = _frame(w1, w2)
+                Fq = _frame(q1, q2)
+                q3 = Fq @ (Fw.T @ w3)
+                return np.sum(q3 * d3[rows, None], axis=-1), ok, q1, q2
+
+            P = np.broadcast_to(ph, (len(I), grid + 1))
+            for br in (0, 1):
+                gv, ok, _, _ = g_of(P, br)
+                # a third constraint that holds along the whole curve adds no point: skip it
+                ident = (np.where(ok, np.abs(gv), 0.0) < 1e-9).all(axis=1)
+                gv = np.where(np.abs(gv) < 1e-14, 1e-14, gv)  # grid hits count once
+                s = np.sign(gv)
+                brk = ok[:, :-1] & ok[:, 1:] & (s[:, :-1] * s[:, 1:] < 0) & ~ident[:, None]
+                r, k = np.nonzero(brk)
+                if len(r) == 0:
+                    continue
+                lo, hi = ph[k], ph[k + 1]
+                glo, _, _, _ = g_of(lo[:, None], br, r)
+                glo = glo[:, 0]
+                for _ in range(50):
+                    mid = 0.5 * (lo + hi)
+                    gm, okm, _, _ = g_of(mid[:, None], br, r)
+                    gm = gm[:, 0]
+                    left = np.sign(gm) == np.sign(glo)
+                    lo = np.where(left, mid, lo)
+                    glo = np.where(left, gm, glo)
+                    hi = np.where(left, hi, mid)
+                _, okf, q1, q2 = g_of(lo[:, None], br, r)
+                keep = okf[:, 0]
+                R = _rotation_from(w1, w2, q1[keep, 0], q2[keep, 0])
+                Rs.append(R)
+                subs.extend(tuple(int(v) for v in I[rr]) for rr in r[keep])
+    if not Rs:
+        return np.zeros((0, 3, 3)), []
+    R = np.concatenate(Rs)
+    idx = np.array(subs)
+    R, res = _project(R, C.W[idx], C.D[idx])
+    ok = res < TOL.align_accept
+    return R[ok], [subs[i] for i in np.flatnonzero(ok)]
 
 
 def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
     rng = np.random.default_rng(st.seed)
-    circles = _alignment_circles(ctx)
-    Wc = np.array([c[0] for c in circles]).reshape(-1, 3)
-    Dc = np.array([c[1] for c in circles]).reshape(-1, 3)
-    nc = len(circles)
+    C = _alignment_circles(ctx)
+    Wc, Dc = C.W, C.D
+    nc = len(Wc)
     out = [Rotation.random(st.generic, random_state=rng).as_matrix()] if st.generic else []
     radii = st.radii
 
     def run(subsets: list[tuple[int, ...]], starts: int) -> tuple[FloatArray, list]:
         if not subsets:
             return np.zeros((0, 3, 3)), []
-        k = len(subsets[0])
-        idx = np.array(subsets)  # (S,k)
-        idx = np.repeat(idx, starts, axis=0)
+        idx = np.repeat(np.array(subsets), starts, axis=0)
         R0 = Rotation.random(len(idx), random_state=rng).as_matrix()
         R, res = _project(R0, Wc[idx], Dc[idx])
         ok = res < TOL.align_accept
-        # well-conditioned solutions only (transversal intersections)
-        R, idx = R[ok], idx[ok]
-        del k
-        return R, [tuple(r) for r in idx]
+        return R[ok], [tuple(r) for r in idx[ok]]
 
+    # The budget is spread over the surfaces and curves; many-faced objects get fewer samples
+    # per surface, never fewer than the floors below.
+    pairs = C.pairs()
+    per_surface = max(st.per_surface * 9 // max(nc, 9), 60)
+    per_curve = max(st.per_curve * 36 // max(len(pairs), 36), 4)
     # 2-D cells: each surface, and both sides of it
-    R2, sub2 = run([(i,) for i in range(nc)], st.per_surface)
+    R2, sub2 = run([(i,) for i in range(nc)], per_surface)
     out.append(R2)
     out.extend(_offsets(R2, sub2, Wc, Dc, e) for e in radii)
-    # 1-D cells: each pair of surfaces, and the four quadrants around the curve
-    pairs = list(itertools.combinations(range(nc), 2))
-    R1, sub1 = run(pairs, st.per_curve)
+    # 1-D cells: each pair of surfaces, and the cells around the curve
+    R1, sub1 = run(pairs, per_curve)
     out.append(R1)
     out.extend(_offsets(R1, sub1, Wc, Dc, e) for e in radii)
-    # 0-D cells: each triple, deduplicated, and every cell around each solution
-    triples = list(itertools.combinations(range(nc), 3))
-    R0, sub0 = run(triples, st.per_point)
+    # 0-D cells: every solution of every triple, and every cell around each
+    R0, sub0 = _point_solutions(C)
     if len(R0):
         key = np.round(R0.reshape(len(R0), 9) / 1e-7).astype(np.int64)
         _, first = np.unique(np.column_stack([key, np.array(sub0)]), axis=0, return_index=True)

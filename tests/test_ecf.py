@@ -1,0 +1,160 @@
+"""ECF enumeration: known counts, independent oracles, witness re-checks, the state split."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from conftest import (corner_env, floor_env, floor_wall_env, irregular_points, prism_points, rng,
+                      step_env)
+from gclosure.contacts import CF, PC
+from gclosure.ecf import EnumerationSettings, enumerate_ecfs, pose_cf, split_states
+from gclosure.geometry import ConvexObject, Environment
+from gclosure.scenario import load_scenario
+from oracle_fan import orthogonal_plane_cfs
+
+BOX = [0.7, 0.6, 1.5]
+
+
+def _as_oracle(obj: ConvexObject, env: Environment, cfs) -> set:
+    """Our CFs in the oracles' label-free form: object primitive = frozenset of vertex indices,
+    environment primitive = (solid index, frozenset of tight plane indices)."""
+    out = set()
+    for cf in cfs:
+        pcs = []
+        for pc in cf:
+            a = obj.primitive(pc.obj).vertices
+            f = env.feature(pc.other)
+            pcs.append((a, (f.solid, f.planes)))
+        out.add(frozenset(pcs))
+    return out
+
+
+def _plane_oracle(obj: ConvexObject, env: Environment) -> set:
+    """oracle_fan works on half-space environments; map its plane index to (solid, {0})."""
+    planes = [(s.A[0], float(s.b[0])) for s in env.solids]
+    res = orthogonal_plane_cfs(obj.vertices, planes)
+    return {frozenset((a, (i, frozenset({0}))) for a, i in cf) for cf in res}
+
+
+def test_cuboid_on_floor_has_26():
+    res = enumerate_ecfs(ConvexObject.box(BOX), floor_env())
+    kinds = Counter(ConvexObject.box(BOX).primitive(next(iter(cf)).obj).kind
+                    for cf in res.primitive_cfs)
+    assert len(res.primitive_cfs) == 26
+    assert kinds == {"face": 6, "edge": 12, "vertex": 8}
+
+
+def test_cuboid_floor_and_wall_has_292():
+    res = enumerate_ecfs(ConvexObject.box(BOX), floor_wall_env())
+    sizes = Counter(len(cf) for cf in res.primitive_cfs)
+    assert len(res.primitive_cfs) == 292 and sizes == {1: 52, 2: 240}
+
+
+CASES = [(s, e) for s in ("box", "prism", "irregular") for e in ("floor", "floor_wall", "corner")
+         if (s, e) != ("irregular", "corner")]
+# the irregular polyhedron in the corner takes about two minutes (~10^6 orientations)
+CASES.append(pytest.param("irregular", "corner", marks=pytest.mark.slow))
+
+
+@pytest.mark.parametrize("shape,envname", CASES)
+def test_against_the_normal_fan_oracle(shape, envname):
+    """Orthogonal half-spaces: the analytic normal-fan oracle (shares no code) agrees exactly."""
+    obj = {"box": lambda: ConvexObject.box(BOX),
+           "prism": lambda: ConvexObject.from_points(prism_points()),
+           "irregular": lambda: ConvexObject.from_points(irregular_points())}[shape]()
+    env = {"floor": floor_env, "floor_wall": floor_wall_env, "corner": corner_env}[envname]()
+    res = enumerate_ecfs(obj, env)
+    ours = _as_oracle(obj, env, res.primitive_cfs)
+    theirs = _plane_oracle(obj, env)
+    assert ours == theirs, (len(ours), len(theirs), len(ours - theirs), len(theirs - ours))
+
+
+def _interpenetrate(X: np.ndarray, A: np.ndarray, b: np.ndarray, scale: float) -> bool:
+    """Independent check: do conv(X) and {A x <= b} share an interior point?  LP with slack."""
+    n = len(X)
+    # x = X^T lam, sum lam = 1, lam >= s, A x + s <= b : maximise s
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    A_ub = np.hstack([A @ X.T, np.ones((len(b), 1))])
+    A_ub = np.vstack([A_ub, np.hstack([-np.eye(n), np.ones((n, 1))])])
+    b_ub = np.concatenate([b, np.zeros(n)])
+    A_eq = np.hstack([np.ones((1, n)), np.zeros((1, 1))])
+    r = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0],
+                bounds=[(0, None)] * n + [(None, scale)], method="highs")
+    return r.status == 0 and -r.fun > 1e-7 * scale
+
+
+@pytest.mark.parametrize("name", ["corner", "step"])
+def test_every_witness_rechecked(name):
+    sc = load_scenario(name)
+    res = enumerate_ecfs(sc.obj, sc.env)
+    scale = sc.obj.scale
+    for cf, poses in res.witnesses.items():
+        assert poses
+        for p in poses[:2]:
+            assert pose_cf((sc.obj, sc.env), p) == cf
+            X = sc.obj.vertices @ p.rotation.T + p.translation
+            for S in sc.env.solids:
+                assert not _interpenetrate(X, S.A, S.b, scale)
+            # every PC really touches: its primitive meets the closed solid (LP feasibility)
+            for pc in cf:
+                f = sc.env.feature(pc.other)
+                S = sc.env.solids[f.solid]
+                P = X[sorted(sc.obj.primitive(pc.obj).vertices)]
+                n = len(P)
+                r = linprog(np.zeros(n), A_ub=S.A @ P.T, b_ub=S.b + 1e-9 * scale,
+                            A_eq=np.ones((1, n)), b_eq=[1.0], bounds=[(0, None)] * n,
+                            method="highs")
+                assert r.status == 0, (str(cf), str(pc))
+
+
+def test_step_known_contact_formations():
+    sc = load_scenario("step")
+    cfs = set(enumerate_ecfs(sc.obj, sc.env).witnesses)
+    def cf(*pcs):
+        return CF(PC(a, b) for a, b in pcs)
+    for want in [cf(("f2", "F1")), cf(("f2", "F3")), cf(("f3", "F2")), cf(("f2", "F1"), ("f3", "F2")),
+                 cf(("e5", "F1"), ("f2", "E2")),  # resting on the floor edge and the step edge
+                 cf(("e5", "F1")), cf(("f2", "E2")), cf(("e1", "E2"))]:
+        assert want in cfs, str(want)
+    # a face cannot lie on the floor and the step top at once, nor touch the riser's solid twice
+    assert cf(("f2", "F1"), ("f2", "F3")) not in cfs
+    assert all(len(c) <= 2 for c in cfs)
+
+
+def test_split_states_counts():
+    env = corner_env()
+    res = enumerate_ecfs(ConvexObject.box(BOX), env)
+    total = 1 + sum(2 ** sum(env.feature(pc.other).mu > 0 for pc in cf) for cf in res.witnesses)
+    assert res.count_ecfs() == total == len(res.ecfs())
+    init = CF([PC("f6", "F1"), PC("f1", "F2"), PC("f2", "F3")])
+    split = split_states(init, env)
+    assert [str(c) for c in split] == ["{(f1,F2)dn, (f2,F3)st, (f6,F1)dn}",
+                                       "{(f1,F2)dn, (f2,F3)dn, (f6,F1)dn}"]
+    assert res.ecfs()[0] == CF()
+
+
+def test_deterministic_and_seed_independent_set():
+    obj, env = ConvexObject.box(BOX), step_env()
+    a = enumerate_ecfs(obj, env)
+    b = enumerate_ecfs(obj, env)
+    assert a.primitive_cfs == b.primitive_cfs
+    assert [p.t for p in a.witnesses[a.primitive_cfs[5]]] == \
+        [p.t for p in b.witnesses[b.primitive_cfs[5]]]
+    c = enumerate_ecfs(obj, env, EnumerationSettings(seed=3))
+    assert set(c.witnesses) == set(a.witnesses)
+
+
+def test_sample_poses_stay_in_the_cf():
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    g = rng(11)
+    for cf in [res.primitive_cfs[0], res.primitive_cfs[60], res.primitive_cfs[-1], CF()]:
+        poses = res.sample_poses(cf, 5, g)
+        assert len(poses) >= 1
+        for p in poses:
+            assert pose_cf((sc.obj, sc.env), p) == cf
