@@ -17,24 +17,35 @@ Specification implemented (see ``sampled_cfs``):
 
 Method
 ------
-1. Orientations: uniformly random rotations, plus "snapped" rotations that satisfy alignment
-   conditions (object face anti-parallel to an env facet; object edge parallel to an env facet;
-   object face parallel to an env edge), at most one condition per solid, for every combination of
-   solids.  Snapped rotations are found by a batched Gauss-Newton projection of random starts onto
-   the constraint manifold (rank-deficient / dependent conditions are handled by the
-   pseudo-inverse; inconsistent combinations simply do not converge).
-2. Translations, for a fixed orientation: each C-obstacle ``C_S = S (+) (-R O)`` is built exactly in
-   H-representation (candidate normals: env plane normals, object face normals, cross products of
-   edge directions; offsets from support functions).  Every combination of facets of C-obstacles of
-   distinct solids is intersected (a plane, line or point) and points in the relative interior of
-   all chosen facets and outside every other C-obstacle are generated exactly (interval clipping
-   along lines; random lines inside planes).
-3. Every generated pose is (up to a small per-prediction budget) re-evaluated from first principles:
-   the exact intersection polytope O n S is computed per solid (vertices of O inside S, edges of O
-   cut by planes of S, lines of S cut by faces of O, vertices of S inside O), validity is checked by
-   flatness of that polytope, and the PC is read off from the planes / faces tight on it.  Only
-   first-principles results are returned; the C-space prediction is used only to avoid evaluating
-   the same predicted CF over and over.
+1. Orientations (phase A).  Uniformly random rotations; rotations targeted at every allowed PC
+   type (object primitive a, env primitive b): R maps a random direction u of the normal cone of
+   a onto -w, w a random direction of the normal cone of b (random spin); rotations targeted at
+   every pair of PC types with two different solids: R u1 = -w1, R u2 = -w2 with all four cone
+   points in the cones' relative interiors, the angle condition u1.u2 = w1.w2 being solved by
+   bisection along segments in cone-weight space.  This reaches the measure-zero orientations of
+   face-face, edge-face and face-edge contacts on purpose (a face or env facet has a 1-ray cone,
+   an edge a 1-arc cone).  With >= 3 solids, rotations satisfying one alignment condition per
+   solid (face anti-parallel to facet, edge parallel to facet, face parallel to env edge) are
+   added by a batched Gauss-Newton projection.  Rotations within (1e-13, 1e-7) of an alignment
+   without being exactly aligned are dropped (numerically ambiguous contacts).
+2. Translations, for each orientation: every C-obstacle C_S = S (+) (-R O) is built exactly in
+   H-representation (candidate normals: env plane normals, rotated object face normals, cross
+   products of env/object edge directions; offsets from support functions; facets identified
+   from the dimension of the support sets).  Every combination of facets of C-obstacles of
+   distinct solids is intersected (plane, line or point) and points in the relative interior of
+   all chosen facets and outside the other (closed) C-obstacles are generated exactly by interval
+   clipping along lines (random lines inside planes).
+3. Phase B: for every PC type and pair of PC types whose CF has not been found yet, further
+   rounds of targeted orientations are evaluated for exactly the targeted C-facets.
+4. Every candidate pose is re-evaluated from first principles (a small budget per predicted CF):
+   the exact polytope O n S is computed per solid (vertices of O inside S, edges of O cut by
+   planes of S, lines of S cut by face planes of O, vertices of S inside O), validity is checked
+   by flatness of that polytope, and the PC is read off from the object faces / env planes tight
+   on it (tolerance 1e-9 x scene size).  Only first-principles results are returned.
+
+The search is probabilistic: for shapes with many small faces a few CFs whose feasible pose set
+is tiny may be missed (see the counts in test_oracle_sampler.py).  A CF claimed by another
+implementation can be checked exactly with ``cf_at_pose`` given a witness pose.
 """
 
 from __future__ import annotations
