@@ -16,7 +16,7 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from oracle_sampler import cf_at_pose, pc_type, sampled_cfs  # noqa: E402
+from oracle_sampler import cf_at_pose, pc_type, sampled_cfs
 
 # ----------------------------------------------------------------------------------------------
 # scenes
@@ -55,7 +55,7 @@ def box_face(axis, positive):
 
 BOX_FACES = [box_face(a, p) for a in range(3) for p in (False, True)]
 BOX_EDGES = [frozenset((i, j)) for i in range(8) for j in range(i + 1, 8)
-             if bin(i ^ j).count("1") == 1]
+             if (i ^ j).bit_count() == 1]
 BOTTOM = box_face(2, False)
 
 
