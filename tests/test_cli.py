@@ -1,0 +1,82 @@
+"""The command line as a user runs it, and the README's commands and snippet."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from gclosure.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_list(capsys):
+    assert main(["list"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == ["corner", "corner-small", "floor-box", "step",
+                                               "step-manipulators"]
+
+
+def test_describe_corner(capsys):
+    assert main(["describe", "corner"]) == 0
+    out = capsys.readouterr().out
+    assert "f2   face   at (+0, +0, -0.75)  normal (+0, +0, -1)" in out
+    assert "r7..r9  transporter: passive, universal-joint" in out
+    assert "initial: ECF {(f1,F2)dn, (f2,F3)st, (f6,F1)dn}  RCF ∅" in out
+
+
+def _strip_timings(rep: dict) -> dict:
+    rep = dict(rep)
+    rep.pop("timings_s")
+    return rep
+
+
+def test_count_json_is_exact_and_deterministic(tmp_path, capsys):
+    f1, f2 = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["count", "floor-box", "--json", str(f1)]) == 0
+    assert main(["count", "floor-box", "--json", str(f2)]) == 0
+    a, b = json.loads(f1.read_text()), json.loads(f2.read_text())
+    assert _strip_timings(a) == _strip_timings(b)
+    assert a["counts"] == {"primitive_cfs": 26, "ecfs": 53}
+    assert all(type(v) is int for v in a["counts"].values())
+    capsys.readouterr()
+    assert main(["count", "floor-box", "--json", "-"]) == 0
+    assert json.loads(capsys.readouterr().out)["scenario"] == "floor-box"
+
+
+def test_task_ecfs_are_checked(tmp_path, capsys):
+    text = (ROOT / "src/gclosure/scenarios/step.toml").read_text()
+    p = tmp_path / "st.toml"
+    # two contacts with one solid: refused when loading
+    p.write_text(text.replace('"(f2,F3)st"', '"(f2,F3)st", "(e5,F2)st"'))
+    assert main(["describe", str(p)]) == 2
+    assert "a convex object meets a convex solid in one contact" in capsys.readouterr().err
+    # well-formed but geometrically impossible: the bottom face on the floor and on the step top
+    p.write_text(text.replace('"(f2,F3)st"', '"(f2,F1)st", "(f2,F3)st"'))
+    assert main(["count", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "task.goal.ecf: {(f2,F1)st, (f2,F3)st} is not a geometrically valid contact" in err
+
+
+def test_bad_seed(capsys):
+    assert main(["count", "floor-box", "--seed", "-1"]) == 2
+    assert "--seed must be >= 0" in capsys.readouterr().err
+
+
+def test_readme_commands_and_snippet():
+    readme = (ROOT / "README.md").read_text()
+    cmds = re.findall(r"```bash\n(.*?)```", readme, re.S)[0].strip().splitlines()
+    assert cmds[0] == "python -m pip install -e . && gclosure count corner"
+    assert cmds[1] == 'python -m pip install -e ".[dev]" && python -m pytest -q'
+    assert cmds[1] in (ROOT / ".ci/run").read_text()
+    snippet = re.findall(r"```python\n(.*?)```", readme, re.S)[0]
+    r = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[0] == "1134 1977"
+    r = subprocess.run([sys.executable, "-m", "gclosure", "count", "corner"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0 and "primitive_cfs          1134" in r.stdout
