@@ -90,6 +90,8 @@ class EnumerationSettings:
     # the step's edge), so they are sampled densely.
     per_surface: int = 400
     per_curve: int = 24         # projections onto each pair of surfaces (1-D cells)
+    trace_starts: int = 4       # walks along each curve of two world directions ...
+    trace_step: float = 0.03    # ... in steps of this many radians
     witnesses: int = 8          # witness poses kept per primitive CF
     # step sizes (radians) off each constraint solution into the neighbouring cells: the
     # smallest reaches the cells next to it, the larger ones change the object's extents enough
@@ -454,6 +456,13 @@ def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
     R1, sub1 = run(pairs, per_curve)
     out.append(R1)
     out.extend(_offsets(R1, sub1, Wc, Dc, e) for e in radii)
+    # Curves of two different world directions carry contacts with two solids, whose metric
+    # conditions (a vertex on the riser below the step's height) cut short arcs out of them:
+    # walk them evenly from a few starts.
+    cross = [p for p in pairs if C.group[p[0]] != C.group[p[1]]]
+    if cross and st.trace_starts:
+        Rt, subt = run(cross, st.trace_starts)
+        out.append(_trace(Rt, np.array(subt), Wc, Dc, st.trace_step, 2 * np.pi))
     # 0-D cells: every solution of every triple, and every cell around each
     R0, sub0 = _point_solutions(C)
     if len(R0):
@@ -472,6 +481,34 @@ def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
         clean = ((G < TOL.align_accept) | (G > TOL.align_off)).all(axis=1)
         Rs = Rs[clean]
     return _dedupe_rotations(Rs, 1e-10)
+
+
+def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray,
+           step: float, length: float) -> FloatArray:
+    """Walk along the curves ``w_i·(R d_i) = 0`` (two constraints) from every start at once, in
+    steps of ``step`` radians over an arc of ``length``: even coverage of a 1-D cell, where
+    random projections cluster.  Walkers that reach a singular point of their curve stop."""
+    W, D = Wc[idx], Dc[idx]  # (N,2,3)
+    Rc = R.copy()
+    alive = np.ones(len(R), bool)
+    prev = np.zeros((len(R), 3))
+    out = []
+    for _ in range(int(np.ceil(length / step))):
+        RtW = np.einsum("nji,nkj->nki", Rc, W)
+        J = np.cross(D, RtW)
+        tan = np.cross(J[:, 0], J[:, 1])
+        nrm = np.linalg.norm(tan, axis=1)
+        alive &= nrm > 1e-6
+        tan = tan / np.maximum(nrm, 1e-300)[:, None]
+        flip = np.einsum("ni,ni->n", tan, prev) < 0
+        tan[flip] *= -1
+        prev = tan
+        Rn = Rc @ Rotation.from_rotvec(step * tan).as_matrix()
+        Rn, res = _project(Rn, W, D)
+        alive &= res < TOL.align_accept
+        Rc = np.where(alive[:, None, None], Rn, Rc)
+        out.append(Rc[alive])
+    return np.concatenate(out) if out else np.zeros((0, 3, 3))
 
 
 def _offsets(R: FloatArray, subsets: list[tuple[int, ...]], Wc: FloatArray, Dc: FloatArray,
