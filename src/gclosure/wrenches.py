@@ -1,0 +1,174 @@
+"""Wrench bases of contacts and robots, and their ranks (paper Eqs. 1–3, Figs. 7 and 9).
+
+Everything is expressed in the object frame with the centre of mass as origin.  A force f at p
+has the wrench (f, (p × f) / L), where L is the object's largest extent: forces are unit vectors
+and the torque rows are of the same order, so one absolute tolerance serves every scenario.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .contacts import CF
+from .ecf import Pose, _Scene, _clip
+from .geometry import ConvexObject
+
+__all__ = ["RANK_TOL", "wrench", "point_bases", "rank", "EnvContact", "env_contacts",
+           "robot_bases"]
+
+FloatArray = NDArray[np.float64]
+
+#: Singular values below this count as zero.  Columns are unit forces with torques scaled by the
+#: object size, so generic configurations have their smallest non-zero singular value far above
+#: it (tests/test_tier1.py records the gap); exact dependencies sit at ~1e-15.
+RANK_TOL = 1e-8
+
+
+def wrench(p: FloatArray, f: FloatArray, L: float) -> FloatArray:
+    """Eq. 1: the wrench (f, p × f / L) of force(s) ``f`` at point(s) ``p`` (..., 3) → (..., 6)."""
+    return np.concatenate([f, np.cross(p, f) / L], axis=-1)
+
+
+def tangents(n: FloatArray) -> tuple[FloatArray, FloatArray]:
+    a = np.where(np.abs(n[..., :1]) < 0.9, [1.0, 0, 0], [0, 1.0, 0])
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    return t1, np.cross(n, t1)
+
+
+def point_bases(p: FloatArray, n: FloatArray, static: bool, L: float) -> FloatArray:
+    """Eq. 2: contact wrench bases at point(s) ``p`` with inward normal ``n``: the normal force,
+    and for a static contact the two tangential ones.  Returns (k, 6) columns as rows."""
+    p = np.atleast_2d(p)
+    n = np.broadcast_to(n, p.shape)
+    rows = [wrench(p, n, L)]
+    if static:
+        t1, t2 = tangents(n)
+        rows += [wrench(p, t1, L), wrench(p, t2, L)]
+    return np.concatenate(rows, axis=0)
+
+
+def rank(M: FloatArray) -> NDArray[np.int64]:
+    """Rank of wrench sets: ``M`` is (..., k, 6) with rows as wrenches; empty sets have rank 0."""
+    if M.shape[-2] == 0:
+        return np.zeros(M.shape[:-2], dtype=np.int64)
+    s = np.linalg.svd(M, compute_uv=False)
+    return (s > RANK_TOL).sum(axis=-1)
+
+
+@dataclass(frozen=True)
+class EnvContact:
+    """Contact points and the inward normal of one environment PC at one pose, object frame."""
+
+    points: FloatArray  # (k,3)
+    normal: FloatArray  # (3,)
+    static: bool
+
+
+def env_contacts(ctx: _Scene, ecf: CF, pose: Pose) -> list[EnvContact]:
+    """Contact points (paper Fig. 7) of every PC of ``ecf`` (in sorted order) at ``pose`` (a witness of its
+    primitive CF): a vertex or a crossing → 1 point, an edge or a face on an edge → the 2 ends of
+    the contact segment, a face on a face → 3 non-collinear corners of the contact polygon."""
+    R, t = pose.rotation, pose.translation
+    obj = ctx.obj
+    X = obj.vertices @ R.T + t
+    com = R @ obj.center_of_mass + t
+    out = []
+    for pc in ecf.sorted():  # the order callers pair the results with
+        feat = ctx.env.feature(pc.other)
+        S = ctx.env.solids[feat.solid]
+        a = obj.primitive(pc.obj)
+        ids = sorted(a.vertices)
+        if a.kind == "face":
+            f = next(iter(a.faces))
+            poly = X[list(obj.face_vertices[f])]  # counter-clockwise: ready for clipping
+        else:
+            poly = X[ids]
+        if feat.kind == "face":
+            k = next(iter(feat.planes))
+            normal = S.A[k]
+        elif a.kind == "face":
+            normal = -(R @ obj.face_normals[next(iter(a.faces))])
+        else:  # edge–edge crossing: the common normal, out of the solid
+            d = np.cross(np.asarray(feat.direction), R @ ctx.E[int(pc.obj[1:]) - 1])
+            d /= np.linalg.norm(d)
+            mid = X[ids].mean(axis=0)
+            normal = d if (mid - np.asarray(feat.point)) @ d > 0 else -d
+        K = poly
+        for k in range(len(S.b)):
+            K = _clip(K, S.A[k], S.b[k] + ctx.tol)
+        if len(K) == 0:
+            K = X[ids[:1]]
+        pts = _pick_points(K, a.kind, feat.kind)
+        out.append(EnvContact((pts - com) @ R, R.T @ normal, pc.state == "st"))
+    return out
+
+
+def _pick_points(K: FloatArray, akind: str, bkind: str) -> FloatArray:
+    if len(K) == 1 or (akind == "edge" and bkind == "edge") or "vertex" in (akind, bkind):
+        return K.mean(axis=0, keepdims=True)
+    # farthest pair, then (for a polygon) the point farthest from their line
+    D = np.linalg.norm(K[:, None] - K[None], axis=-1)
+    i, j = np.unravel_index(np.argmax(D), D.shape)
+    if akind == "face" and bkind == "face" and len(K) >= 3:
+        d = K[j] - K[i]
+        d /= np.linalg.norm(d)
+        off = K - K[i]
+        dist = np.linalg.norm(off - np.outer(off @ d, d), axis=1)
+        k = int(np.argmax(dist))
+        return K[[i, j, k]]
+    return K[[i, j]]
+
+
+def robot_point(obj: ConvexObject, prim: str, rng: np.random.Generator
+                ) -> tuple[FloatArray, FloatArray]:
+    """A random point strictly inside primitive ``prim`` and an inward contact normal there (for
+    an edge or a vertex: a random direction strictly inside the cone of its faces' inward
+    normals).  Object frame, relative to the object origin."""
+    p = obj.primitive(prim)
+    V = obj.vertices[sorted(p.vertices)]
+    w = rng.dirichlet(np.ones(len(V)))
+    pt = w @ V
+    fn = obj.face_normals[sorted(p.faces)]
+    c = rng.dirichlet(np.ones(len(fn)))
+    n = -(c @ fn)
+    return pt, n / np.linalg.norm(n)
+
+
+def robot_bases(obj: ConvexObject, model: str, prim: str, mu: float, pad: tuple[float, float],
+                rng: np.random.Generator, L: float) -> tuple[FloatArray, FloatArray]:
+    """(contact bases, kinematic bases) of one robot on ``prim`` (paper Fig. 9), rows as wrenches,
+    points relative to the centre of mass.
+
+    * ``actuator-line``: contact = static point contact; kinematics = one wrench along an axis
+      inside the contact's friction cone.
+    * ``universal-joint``: contact = static point contact; kinematics = the three forces through
+      the joint, placed at the contact point.
+    * ``six-axis``: contact = static point contacts at the four corners of the pad (a square of
+      side ``pad`` centred at the point, inside the face plane); kinematics = all six wrenches.
+    """
+    pt, n = robot_point(obj, prim, rng)
+    pt = pt - obj.center_of_mass
+    if model == "six-axis":
+        t1, t2 = tangents(n)
+        ang = rng.uniform(0, np.pi / 2)
+        e1 = np.cos(ang) * t1 + np.sin(ang) * t2
+        e2 = np.cross(n, e1)
+        corners = np.array([pt + sa * pad[0] / 2 * e1 + sb * pad[1] / 2 * e2
+                            for sa in (-1, 1) for sb in (-1, 1)])
+        contact = point_bases(corners, n, True, L)
+        return contact, np.eye(6)
+    contact = point_bases(pt, n, True, L)
+    if model == "actuator-line":
+        t1, t2 = tangents(n)
+        ang = rng.uniform(0, 2 * np.pi)
+        r = rng.uniform(0, mu) if mu > 0 else 0.0
+        u = n + r * (np.cos(ang) * t1 + np.sin(ang) * t2)
+        u /= np.linalg.norm(u)
+        return contact, wrench(pt, u, L)[None]
+    if model == "universal-joint":
+        return contact, wrench(np.broadcast_to(pt, (3, 3)), np.eye(3), L)
+    raise ValueError(model)
