@@ -748,6 +748,10 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
     26
     """
     st = settings or EnumerationSettings()
+    key = _cache_key(obj, env, st)
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
     ctx = _Scene(obj, env)
     Rs = _orientations(ctx, st)
     found, cells = _analyse(ctx, Rs, st)
@@ -757,7 +761,31 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
         good = [p for p in poses if pose_cf(ctx, p) == cf]
         if good:
             witnesses[cf] = good
-    return ECFEnumeration(obj, env, witnesses, orientations=len(Rs), cells=cells, settings=st)
+    out = ECFEnumeration(obj, env, witnesses, orientations=len(Rs), cells=cells, settings=st)
+    if len(_CACHE) >= 8:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = out
+    return out
+
+
+# Enumerations are pure functions of the geometry and the settings; repeated calls in one process
+# (the command line's check after count, a notebook, the tests) reuse the last few results.
+_CACHE: dict[str, ECFEnumeration] = {}
+
+
+def _cache_key(obj: ConvexObject, env: Environment, st: EnumerationSettings) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(obj.vertices).tobytes())
+    for S in env.solids:
+        h.update(np.ascontiguousarray(S.A).tobytes())
+        h.update(np.ascontiguousarray(S.b).tobytes())
+        h.update(repr(S.face_mu).encode())
+    h.update(repr(sorted((f.label, f.kind, f.solid, tuple(sorted(f.planes)), f.mu)
+                         for f in env.features.values())).encode())
+    h.update(repr(st).encode())
+    return h.hexdigest()
 
 
 @dataclass

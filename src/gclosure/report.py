@@ -7,11 +7,13 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from .contacts import CF
 from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs
 from .errors import ScenarioError
 from .scenario import Scenario
+from .tier1 import BLOCKING, ModeSpace, Tier1Settings
 
-__all__ = ["Timer", "count_report", "dumps", "format_counts"]
+__all__ = ["Timer", "count_report", "check_report", "dumps", "format_counts", "format_check"]
 
 
 @dataclass
@@ -56,23 +58,83 @@ def check_task(sc: Scenario, res: ECFEnumeration) -> None:
 
 
 def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
-                 timer: Timer | None = None) -> tuple[dict[str, Any], ECFEnumeration]:
-    """Enumerate the ECFs of ``sc`` and build the report of ``gclosure count``."""
+                 timer: Timer | None = None, tier1: Tier1Settings | None = None
+                 ) -> tuple[dict[str, Any], ModeSpace]:
+    """ECFs, RCFs and tier 1 of ``sc``: the report of ``gclosure count``."""
     timer = timer or Timer()
     st = settings or EnumerationSettings()
+    t1 = tier1 or Tier1Settings(seed=st.seed)
     with timer.stage("ecfs"):
         res = enumerate_ecfs(sc.obj, sc.env, st)
     check_task(sc, res)
+    with timer.stage("tier1"):
+        ms = ModeSpace(sc, res, t1)
+        c = ms.counts()
+    check_modes(sc, ms)
     report: dict[str, Any] = {
         "scenario": sc.name,
-        "settings": {"seed": st.seed},
+        "settings": {"samples": t1.samples, "seed": st.seed},
         "counts": {
             "primitive_cfs": len(res.witnesses),
             "ecfs": res.count_ecfs(),
+            "rcfs": c["rcfs"],
+            "combinations": c["combinations"],
+            "modes_tier1": c["modes_tier1"],
+            "modes_tier2": None,
+            "transitions_all_pairs": c["transitions_all_pairs"],
         },
+        "tier2": None,
         "timings_s": timer.total(),
     }
-    return report, res
+    return report, ms
+
+
+def check_modes(sc: Scenario, ms: ModeSpace) -> None:
+    """The task's initial and goal modes must be modes (pass accessibility and tier 1)."""
+    for which, mode in (("initial", sc.initial), ("goal", sc.goal)):
+        if mode is None:
+            continue
+        if not ms.accessible(mode.ecf, mode.rcf):
+            raise ScenarioError(f"{sc.source}: task.{which}: {mode.ecf} with {mode.rcf} is not a "
+                                "mode: a robot touches a primitive that lies on the environment")
+        if not ms.is_mode(mode):
+            dps, dac = ms.dims(mode.ecf, mode.rcf)
+            raise ScenarioError(f"{sc.source}: task.{which}: {mode.ecf} with {mode.rcf} is not a "
+                                f"mode: dim W^ps + dim W^ac = {dps} + {dac} < 7 (paper Eq. 5)")
+
+
+def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
+                 ) -> dict[str, Any]:
+    """The report of ``gclosure check``: one combination, accessibility, tier-1 dimensions."""
+    from .scenario import check_ecf as _ce, check_rcf as _cr
+
+    _ce(sc, ecf, "--ecf")
+    _cr(sc, rcf, "--rcf")
+    res = enumerate_ecfs(sc.obj, sc.env, EnumerationSettings(seed=seed))
+    if ecf.primitive() not in res.witnesses and ecf:
+        raise ScenarioError(f"--ecf: {ecf} is not a geometrically valid contact formation of "
+                            f"this object in this environment ({sc.name})")
+    ms = ModeSpace(sc, res, Tier1Settings(samples=samples, seed=seed))
+    acc = ms.accessible(ecf, rcf)
+    dps, dac = ms.dims(ecf, rcf)
+    ok = acc and dps + dac >= 7
+    if not acc:
+        blocked = sorted({pc.obj for pc in ecf
+                          if (sc.obj.primitive(pc.obj).kind, sc.env.feature(pc.other).kind)
+                          in BLOCKING} & {pc.obj for pc in rcf})
+        why = (f"not accessible: {', '.join(blocked)} lies on the environment, so no robot can "
+               "touch it")
+    elif ok:
+        why = f"a mode: dim W^ps + dim W^ac = {dps} + {dac} = {dps + dac} >= 7"
+    else:
+        why = f"not a mode: dim W^ps + dim W^ac = {dps} + {dac} = {dps + dac} < 7 (paper Eq. 5)"
+    return {
+        "mode": {"ecf": ecf.strings(), "rcf": rcf.strings()},
+        "accessible": bool(acc),
+        "tier1": {"dim_ps": dps, "dim_ac": dac, "pass": bool(ok)},
+        "tier2": None,
+        "why": why,
+    }
 
 
 def dumps(report: dict[str, Any]) -> str:
@@ -82,7 +144,7 @@ def dumps(report: dict[str, Any]) -> str:
 
 
 def format_counts(report: dict[str, Any]) -> str:
-    rows = [(k, v) for k, v in report["counts"].items()]
+    rows = [(k, v) for k, v in report["counts"].items() if v is not None]
     w = max(len(k) for k, _ in rows)
     lines = [f"scenario {report['scenario']}"]
     lines += [f"  {k:<{w}}  {v if v is not None else '-':>12}" for k, v in rows]
@@ -90,3 +152,14 @@ def format_counts(report: dict[str, Any]) -> str:
     if t:
         lines.append("  time " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
     return "\n".join(lines)
+
+
+def format_check(rep: dict[str, Any]) -> str:
+    t = rep["tier1"]
+    ecf = "{" + ", ".join(rep["mode"]["ecf"]) + "}" if rep["mode"]["ecf"] else "∅"
+    rcf = "{" + ", ".join(rep["mode"]["rcf"]) + "}" if rep["mode"]["rcf"] else "∅"
+    return "\n".join([f"ECF {ecf}", f"RCF {rcf}",
+                      f"accessible  {'yes' if rep['accessible'] else 'no'}",
+                      f"tier 1      dim W^ps = {t['dim_ps']}, dim W^ac = {t['dim_ac']}: "
+                      f"{'pass' if t['pass'] else 'fail'}",
+                      f"verdict     {rep['why']}"])
