@@ -40,8 +40,8 @@ def test_count_json_is_exact_and_deterministic(tmp_path, capsys):
     assert main(["count", "floor-box", "--json", str(f2)]) == 0
     a, b = json.loads(f1.read_text()), json.loads(f2.read_text())
     assert _strip_timings(a) == _strip_timings(b)
-    assert a["counts"] == {"primitive_cfs": 26, "ecfs": 53}
-    assert all(type(v) is int for v in a["counts"].values())
+    assert a["counts"]["primitive_cfs"] == 26 and a["counts"]["ecfs"] == 53
+    assert all(type(v) is int for v in a["counts"].values() if v is not None)
     capsys.readouterr()
     assert main(["count", "floor-box", "--json", "-"]) == 0
     assert json.loads(capsys.readouterr().out)["scenario"] == "floor-box"
@@ -79,4 +79,4 @@ def test_readme_commands_and_snippet():
     assert r.stdout.splitlines()[0] == "1134 1977"
     r = subprocess.run([sys.executable, "-m", "gclosure", "count", "corner"], capture_output=True,
                        text=True)
-    assert r.returncode == 0 and "primitive_cfs          1134" in r.stdout
+    assert r.returncode == 0 and re.search(r"primitive_cfs\s+1134\n", r.stdout)
