@@ -13,8 +13,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from gclosure import enumerate_ecfs, load_scenario  # noqa: E402
-from gclosure.tier1 import ModeSpace  # noqa: E402
+from gclosure import enumerate_ecfs, load_scenario
+from gclosure.tier1 import ModeSpace
 
 
 def main() -> None:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from gclosure import enumerate_ecfs, load_scenario  # noqa: E402
+from gclosure import enumerate_ecfs, load_scenario
 
 
 def timed(f, *a, **k):

@@ -83,8 +83,13 @@ TOL = 1e-9
 ANG_TOL = 1e-10
 TWO_PI = 2.0 * math.pi
 
-__all__ = ["orthogonal_plane_cfs", "orthogonal_plane_cfs_with_witnesses", "NormalFan",
-           "cf_of_rotation", "check_witness"]
+__all__ = [
+    "NormalFan",
+    "cf_of_rotation",
+    "check_witness",
+    "orthogonal_plane_cfs",
+    "orthogonal_plane_cfs_with_witnesses",
+]
 
 
 def _unit(v):

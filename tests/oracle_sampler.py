@@ -804,7 +804,7 @@ def _cspace_batch(obj, sols, Rs, scale):
     n = len(obj.V)
     pow_o = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
     blocks = []
-    for s, sol in enumerate(sols):
+    for _s, sol in enumerate(sols):
         m = len(sol.d)
         W, ok = _cobst_normals(sol, fnw, Re)
         PU = W @ sol.U.T

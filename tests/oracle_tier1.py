@@ -269,7 +269,7 @@ def labelled_rcfs(sc) -> list[tuple[tuple[str, str, str], ...]]:
     for combo in itertools.product(*options):
         used: dict[tuple[str, str], int] = {}
         ok = True
-        for (lab, rt), c in zip(robots, combo):
+        for (_lab, rt), c in zip(robots, combo):
             if c is None:
                 continue
             k = (rt.name, c[1])

@@ -69,11 +69,11 @@ def test_bad_seed(capsys):
 
 def test_readme_commands_and_snippet():
     readme = (ROOT / "README.md").read_text()
-    cmds = re.findall(r"```bash\n(.*?)```", readme, re.S)[0].strip().splitlines()
+    cmds = re.findall(r"```bash\n(.*?)```", readme, re.DOTALL)[0].strip().splitlines()
     assert cmds[0] == "python -m pip install -e . && gclosure count corner"
     assert cmds[1] == 'python -m pip install -e ".[dev]" && python -m pytest -q'
     assert cmds[1] in (ROOT / ".ci/run").read_text()
-    snippet = re.findall(r"```python\n(.*?)```", readme, re.S)[0]
+    snippet = re.findall(r"```python\n(.*?)```", readme, re.DOTALL)[0]
     r = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[0] == "1134 1977"

@@ -8,8 +8,15 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from conftest import (corner_env, floor_env, floor_wall_env, irregular_points, prism_points, rng,
-                      step_env)
+from conftest import (
+    corner_env,
+    floor_env,
+    floor_wall_env,
+    irregular_points,
+    prism_points,
+    rng,
+    step_env,
+)
 from gclosure.contacts import CF, PC
 from gclosure.ecf import EnumerationSettings, enumerate_ecfs, pose_cf, split_states
 from gclosure.geometry import ConvexObject, Environment
@@ -158,3 +165,23 @@ def test_sample_poses_stay_in_the_cf():
         assert len(poses) >= 1
         for p in poses:
             assert pose_cf((sc.obj, sc.env), p) == cf
+
+
+@pytest.mark.parametrize("shape", ["box", "prism"])
+def test_step_against_the_brute_force_sampler(shape):
+    """The step (a half-space and an unbounded block with an edge): the enumerator and the
+    independent sampler find the same CFs, and every witness of ours passes the sampler's own
+    first-principles pose check."""
+    from oracle_sampler import cf_at_pose, sampled_cfs
+
+    obj = (ConvexObject.box([0.8, 0.6, 0.5]) if shape == "box"
+           else ConvexObject.from_points(prism_points()))
+    env = step_env()
+    solids = [[(s.A[k], float(s.b[k])) for k in range(len(s.b))] for s in env.solids]
+    res = enumerate_ecfs(obj, env)
+    ours = _as_oracle(obj, env, res.primitive_cfs)
+    theirs = sampled_cfs(obj.vertices, solids, seed=0)
+    assert ours == theirs, (len(ours - theirs), len(theirs - ours))
+    for cf, poses in res.witnesses.items():
+        want = _as_oracle(obj, env, [cf]).pop()
+        assert cf_at_pose(obj.vertices, solids, poses[0].rotation, poses[0].translation) == want

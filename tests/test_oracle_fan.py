@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-import oracle_fan as of  # noqa: E402
+import oracle_fan as of
 
 FLOOR, WALL_X, WALL_Y = of.FLOOR, of.WALL_X, of.WALL_Y
 THREE = [FLOOR, WALL_X, WALL_Y]

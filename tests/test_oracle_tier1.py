@@ -106,7 +106,7 @@ def test_vertex_contact(static, expected) -> None:
 def test_transporters_on_one_face_span_3_5_6() -> None:
     sc = o._scenario("corner-small")[0]
     rng = np.random.default_rng(3)
-    for trial in range(5):
+    for _trial in range(5):
         cs = [o.robot_config(sc.obj, "f2", "universal-joint", 0.8, rng) for _ in range(3)]
         for t, expected in zip((1, 2, 3), (3, 5, 6)):
             Pc = np.concatenate([c.contact for c in cs[:t]], axis=1)
@@ -120,7 +120,7 @@ def test_transporters_on_one_face_span_3_5_6() -> None:
 def test_pushers_give_min_6_1_plus_p(pushers) -> None:
     sc = o._scenario("floor-box")[0]
     rng = np.random.default_rng(10 + pushers)
-    for trial in range(4):
+    for _trial in range(4):
         R = random_rotation(rng)
         g = o.gravity_wrench(sc.obj, R)
         faces = rng.choice(6, size=pushers, replace=pushers > 6)

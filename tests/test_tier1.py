@@ -7,17 +7,17 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+import oracle_tier1 as O
 from gclosure import load_scenario
 from gclosure.cli import main
-from gclosure.contacts import CF, EMPTY, Mode, PC
+from gclosure.contacts import CF, PC, Mode
 from gclosure.ecf import enumerate_ecfs
 from gclosure.geometry import ConvexObject
 from gclosure.tier1 import ModeSpace, Tier1Settings
 from gclosure.wrenches import point_bases, rank, robot_bases
-
-import oracle_tier1 as O
 
 L = 1.0
 
@@ -40,7 +40,7 @@ def test_transporters_on_one_face():
     box = ConvexObject.box([1, 1, 1])
     rng = np.random.default_rng(1)
     rows = []
-    for t, want in zip(range(1, 4), (3, 5, 6)):
+    for _t, want in zip(range(1, 4), (3, 5, 6)):
         c, k = robot_bases(box, "universal-joint", "f2", 0.8, (0, 0), rng, box.scale)
         rows.append(k)
         assert int(rank(np.vstack(rows))) == want

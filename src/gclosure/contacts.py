@@ -9,12 +9,12 @@ One canonical string form is used everywhere — report, command line, error mes
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from typing import Iterable, Iterator
 
 from .errors import LabelError
 
-__all__ = ["PC", "CF", "Mode", "parse_pc", "parse_cf", "label_key", "EMPTY"]
+__all__ = ["CF", "EMPTY", "PC", "Mode", "label_key", "parse_cf", "parse_pc"]
 
 #: Contact states: environment static / dynamic, robot active / passive.
 STATES = ("st", "dn", "ac", "ps")
@@ -48,17 +48,17 @@ class PC:
     def is_robot(self) -> bool:
         return self.other.startswith("r")
 
-    def primitive(self) -> "PC":
+    def primitive(self) -> PC:
         """The same contact with its state forgotten."""
         return PC(self.obj, self.other, None)
 
-    def with_state(self, state: str | None) -> "PC":
+    def with_state(self, state: str | None) -> PC:
         return PC(self.obj, self.other, state)
 
     def sort_key(self) -> tuple:
         return (label_key(self.obj), label_key(self.other), self.state or "")
 
-    def __lt__(self, other: "PC") -> bool:
+    def __lt__(self, other: PC) -> bool:
         return self.sort_key() < other.sort_key()
 
     def __str__(self) -> str:
@@ -68,17 +68,17 @@ class PC:
 class CF(frozenset):
     """A contact formation: an immutable set of :class:`PC`.  ``str`` gives the canonical form."""
 
-    def __new__(cls, pcs: Iterable[PC] = ()) -> "CF":
+    def __new__(cls, pcs: Iterable[PC] = ()) -> CF:
         return super().__new__(cls, pcs)
 
     def sorted(self) -> list[PC]:
         return sorted(self, key=PC.sort_key)
 
-    def primitive(self) -> "CF":
+    def primitive(self) -> CF:
         """The primitive CF (states forgotten): Ĉ in the paper."""
         return CF(pc.primitive() for pc in self)
 
-    def isogenous(self, other: "CF") -> bool:
+    def isogenous(self, other: CF) -> bool:
         return self.primitive() == other.primitive()
 
     def strings(self) -> list[str]:
@@ -94,7 +94,7 @@ class CF(frozenset):
         return "{" + ", ".join(self.strings()) + "}"
 
     def __repr__(self) -> str:
-        return f"CF({str(self)})"
+        return f"CF({self!s})"
 
     def __iter__(self) -> Iterator[PC]:
         return super().__iter__()

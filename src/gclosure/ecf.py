@@ -34,18 +34,18 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from .contacts import CF, PC, EMPTY
-from .geometry import ConvexObject, Environment, EnvFeature, Solid
+from .contacts import CF, EMPTY, PC
+from .geometry import ConvexObject, EnvFeature, Environment, Solid
 from .tolerances import TOL
 
 __all__ = [
-    "Pose",
-    "EnumerationSettings",
+    "PC_TYPES",
     "ECFEnumeration",
+    "EnumerationSettings",
+    "Pose",
     "enumerate_ecfs",
     "pose_cf",
     "split_states",
-    "PC_TYPES",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -66,7 +66,7 @@ class Pose:
     t: tuple[float, ...]
 
     @classmethod
-    def of(cls, R: FloatArray, t: FloatArray) -> "Pose":
+    def of(cls, R: FloatArray, t: FloatArray) -> Pose:
         return cls(tuple(map(tuple, np.asarray(R, float))), tuple(np.asarray(t, float)))
 
     @property
@@ -260,9 +260,7 @@ class _Circles:
         one object face against the same environment face (that face lying flat on it)."""
         out = []
         for i, j in itertools.combinations(range(len(self.W)), 2):
-            if self.group[i] != self.group[j]:
-                out.append((i, j))
-            elif self.kind[i] == "face" and self.dfaces[i] & self.dfaces[j]:
+            if self.group[i] != self.group[j] or self.kind[i] == "face" and self.dfaces[i] & self.dfaces[j]:
                 out.append((i, j))
         return out
 
@@ -1055,7 +1053,7 @@ def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray
 # ============================================================================ pose checking
 
 
-def pose_cf(scene: "_Scene | tuple[ConvexObject, Environment]", pose: Pose) -> CF | None:
+def pose_cf(scene: _Scene | tuple[ConvexObject, Environment], pose: Pose) -> CF | None:
     """The primitive CF at ``pose``, computed from the geometric contact sets, or ``None`` when
     the object penetrates a solid or makes a degenerate contact.
 

@@ -7,7 +7,7 @@ would be valid.
 
 from __future__ import annotations
 
-__all__ = ["GClosureError", "ScenarioError", "GeometryError", "LabelError", "SolverError"]
+__all__ = ["GClosureError", "GeometryError", "LabelError", "ScenarioError", "SolverError"]
 
 
 class GClosureError(Exception):

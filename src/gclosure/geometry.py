@@ -31,12 +31,12 @@ from .errors import GeometryError
 from .tolerances import TOL
 
 __all__ = [
-    "Primitive",
+    "FACE_ORDER",
     "ConvexObject",
     "EnvFeature",
-    "Solid",
     "Environment",
-    "FACE_ORDER",
+    "Primitive",
+    "Solid",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -91,7 +91,7 @@ class ConvexObject:
     def box(
         cls, size: tuple[float, float, float] | list[float], mass: float = 1.0,
         center_of_mass: FloatArray | None = None,
-    ) -> "ConvexObject":
+    ) -> ConvexObject:
         """A cuboid centred at its centroid with full side lengths ``size`` along x, y, z."""
         a, b, c = (0.5 * float(s) for s in size)
         if min(a, b, c) <= 0:
@@ -103,7 +103,7 @@ class ConvexObject:
     def from_mesh(
         cls, path: str | Path, mass: float = 1.0, center_of_mass: FloatArray | None = None,
         where: str = "",
-    ) -> "ConvexObject":
+    ) -> ConvexObject:
         """Read a closed convex mesh file (STL, OBJ, PLY, … anything trimesh reads).
 
         A mesh that is open, non-convex or of zero volume is refused, never silently hulled.
@@ -136,7 +136,7 @@ class ConvexObject:
     def from_points(
         cls, points: FloatArray, mass: float = 1.0, center_of_mass: FloatArray | None = None,
         where: str = "object",
-    ) -> "ConvexObject":
+    ) -> ConvexObject:
         """The convex hull of ``points`` with merged coplanar faces and labelled primitives."""
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 4:
@@ -203,7 +203,7 @@ class ConvexObject:
 
         # Edges: consecutive vertices of a face polygon; each edge joins exactly two faces.
         edges: dict[tuple[int, int], tuple[int, int]] = {}
-        for f, fv in enumerate(face_vertices):
+        for fv in face_vertices:
             for i in range(len(fv)):
                 a, b = fv[i], fv[(i + 1) % len(fv)]
                 key = (min(a, b), max(a, b))

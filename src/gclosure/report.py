@@ -13,7 +13,7 @@ from .errors import ScenarioError
 from .scenario import Scenario
 from .tier1 import BLOCKING, ModeSpace, Tier1Settings
 
-__all__ = ["Timer", "count_report", "check_report", "dumps", "format_counts", "format_check"]
+__all__ = ["Timer", "check_report", "count_report", "dumps", "format_check", "format_counts"]
 
 
 @dataclass
@@ -23,7 +23,7 @@ class Timer:
     stages: dict[str, float] = field(default_factory=dict)
     _t0: float = field(default_factory=time.perf_counter)
 
-    def stage(self, name: str) -> "_Stage":
+    def stage(self, name: str) -> _Stage:
         return _Stage(self, name)
 
     def total(self) -> dict[str, float]:
@@ -36,7 +36,7 @@ class _Stage:
     def __init__(self, timer: Timer, name: str) -> None:
         self.timer, self.name = timer, name
 
-    def __enter__(self) -> "_Stage":
+    def __enter__(self) -> _Stage:
         self.t = time.perf_counter()
         return self
 
@@ -106,7 +106,8 @@ def check_modes(sc: Scenario, ms: ModeSpace) -> None:
 def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
                  ) -> dict[str, Any]:
     """The report of ``gclosure check``: one combination, accessibility, tier-1 dimensions."""
-    from .scenario import check_ecf as _ce, check_rcf as _cr
+    from .scenario import check_ecf as _ce
+    from .scenario import check_rcf as _cr
 
     _ce(sc, ecf, "--ecf")
     _cr(sc, rcf, "--rcf")

@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 from .contacts import CF, PC
 from .errors import LabelError
 from .scenario import RobotType, Scenario
 
-__all__ = ["Slot", "RCFClass", "RobotClasses", "count_rcfs"]
+__all__ = ["RCFClass", "RobotClasses", "Slot", "count_rcfs"]
 
 
 @dataclass(frozen=True, order=True)

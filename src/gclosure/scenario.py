@@ -17,18 +17,18 @@ from typing import Any
 
 import numpy as np
 
-from .contacts import CF, Mode, PC, parse_cf
+from .contacts import CF, PC, Mode, parse_cf
 from .errors import GClosureError, ScenarioError
 from .geometry import ConvexObject, Environment, Solid
 
 __all__ = [
-    "RobotType",
+    "MODELS",
+    "ROLES",
     "Robot",
+    "RobotType",
     "Scenario",
     "load_scenario",
     "shipped_scenarios",
-    "ROLES",
-    "MODELS",
 ]
 
 ROLES = ("active", "passive", "switchable")

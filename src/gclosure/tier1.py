@@ -21,8 +21,8 @@ multiplied by the number of labelled RCFs in the class.  Nothing per labelled mo
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,7 +35,7 @@ from .robots import RCFClass, RobotClasses, Slot
 from .scenario import Scenario, check_ecf, check_rcf
 from .wrenches import RANK_TOL, env_contacts, point_bases, rank, robot_bases
 
-__all__ = ["Tier1Settings", "ModeSpace", "BLOCKING"]
+__all__ = ["BLOCKING", "ModeSpace", "Tier1Settings"]
 
 #: Environment PC types whose object primitive robots cannot reach (paper Fig. 5).
 BLOCKING = frozenset({("face", "face"), ("edge", "face"), ("vertex", "face")})

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Tolerances", "TOL"]
+__all__ = ["TOL", "Tolerances"]
 
 
 @dataclass(frozen=True)

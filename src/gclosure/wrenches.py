@@ -13,11 +13,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .contacts import CF
-from .ecf import Pose, _Scene, _clip
+from .ecf import Pose, _clip, _Scene
 from .geometry import ConvexObject
 
-__all__ = ["RANK_TOL", "wrench", "point_bases", "rank", "EnvContact", "env_contacts",
-           "robot_bases"]
+__all__ = [
+    "RANK_TOL",
+    "EnvContact",
+    "env_contacts",
+    "point_bases",
+    "rank",
+    "robot_bases",
+    "wrench",
+]
 
 FloatArray = NDArray[np.float64]
 
