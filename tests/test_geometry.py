@@ -33,6 +33,7 @@ def test_boundary_relation():
     assert sorted(box.boundary("f2")) == sorted(["e1", "e5", "e6", "e7", "v1", "v2", "v5", "v6"])
     assert box.boundary("e5") == ["v1", "v5"]
     assert box.boundary("v1") == []
+    assert box.closure("e5") == ["e5", "v1", "v5"]
     assert box.contains("f2", "e5") and box.contains("e5", "v1") and not box.contains("e5", "f2")
 
 

@@ -1255,6 +1255,42 @@ def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
     rhs = np.array([p.c for p in rows])
     t = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
     p = Pose.of(R, t)
+    if pose_cf(ctx, p) == cf:
+        return p
+    # The contacts hold but an untouched solid may be hit: slide within the contact constraints
+    # to the translation nearest t that clears every other solid (on its currently best plane).
+    touched = {ctx.env.feature(pc.other).solid for pc in cf}
+    allp = _co_planes(ctx, R)
+    clear = []
+    for si in range(len(ctx.env.solids)):
+        if si in touched:
+            continue
+        cand = [q for q in allp if q.solid == si]
+        if cand:
+            clear.append(max(cand, key=lambda q: float(q.u @ t - q.c)))
+    if not clear:
+        return None
+    from scipy.optimize import linprog
+
+    # minimise |t' - t|_1 subject to M t' = rhs and u·t' >= c + margin on the clearing planes
+    margin = 1e-3 * spread * ctx.scale
+    n = 3
+    c_obj = np.concatenate([np.zeros(n), np.ones(n)])
+    A_ub = [np.concatenate([-q.u, np.zeros(n)]) for q in clear]
+    b_ub = [-(q.c + margin) for q in clear]
+    for i in range(n):  # |t'_i - t_i| <= e_i
+        e = np.zeros(n)
+        e[i] = 1
+        A_ub.append(np.concatenate([e, -e]))
+        b_ub.append(t[i])
+        A_ub.append(np.concatenate([-e, -e]))
+        b_ub.append(-t[i])
+    r = linprog(c_obj, A_ub=np.array(A_ub), b_ub=np.array(b_ub),
+                A_eq=np.hstack([M, np.zeros((len(M), n))]), b_eq=rhs,
+                bounds=[(None, None)] * n + [(0, None)] * n, method="highs")
+    if r.status != 0:
+        return None
+    p = Pose.of(R, r.x[:n])
     return p if pose_cf(ctx, p) == cf else None
 
 

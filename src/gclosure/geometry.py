@@ -392,9 +392,6 @@ class Solid:
                 return v
         return None
 
-    def support(self, u: FloatArray, feature: EnvFeature) -> float:
-        return float(np.dot(u, feature.point))
-
 
 class Environment:
     """The environment: convex solids with labelled faces, convex edges and vertices."""

@@ -16,7 +16,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from .contacts import CF, PC
-from .errors import LabelError
 from .scenario import RobotType, Scenario
 
 __all__ = ["RCFClass", "RobotClasses", "Slot", "count_rcfs"]
@@ -166,8 +165,3 @@ def count_rcfs(sc: Scenario) -> int:
     """Number of labelled RCFs of a scenario (the ``rcfs`` figure)."""
     return RobotClasses(sc).total_rcfs()
 
-
-def check_labels(sc: Scenario, rcf: CF) -> None:
-    for pc in rcf:
-        if not pc.is_robot:
-            raise LabelError(f"{pc} is not a robot contact")
