@@ -932,6 +932,12 @@ def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.in
                    else None)
     if not keep:
         return 0
+    m = len(keep)
+    # the arrangement arrays grow as N·m³: split big groups so they stay in a few tens of MB
+    per = max(1, int(4e6 // max(1, m * m * (m + 1) // 2)))
+    if len(grp) > per:
+        return sum(_analyse_group(ctx, R[i:i + per], col, grp[i:i + per], found, st)
+                   for i in range(0, len(grp), per))
     U = col.u[grp][:, keep]  # (N,m,3)
     c = col.c[grp][:, keep]
     solid = col.solid[keep]
@@ -950,7 +956,6 @@ def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.in
     if not good.any():
         return 0
     tight = (np.abs(G) <= tol) & touch[..., solid]
-    m = len(keep)
     words = (m + 61) // 62
     wts = np.zeros((m, words), dtype=np.int64)
     for j in range(m):
