@@ -608,127 +608,6 @@ def _exposed_env(S: Solid, u: FloatArray, tol: float = 1e-9) -> EnvFeature | Non
     return None
 
 
-def _arrangement_points(ctx: _Scene, planes: list[_Plane]) -> FloatArray:
-    """One point in every cell (of dimension 0, 1 and 2) of the arrangement of ``planes`` that
-    lies on at least one plane."""
-    m = len(planes)
-    U = np.array([p.u for p in planes])
-    c = np.array([p.c for p in planes])
-    L = 4.0 * ctx.scale + 1.0
-    z0 = ctx.center
-    pts: list[FloatArray] = []
-    # single planes: the foot of the scene centre
-    pts.append(z0 - (U @ z0 - c)[:, None] * U)
-    if m < 2:
-        return np.concatenate(pts)
-    pairs = np.array(list(itertools.combinations(range(m), 2)))
-    k, l = pairs[:, 0], pairs[:, 1]
-    d = np.cross(U[k], U[l])
-    dn = np.linalg.norm(d, axis=1)
-    ok = dn > 1e-9
-    k, l, d, dn = k[ok], l[ok], d[ok], dn[ok]
-    if len(k) == 0:
-        return np.concatenate(pts)
-    d = d / dn[:, None]
-    # point on each line nearest z0: p = z0 + alpha u_k + beta u_l
-    uk, ul = U[k], U[l]
-    G11 = np.ones(len(k))
-    G12 = np.einsum("ij,ij->i", uk, ul)
-    r1 = c[k] - uk @ z0
-    r2 = c[l] - ul @ z0
-    det = 1 - G12**2
-    alpha = (r1 - G12 * r2) / det
-    beta = (r2 - G12 * r1) / det
-    p0 = z0 + alpha[:, None] * uk + beta[:, None] * ul
-    del G11
-    # crossing parameters with every plane (NaN where parallel or the plane itself)
-    ud = d @ U.T  # (P,m)
-    up = p0 @ U.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (c[None, :] - up) / ud
-    s[np.abs(ud) < 1e-12] = np.nan
-    rows = np.arange(len(k))
-    s[rows, k] = np.nan
-    s[rows, l] = np.nan
-    s_sorted = np.sort(s, axis=1)  # NaNs last
-    cnt = np.sum(~np.isnan(s), axis=1)
-    nP = len(k)
-    # vertices
-    valid = ~np.isnan(s_sorted)
-    vert = p0[:, None, :] + np.nan_to_num(s_sorted)[:, :, None] * d[:, None, :]
-    pts.append(vert[valid])
-    # cell sample parameters: midpoints, beyond both ends, or 0 on an uncut line
-    mids = 0.5 * (s_sorted[:, 1:] + s_sorted[:, :-1])
-    first = np.where(cnt > 0, s_sorted[:, 0] - L, 0.0)
-    last = np.where(cnt > 0, np.nanmax(np.where(valid, s_sorted, -np.inf), axis=1) + L, np.nan)
-    last[cnt == 0] = np.nan
-    params = np.column_stack([first, mids, last])  # (P, m+1)
-    pv = ~np.isnan(params)
-    line_pts = p0[:, None, :] + np.nan_to_num(params)[:, :, None] * d[:, None, :]  # (P,C,3)
-    pts.append(line_pts[pv])
-    # off-line points on each of the two planes, at a safe distance
-    for plane_idx in (k, l):
-        w = np.cross(U[plane_idx], d)
-        w /= np.linalg.norm(w, axis=1, keepdims=True)
-        # distance along w to every other plane, for every cell point
-        uw = w @ U.T  # (P,m)
-        G = np.einsum("pcj,mj->pcm", line_pts, U) - c[None, None, :]  # (P,C,m)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            dist = np.abs(G) / np.abs(uw)[:, None, :]
-        dist[np.broadcast_to((np.abs(uw) < 1e-12)[:, None, :], dist.shape)] = np.inf
-        dist[rows[:, None], :, k[:, None]] = np.inf
-        dist[rows[:, None], :, l[:, None]] = np.inf
-        eps = np.minimum(0.5 * dist.min(axis=2), L)  # (P,C)
-        for sign in (1.0, -1.0):
-            q = line_pts + sign * eps[:, :, None] * w[:, None, :]
-            pts.append(q[pv & (eps > 100 * ctx.tol)])
-    del nP
-    return np.concatenate(pts)
-
-
-def _classify(ctx: _Scene, planes: list[_Plane], P: FloatArray
-              ) -> tuple[list[frozenset[tuple[str, str]] | None], FloatArray]:
-    """Contact formation at each translation in ``P`` from the planes' sign vector; ``None`` for
-    a penetrating, degenerate or contact-free translation."""
-    U = np.array([p.u for p in planes])
-    c = np.array([p.c for p in planes])
-    solid = np.array([p.solid for p in planes])
-    G = P @ U.T - c  # (n,m)
-    tol = ctx.tol
-    nS = len(ctx.env.solids)
-    out: list[frozenset[tuple[str, str]] | None] = [None] * len(P)
-    gmax = np.full((len(P), nS), np.inf)
-    for si in range(nS):
-        cols = solid == si
-        if cols.any():
-            gmax[:, si] = G[:, cols].max(axis=1)
-    pen = (gmax < -tol).any(axis=1)
-    touch = np.abs(gmax) <= tol
-    anyt = touch.any(axis=1) & ~pen
-    tight = (np.abs(G) <= tol) & touch[:, solid] & anyt[:, None]
-    # decode each distinct tight pattern once
-    weights = np.zeros((len(planes), (len(planes) + 62) // 63), dtype=np.int64)
-    for j in range(len(planes)):
-        weights[j, j // 63] = 1 << (j % 63)
-    codes = tight.astype(np.int64) @ weights  # (n, words)
-    uniq, inv = np.unique(codes, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    decoded: list[frozenset[tuple[str, str]] | None] = []
-    for row in uniq:
-        cols = [j for j in range(len(planes)) if (int(row[j // 63]) >> (j % 63)) & 1]
-        if not cols:
-            decoded.append(None)
-            continue
-        per: dict[int, list[int]] = {}
-        for j in cols:
-            per.setdefault(planes[j].solid, []).append(j)
-        okp = all(len(js) == 1 and planes[js[0]].pc is not None for js in per.values())
-        decoded.append(frozenset(planes[js[0]].pc for js in per.values()) if okp else None)
-    # a touched solid must have a tight plane; penetration excluded above
-    out = [decoded[inv[i]] if anyt[i] else None for i in range(len(P))]
-    return out, P
-
-
 # ============================================================================ enumeration
 
 
@@ -941,7 +820,7 @@ def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.in
     U = col.u[grp][:, keep]  # (N,m,3)
     c = col.c[grp][:, keep]
     solid = col.solid[keep]
-    P, valid = _arrangement_points_batch(ctx, U, c)  # (N,K,3), (N,K)
+    P, valid = _arrangement_points_batch(ctx, U, c, solid)  # (N,K,3), (N,K)
     G = np.einsum("nki,nmi->nkm", P, U) - c[:, None, :]  # (N,K,m)
     tol = ctx.tol
     nS = len(ctx.env.solids)
@@ -988,7 +867,8 @@ def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.in
     return cells
 
 
-def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray
+def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray,
+                              solid: NDArray[np.int64] | None = None
                               ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """One point in every cell (of dimension 0, 1 and 2) of the arrangement of the planes
     ``U·t = c`` that lies on at least one plane, for N orientations at once (same plane count):
@@ -1023,6 +903,21 @@ def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray
         Pn = len(k)
         s[:, np.arange(Pn), k] = np.nan
         s[:, np.arange(Pn), l] = np.nan
+        if solid is not None:
+            # Two planes of one obstacle matter only where they meet on it (an edge of the
+            # obstacle): elsewhere their line, and everything sampled beside it, lies outside that
+            # obstacle.  The interval of the line inside the obstacle's other planes decides.
+            same = solid[k] == solid[l]
+            own = solid[None, :] == solid[k][:, None]  # (P,m): planes of the pair's solid
+            up_lim = np.where(own[None] & (ud > 1e-12), s, np.inf).min(axis=-1)
+            lo_lim = np.where(own[None] & (ud < -1e-12), s, -np.inf).max(axis=-1)
+            edge = (lo_lim < up_lim) & lok
+            keep_p = ~same | edge.any(axis=0)
+            if not keep_p.all():
+                k, l, d, lok, p0, s, ud = (k[keep_p], l[keep_p], d[:, keep_p], lok[:, keep_p],
+                                           p0[:, keep_p], s[:, keep_p], ud[:, keep_p])
+                uk, ul = U[:, k], U[:, l]
+                Pn = len(k)
         s = np.sort(s, axis=-1)
         sv = ~np.isnan(s)
         cnt = sv.sum(axis=-1)
