@@ -80,3 +80,13 @@ def test_readme_commands_and_snippet():
     r = subprocess.run([sys.executable, "-m", "gclosure", "count", "corner"], capture_output=True,
                        text=True)
     assert r.returncode == 0 and re.search(r"primitive_cfs\s+1134\n", r.stdout)
+
+
+def test_scenario_settings_are_the_defaults(tmp_path, capsys):
+    text = (ROOT / "src/gclosure/scenarios/floor-box.toml").read_text()
+    p = tmp_path / "fb.toml"
+    p.write_text(text + "\n[settings]\nsamples = 3\nseed = 4\n")
+    assert main(["count", str(p), "--json", "-"]) == 0
+    assert json.loads(capsys.readouterr().out)["settings"] == {"samples": 3, "seed": 4}
+    assert main(["count", str(p), "--samples", "5", "--json", "-"]) == 0
+    assert json.loads(capsys.readouterr().out)["settings"] == {"samples": 5, "seed": 4}

@@ -7,7 +7,7 @@ import numpy as np
 
 from gclosure import enumerate_ecfs, load_scenario
 from gclosure.contacts import EMPTY, parse_cf
-from gclosure.ecf import _Scene
+from gclosure.ecf import _Scene, pose_cf
 from gclosure.gcr import _witness, gcr_graph, relaxes
 
 
@@ -28,6 +28,10 @@ def test_box_on_floor_gcr_is_the_face_lattice():
     for a, b, data in G.edges(data=True):
         w = data["witness"]
         assert w is not None
+        # the witness is a pose of the relaxed end of the edge
+        got = pose_cf((sc.obj, sc.env), w)
+        assert got in (a, b)
+        assert relaxes(res, b if got == a else a, got)
 
 
 def test_corner_examples():

@@ -35,15 +35,18 @@ def _parser() -> argparse.ArgumentParser:
     c = sub.add_parser("count", help="ECFs (later: RCFs, tier 1, transitions, search)")
     c.add_argument("scenario", help="a shipped scenario name or a scenario file")
     c.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
-    c.add_argument("--seed", type=int, default=0, help="seed of all sampling")
-    c.add_argument("--samples", type=int, default=6, help="configurations per class (tier 1)")
+    c.add_argument("--seed", type=int, default=None,
+                   help="seed of all sampling (default: the scenario's [settings], else 0)")
+    c.add_argument("--samples", type=int, default=None,
+                   help="configurations per class, tier 1 (default: [settings], else 6)")
     k = sub.add_parser("check", help="one combination: accessibility, tier-1 dimensions, why")
     k.add_argument("scenario", help="a shipped scenario name or a scenario file")
     k.add_argument("--ecf", required=True, metavar="PCS",
                    help='environment PCs, e.g. "(f6,F1)dn, (f2,F3)st", or ∅')
     k.add_argument("--rcf", required=True, metavar="PCS", help='robot PCs, e.g. "(f3,r1)ac"')
-    k.add_argument("--samples", type=int, default=6, help="configurations sampled")
-    k.add_argument("--seed", type=int, default=0)
+    k.add_argument("--samples", type=int, default=None,
+                   help="configurations sampled (default: [settings], else 6)")
+    k.add_argument("--seed", type=int, default=None, help="(default: [settings], else 0)")
     k.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     return p
 
@@ -82,10 +85,10 @@ def _run(args: argparse.Namespace) -> int:
         from .ecf import EnumerationSettings
         from .report import count_report, dumps, format_counts
 
-        _check_ints(args)
         from .tier1 import Tier1Settings
 
         sc = load_scenario(args.scenario)
+        _defaults(args, sc)
         report, _ = count_report(sc, EnumerationSettings(seed=args.seed),
                                  tier1=Tier1Settings(samples=args.samples, seed=args.seed))
         _emit(report, args.json, dumps, format_counts)
@@ -94,14 +97,24 @@ def _run(args: argparse.Namespace) -> int:
         from .contacts import parse_cf
         from .report import check_report, dumps, format_check
 
-        _check_ints(args)
         sc = load_scenario(args.scenario)
+        _defaults(args, sc)
         ecf = parse_cf(args.ecf, "--ecf")
         rcf = parse_cf(args.rcf, "--rcf")
         rep = check_report(sc, ecf, rcf, samples=args.samples, seed=args.seed)
         _emit(rep, args.json, dumps, format_check)
         return 0
     raise AssertionError(args.command)
+
+
+def _defaults(args: argparse.Namespace, sc) -> None:
+    """Options not given on the command line come from the scenario's [settings], then the
+    built-in defaults; then they are checked."""
+    if args.seed is None:
+        args.seed = int(sc.settings.get("seed", 0))
+    if args.samples is None:
+        args.samples = int(sc.settings.get("samples", 6))
+    _check_ints(args)
 
 
 def _check_ints(args: argparse.Namespace) -> None:

@@ -32,9 +32,6 @@ class Tolerances:
     # align_off**2 >= align_accept keeps hybrid, inconsistent orientations out.
     align_accept: float = 1e-12
     align_off: float = 1e-6
-    # Dimensionless offset, relative to the scene scale, used to step off a constraint surface
-    # into a neighbouring cell of an arrangement (see ecf.py); adapted down when cells are thinner.
-    step: float = 1e-3
 
 
 TOL = Tolerances()
