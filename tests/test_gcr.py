@@ -43,13 +43,13 @@ def test_corner_examples():
     # tilting about a floor edge away from one wall, keeping the other: a multi-PC change
     for b in ["(f1,F2), (e5,F3)", "(f1,F2), (e7,F3)"]:
         assert relaxes(res, start, parse_cf(b))
-        assert _witness(ctx, res.witnesses[start], parse_cf(b), rng) is not None
+        assert _witness(ctx, start, res.witnesses[start], parse_cf(b), rng) is not None
     # lifting off everything at once
-    assert _witness(ctx, res.witnesses[start], EMPTY, rng) is not None
+    assert _witness(ctx, start, res.witnesses[start], EMPTY, rng) is not None
     # with f1 flat on the wall the object can only turn about y: no lone vertex on the floor
     assert relaxes(res, start, parse_cf("(f1,F2), (v1,F3)"))
-    assert _witness(ctx, res.witnesses[start], parse_cf("(f1,F2), (v1,F3)"), rng) is None
+    assert _witness(ctx, start, res.witnesses[start], parse_cf("(f1,F2), (v1,F3)"), rng) is None
     # flat on the floor, away from the walls, it must touch the wall first (method.md §7)
     assert not relaxes(res, parse_cf("(f2,F3)"), parse_cf("(f1,F2), (e5,F3)"))
     # face -> vertex tilts are direct
-    assert _witness(ctx, res.witnesses[parse_cf("(f2,F3)")], parse_cf("(v1,F3)"), rng) is not None
+    assert _witness(ctx, parse_cf("(f2,F3)"), res.witnesses[parse_cf("(f2,F3)")], parse_cf("(v1,F3)"), rng) is not None

@@ -1000,7 +1000,13 @@ def _solid_contact(ctx: _Scene, S: Solid, R: FloatArray, X: FloatArray, tol: flo
     clipped by S) is then computed and must lie on both primitives.
     """
     gaps, pairs = [], []
-    for u in _support_axes(ctx, S, R):
+    if len(S.b) == 1 and not S.vertices:
+        # a half-space: its facet normal is the only axis with a finite support value
+        u = S.A[0]
+        gaps.append(float((X @ u).min() - S.b[0]))
+        pairs.append((u, S.facet_of_plane[0]))
+    axes = [] if gaps else _support_axes(ctx, S, R)
+    for u in axes:
         feat = _exposed_env(S, u)
         if feat is None:
             continue
@@ -1124,35 +1130,19 @@ def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
     """A random pose near witness ``w`` that keeps the orientation constraints of ``cf`` exactly
     and re-solves the contact distances; None when the result is not ``cf``."""
     R0 = w.rotation
-    W, D = [], []
-    for pc in cf:
-        a = ctx.obj.primitive(pc.obj)
-        b = ctx.env.feature(pc.other)
-        S = ctx.env.solids[b.solid]
-        if b.kind == "face":
-            n = S.A[next(iter(b.planes))]
-            if a.kind in ("edge", "face"):
-                for e in _prim_edges(ctx, pc.obj):
-                    W.append(n)
-                    D.append(ctx.E[e])
-        elif b.kind == "edge" and a.kind == "face":
-            f = next(iter(a.faces))
-            W.append(np.asarray(b.direction))
-            D.append(ctx.FN[f])
+    W, D = _alignments(ctx, cf)
     R = R0 @ Rotation.from_rotvec(rng.normal(size=3) * spread).as_matrix()
     if W:
         Rr, res = _project(R[None], np.array(W)[None], np.array(D)[None])
         if res[0] > TOL.align_accept:
             return None
         R = Rr[0]
-    planes = [p for p in _co_planes(ctx, R) if p.pc is not None]
-    want = {(pc.obj, pc.other) for pc in cf}
-    rows = [p for p in planes if p.pc in want]
-    if len({p.pc for p in rows}) != len(want):
+    rows = _pc_planes(ctx, R, cf)
+    if rows is None:
         return None
     t0 = w.translation + rng.normal(size=3) * spread * ctx.scale
-    M = np.array([p.u for p in rows])
-    rhs = np.array([p.c for p in rows])
+    M = np.array([u for u, _ in rows])
+    rhs = np.array([c for _, c in rows])
     t = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
     p = Pose.of(R, t)
     if pose_cf(ctx, p) == cf:
@@ -1192,6 +1182,58 @@ def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
         return None
     p = Pose.of(R, r.x[:n])
     return p if pose_cf(ctx, p) == cf else None
+
+
+def _alignments(ctx: _Scene, cf: CF) -> tuple[list[FloatArray], list[FloatArray]]:
+    """The orientation constraints ``w·(R d) = 0`` of a CF's stratum: an object edge or face
+    flat on an environment face, an object face against an environment edge."""
+    W, D = [], []
+    for pc in cf:
+        a = ctx.obj.primitive(pc.obj)
+        b = ctx.env.feature(pc.other)
+        S = ctx.env.solids[b.solid]
+        if b.kind == "face":
+            n = S.A[next(iter(b.planes))]
+            if a.kind in ("edge", "face"):
+                for e in _prim_edges(ctx, pc.obj):
+                    W.append(n)
+                    D.append(ctx.E[e])
+        elif b.kind == "edge" and a.kind == "face":
+            f = next(iter(a.faces))
+            W.append(np.asarray(b.direction))
+            D.append(ctx.FN[f])
+    return W, D
+
+
+def _pc_planes(ctx: _Scene, R: FloatArray, cf: CF) -> list[tuple[FloatArray, float]] | None:
+    """The configuration-obstacle plane ``u·t = c`` realising each PC of ``cf`` at orientation
+    ``R`` (the same planes :func:`_co_planes` lists, built directly from the PC's type); None when
+    some PC has no such plane at ``R``."""
+    X0 = ctx.V @ R.T
+    out = []
+    for pc in cf:
+        a = ctx.obj.primitive(pc.obj)
+        b = ctx.env.feature(pc.other)
+        S = ctx.env.solids[b.solid]
+        if b.kind == "face":
+            cands = [S.A[next(iter(b.planes))]]
+        elif a.kind == "face":
+            cands = [-(ctx.FN[next(iter(a.faces))] @ R.T)]
+        else:  # edge–edge
+            v = np.cross(np.asarray(b.direction), ctx.E[int(pc.obj[1:]) - 1] @ R.T)
+            n = float(np.linalg.norm(v))
+            if n <= 1e-9:
+                return None
+            cands = [v / n, -v / n]
+        for u in cands:
+            feat = _exposed_env(S, u)
+            if feat is None or feat.label != pc.other or ctx.exposed_object(X0, u) != pc.obj:
+                continue
+            out.append((u, float(u @ np.asarray(feat.point) - (X0 @ u).min())))
+            break
+        else:
+            return None
+    return out
 
 
 def _prim_edges(ctx: _Scene, label: str) -> list[int]:

@@ -19,14 +19,16 @@ import itertools
 
 import networkx as nx
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
-from .ecf import ECFEnumeration, Pose, _perturb_in_stratum, _Scene, pose_cf
+from .ecf import ECFEnumeration, Pose, _alignments, _pc_planes, _project, _Scene, pose_cf
+from .tolerances import TOL
 
 __all__ = ["relaxes", "gcr_graph"]
 
 #: Step sizes (fractions of the scene scale, and radians) of the witness walk; each must succeed.
-WITNESS_STEPS = (1e-2, 1e-3, 1e-4)
+WITNESS_STEPS = (1e-2, 1e-4)
 
 
 def relaxes(res: ECFEnumeration, a: CF, b: CF) -> bool:
@@ -53,30 +55,52 @@ def _relaxations(res: ECFEnumeration, pc: PC, valid_pcs: set[PC]) -> list[PC | N
     return out
 
 
-def _witness(ctx: _Scene, a_poses: list[Pose], b: CF, rng: np.random.Generator,
-             tries: int = 24) -> Pose | None:
+def _witness(ctx: _Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Generator,
+             batches: tuple[int, ...] = (4, 16, 64)) -> Pose | None:
     """A pose of ``b`` close to a pose of ``a``, at every step size of WITNESS_STEPS; returns the
-    closest one found (None when some step size fails)."""
-    best = None
-    for w in a_poses[:3]:
-        ok = True
+    closest one found (None when some step size fails for every tried pose of ``a``).
+
+    Per step: a batch of small random rotations projected onto ``b``'s alignment constraints,
+    kept when each PC of ``b`` is the exposed pair along its configuration-obstacle plane; then a
+    translation that satisfies ``b``'s contact planes and moves off the solids ``b`` no longer
+    touches (along their plane normals); the pose's CF is re-checked."""
+    W, D = _alignments(ctx, b)
+    kept = {ctx.env.feature(pc.other).solid for pc in b}
+    for w in a_poses[:4]:
+        away = np.zeros(3)
+        for u, _ in _pc_planes(ctx, w.rotation, CF(pc for pc in a
+                                                    if ctx.env.feature(pc.other).solid not in kept)) or []:
+            away += u
+        best = None
         for step in WITNESS_STEPS:
-            got = None
-            for _ in range(tries):
-                if b == EMPTY:
-                    got = _lift(ctx, w, step, rng)
-                else:
-                    got = _perturb_in_stratum(ctx, b, w, rng, step)
-                if got is not None and not _near(ctx, w, got, step):
-                    got = None  # a pose of B, but not close to A's: no witness
-                if got is not None:
-                    break
-            if got is None:
-                ok = False
+            best = _step(ctx, w, b, W, D, away, step, rng, batches)
+            if best is None:
                 break
-            best = got
-        if ok:
+        if best is not None:
             return best
+    return None
+
+
+def _step(ctx: _Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: float,
+          rng: np.random.Generator, batches: tuple[int, ...]) -> Pose | None:
+    for batch in batches:
+        Rs = w.rotation @ Rotation.from_rotvec(rng.normal(size=(batch, 3)) * step).as_matrix()
+        if W:
+            Rs, res = _project(Rs, np.broadcast_to(np.array(W), (batch, len(W), 3)),
+                               np.broadcast_to(np.array(D), (batch, len(D), 3)))
+            Rs = Rs[res < TOL.align_accept]
+        for R in Rs:
+            rows = _pc_planes(ctx, R, b)
+            if rows is None:
+                continue
+            t0 = w.translation + step * ctx.scale * (away + 0.3 * rng.normal(size=3))
+            if rows:
+                M = np.array([u for u, _ in rows])
+                rhs = np.array([c for _, c in rows])
+                t0 = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
+            p = Pose.of(R, t0)
+            if _near(ctx, w, p, step) and pose_cf(ctx, p) == b:
+                return p
     return None
 
 
@@ -87,39 +111,24 @@ def _near(ctx: _Scene, a: Pose, b: Pose, step: float) -> bool:
     return ang <= 20 * step and dist <= 20 * step * ctx.scale
 
 
-def _lift(ctx: _Scene, w: Pose, step: float, rng: np.random.Generator) -> Pose | None:
-    """Move straight off every contact: along the mean of the contact normals, slightly
-    randomised."""
-    cf = pose_cf(ctx, w) or EMPTY
-    n = np.zeros(3)
-    for pc in cf:
-        f = ctx.env.feature(pc.other)
-        S = ctx.env.solids[f.solid]
-        n += S.A[sorted(f.planes)].mean(axis=0)
-    d = n / (np.linalg.norm(n) or 1.0) + 0.3 * rng.normal(size=3)
-    d /= np.linalg.norm(d)
-    p = Pose.of(w.rotation, w.translation + step * ctx.scale * d)
-    return p if pose_cf(ctx, p) == EMPTY else None
-
-
 def gcr_graph(res: ECFEnumeration, seed: int = 0) -> nx.Graph:
     """The GCR graph: nodes are the primitive CFs and ∅; an edge joins two CFs that meet the
     combinatorial condition and have a geometric witness (stored as the edge's ``witness``)."""
     ctx = _Scene(res.obj, res.env)
-    rng = np.random.default_rng(seed)
     nodes = [EMPTY, *res.primitive_cfs]
     valid = set(nodes)
     valid_pcs = {pc for cf in res.primitive_cfs for pc in cf}
     G = nx.Graph()
     G.add_nodes_from(nodes)
-    for a in res.primitive_cfs:
+    for ia, a in enumerate(res.primitive_cfs):
+        rng = np.random.default_rng([seed, ia])  # per CF: the graph does not depend on the order
         pcs = a.sorted()
         options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
         for combo in itertools.product(*options):
             b = CF(q for q in combo if q is not None)
             if b == a or b not in valid or G.has_edge(a, b):
                 continue
-            w = _witness(ctx, res.witnesses[a], b, rng)
+            w = _witness(ctx, a, res.witnesses[a], b, rng)
             if w is not None:
                 G.add_edge(a, b, witness=w)
     return G
