@@ -32,13 +32,16 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("describe", help="labelled primitives of the object and environment, "
                        "and the robots")
     d.add_argument("scenario", help="a shipped scenario name or a scenario file")
-    c = sub.add_parser("count", help="ECFs (later: RCFs, tier 1, transitions, search)")
+    c = sub.add_parser("count", help="ECFs, RCFs, tier 1, transitions, least-cost search "
+                       "(no tier 2)")
     c.add_argument("scenario", help="a shipped scenario name or a scenario file")
     c.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     c.add_argument("--seed", type=int, default=None,
                    help="seed of all sampling (default: the scenario's [settings], else 0)")
     c.add_argument("--samples", type=int, default=None,
                    help="configurations per class, tier 1 (default: [settings], else 6)")
+    c.add_argument("--paths", type=int, default=None, metavar="K",
+                   help="least-cost paths to list (default: [settings], else 3)")
     k = sub.add_parser("check", help="one combination: accessibility, tier-1 dimensions, why")
     k.add_argument("scenario", help="a shipped scenario name or a scenario file")
     k.add_argument("--ecf", required=True, metavar="PCS",
@@ -90,7 +93,8 @@ def _run(args: argparse.Namespace) -> int:
         sc = load_scenario(args.scenario)
         _defaults(args, sc)
         report, _ = count_report(sc, EnumerationSettings(seed=args.seed),
-                                 tier1=Tier1Settings(samples=args.samples, seed=args.seed))
+                                 tier1=Tier1Settings(samples=args.samples, seed=args.seed),
+                                 paths=args.paths)
         _emit(report, args.json, dumps, format_counts)
         return 0
     if args.command == "check":
@@ -114,6 +118,8 @@ def _defaults(args: argparse.Namespace, sc) -> None:
         args.seed = int(sc.settings.get("seed", 0))
     if args.samples is None:
         args.samples = int(sc.settings.get("samples", 6))
+    if getattr(args, "paths", 0) is None:
+        args.paths = int(sc.settings.get("paths", 3))
     _check_ints(args)
 
 
@@ -122,6 +128,8 @@ def _check_ints(args: argparse.Namespace) -> None:
         raise GClosureError(f"--seed must be >= 0, got {args.seed}")
     if args.samples < 1:
         raise GClosureError(f"--samples must be >= 1, got {args.samples}")
+    if getattr(args, "paths", 0) < 0:
+        raise GClosureError(f"--paths must be >= 0, got {args.paths}")
 
 
 def _emit(report: dict, json_path: str | None, dumps, fmt) -> None:

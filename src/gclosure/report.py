@@ -9,11 +9,15 @@ from typing import Any
 
 from .contacts import CF
 from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs
-from .errors import ScenarioError
+from .errors import GClosureError, ScenarioError
+from .gcr import gcr_graph
+from .modegraph import Costs, ModeGraph
 from .scenario import Scenario
+from .search import search
 from .tier1 import BLOCKING, ModeSpace, Tier1Settings
 
-__all__ = ["Timer", "check_report", "count_report", "dumps", "format_check", "format_counts"]
+__all__ = ["Timer", "check_report", "count_report", "dumps", "format_check", "format_counts",
+           "format_paths", "scenario_costs"]
 
 
 @dataclass
@@ -58,12 +62,15 @@ def check_task(sc: Scenario, res: ECFEnumeration) -> None:
 
 
 def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
-                 timer: Timer | None = None, tier1: Tier1Settings | None = None
+                 timer: Timer | None = None, tier1: Tier1Settings | None = None,
+                 paths: int = 3, costs: Costs | None = None
                  ) -> tuple[dict[str, Any], ModeSpace]:
-    """ECFs, RCFs and tier 1 of ``sc``: the report of ``gclosure count``."""
+    """ECFs, RCFs, tier 1, the mode graph's transitions and the least-cost search of ``sc``:
+    the report of ``gclosure count``."""
     timer = timer or Timer()
     st = settings or EnumerationSettings()
     t1 = tier1 or Tier1Settings(seed=st.seed)
+    costs = costs or scenario_costs(sc)
     with timer.stage("ecfs"):
         res = enumerate_ecfs(sc.obj, sc.env, st)
     check_task(sc, res)
@@ -71,9 +78,19 @@ def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
         ms = ModeSpace(sc, res, t1)
         c = ms.counts()
     check_modes(sc, ms)
+    with timer.stage("gcr"):
+        gcr = gcr_graph(res, st.seed)
+    with timer.stage("transitions"):
+        mg = ModeGraph(ms, gcr, costs)
+        transitions = mg.transitions()
+    found = None
+    if sc.initial is not None and sc.goal is not None:
+        with timer.stage("search"):
+            found = search(mg, sc.initial, sc.goal, k=paths, tier=1)
     report: dict[str, Any] = {
         "scenario": sc.name,
-        "settings": {"samples": t1.samples, "seed": st.seed},
+        "settings": {"samples": t1.samples, "seed": st.seed, "paths": paths,
+                     "costs": costs.as_dict()},
         "counts": {
             "primitive_cfs": len(res.witnesses),
             "ecfs": res.count_ecfs(),
@@ -82,11 +99,27 @@ def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
             "modes_tier1": c["modes_tier1"],
             "modes_tier2": None,
             "transitions_all_pairs": c["transitions_all_pairs"],
+            "transitions_tier1": transitions,
+            "transitions_tier2": None,
         },
         "tier2": None,
+        "search": found.to_json() if found is not None else None,
         "timings_s": timer.total(),
     }
     return report, ms
+
+
+def scenario_costs(sc: Scenario) -> Costs:
+    """The step costs of the scenario's ``[settings.costs]`` (default: :class:`Costs`)."""
+    d = sc.settings.get("costs")
+    if not d:
+        return Costs()
+    try:
+        return Costs.from_mapping(d, "settings.costs")
+    except ScenarioError:
+        raise
+    except GClosureError as e:
+        raise ScenarioError(f"{sc.source}: {e}") from None
 
 
 def check_modes(sc: Scenario, ms: ModeSpace) -> None:
@@ -149,10 +182,43 @@ def format_counts(report: dict[str, Any]) -> str:
     w = max(len(k) for k, _ in rows)
     lines = [f"scenario {report['scenario']}"]
     lines += [f"  {k:<{w}}  {v if v is not None else '-':>12}" for k, v in rows]
+    found = report.get("search")
+    if found is not None:
+        lines.append(f"  {'least_cost':<{w}}  {_dash(found['least_cost']):>12}")
+        lines.append(f"  {'least_cost_paths':<{w}}  {found['least_cost_paths']:>12}")
+        lines.append(format_paths(found))
     t = report.get("timings_s", {})
     if t:
         lines.append("  time " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
     return "\n".join(lines)
+
+
+def _dash(v: Any) -> str:
+    return "-" if v is None else str(v)
+
+
+def format_paths(found: dict[str, Any]) -> str:
+    """The ``search`` block as tables in the shape of the paper's Tables 2 and 4."""
+    if found["least_cost"] is None:
+        return f"  goal unreachable: {found.get('reason', '')}"
+    out = []
+    n = found["least_cost_paths"]
+    out.append(f"  least cost {found['least_cost']} in {found['steps']} steps (tier {found['tier']}); "
+               f"{n} least-cost path{'s' if n != 1 else ''}, {len(found['paths'])} listed")
+    for i, p in enumerate(found["paths"], 1):
+        rows = [("step", "ECF", "RCF", "cost", "rule")]
+        for j, st in enumerate(p):
+            name = "sG" if j == len(p) - 1 else f"s{j + 1}"
+            rows.append((name, _cf(st["ecf"]), _cf(st["rcf"]), str(st["cost"]), st.get("rule", "")))
+        widths = [max(len(r[k]) for r in rows) for k in range(5)]
+        out.append(f"  path {i}")
+        for r in rows:
+            out.append("    " + "  ".join(x.ljust(wd) for x, wd in zip(r, widths)).rstrip())
+    return "\n".join(out)
+
+
+def _cf(pcs: list[str]) -> str:
+    return "{" + ", ".join(pcs) + "}" if pcs else "∅"
 
 
 def format_check(rep: dict[str, Any]) -> str:

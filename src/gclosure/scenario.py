@@ -76,9 +76,9 @@ class Scenario:
         return [Robot(lab, rt) for rt in self.robot_types for lab in rt.labels]
 
     def robot(self, label: str) -> Robot:
-        for r in self.robots:
-            if r.label == label:
-                return r
+        for rt in self.robot_types:
+            if label in rt.labels:
+                return Robot(label, rt)
         from .errors import LabelError
 
         n = len(self.robots)
@@ -226,10 +226,17 @@ def _build(data: dict[str, Any], where: str, base: Path, name_default: str, src:
                        if "environment" in data else _missing(c, "environment"), base)
     robot_types = _robots(c, data.get("robots", []), obj)
     settings = c.table(data.get("settings", {}), "settings")
-    c.keys(settings, "settings", {"samples", "seed", "paths", "workers"})
-    for k in ("samples", "paths", "workers"):
+    c.keys(settings, "settings", {"samples", "seed", "paths", "workers", "costs"})
+    for k in ("samples", "workers"):
         if k in settings:
             c.integer(settings, k, "settings", minimum=1)
+    if "paths" in settings:
+        c.integer(settings, "paths", "settings", minimum=0)
+    if "costs" in settings:
+        costs = c.table(settings["costs"], "settings.costs")
+        c.keys(costs, "settings.costs", {"1a", "1b", "2a", "2b", "2c"})
+        for k in costs:
+            c.integer(costs, k, "settings.costs", minimum=0)
     if "seed" in settings:
         c.integer(settings, "seed", "settings", minimum=0)
     sc = Scenario(name, src, desc, obj, env, robot_types, settings=dict(settings))

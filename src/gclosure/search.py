@@ -1,0 +1,281 @@
+"""Least-cost manipulation sequences on the mode graph (method.md §9).
+
+A path is ranked by (total cost, number of steps), lexicographically: the least cost first, and
+among least-cost paths the fewest steps, which rules out zero-cost detours and back-and-forth
+moves.  Costs are integers, so the ranking is exact with the integer weight
+
+    w(step) = cost · B + 1,   B = number of class states + 1,
+
+(a simple path has fewer than B steps).  ``least_cost_paths`` counts every path of the optimal
+rank, over labelled robots (two paths that differ only in which pusher is used are two paths).
+
+The search runs on class states.  Permuting robots of one type is a symmetry of the mode graph,
+and the labelled paths from a mode x0 whose class holds only x0 (e.g. an empty RCF) into a class
+C split evenly over the |C| labelled members of C.  So the number of labelled paths to the goal is
+the class-level count (each class step weighted by the number of labelled neighbours it stands
+for) divided by |C_goal|.  When the initial class has several members but the goal's has one, the
+search runs from the goal instead; when both have several, it runs on labelled modes (exact, but
+refused above a size limit).
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components, dijkstra
+
+from .contacts import Mode
+from .errors import GClosureError
+from .modegraph import RULES, ModeGraph
+
+__all__ = ["SearchResult", "search"]
+
+#: Labelled modes the fallback search (neither end's class a single mode) may visit.
+LABELLED_LIMIT = 2_000_000
+
+
+@dataclass
+class SearchResult:
+    """The outcome of a search; ``least_cost`` is None when the goal is unreachable."""
+
+    initial: Mode
+    goal: Mode
+    tier: int
+    least_cost: int | None
+    steps: int | None
+    least_cost_paths: int
+    paths: list[list[tuple[Mode, int, str | None]]] = field(default_factory=list)
+    reason: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "tier": self.tier,
+            "least_cost": self.least_cost,
+            "steps": self.steps,
+            "least_cost_paths": self.least_cost_paths,
+            "paths": [[{"ecf": m.ecf.strings(), "rcf": m.rcf.strings(), "cost": c,
+                        **({"rule": r} if r else {})} for m, c, r in p] for p in self.paths],
+            **({"reason": self.reason} if self.reason else {}),
+        }
+
+    def format(self) -> str:
+        """The paths as tables in the shape of the paper's Tables 2 and 4."""
+        if self.least_cost is None:
+            return f"goal unreachable: {self.reason}"
+        head = (f"least cost {self.least_cost} in {self.steps} steps; "
+                f"{self.least_cost_paths} least-cost path{'s' if self.least_cost_paths != 1 else ''}")
+        out = [head]
+        for i, p in enumerate(self.paths, 1):
+            out.append(f"\npath {i}:")
+            rows = [("step", "ECF", "RCF", "cost", "rule")]
+            for j, (m, c, r) in enumerate(p):
+                rows.append((f"s{j + 1}" if j < len(p) - 1 else "sG", str(m.ecf), str(m.rcf),
+                             str(c), r or ""))
+            widths = [max(len(r[k]) for r in rows) for k in range(5)]
+            for r in rows:
+                out.append("  ".join(x.ljust(w) for x, w in zip(r, widths)).rstrip())
+        return "\n".join(out)
+
+
+def search(mg: ModeGraph, initial: Mode, goal: Mode, k: int = 3, tier: int = 1) -> SearchResult:
+    """Least (cost, steps) from ``initial`` to ``goal``, the exact number of such labelled
+    paths, and the first ``k`` of them in lexicographic order of their modes.
+
+    Raises LabelError when either end is not a mode of ``mg``; an unreachable goal is a result.
+    """
+    e0, c0 = mg.locate(initial)
+    eg, cg = mg.locate(goal)
+    if initial == goal:
+        return SearchResult(initial, goal, tier, 0, 0, 1, [[(initial, 0, None)]][:k])
+    mult = mg.ms.mult
+    if mult[c0] == 1 or mult[cg] == 1:
+        return _class_search(mg, initial, goal, (e0, c0), (eg, cg), k, tier)
+    return _labelled_search(mg, initial, goal, k, tier)
+
+
+# ---------------------------------------------------------------------------- class level
+
+
+def _graph(mg: ModeGraph) -> tuple[csr_matrix, np.ndarray, Any, int]:
+    cache = mg.__dict__.get("_search_graph")
+    if cache is not None:
+        return cache
+    ce = mg.class_edges()
+    n = int(mg.M.sum())
+    B = n + 1
+    cost = np.array([mg.costs.of(r) for r in RULES], dtype=np.int64)[ce.rule]
+    w = cost * B + 1
+    A = csr_matrix((w.astype(np.float64), (ce.src, ce.dst)), shape=(n, n))
+    out = (A, w, ce, B)
+    mg.__dict__["_search_graph"] = out
+    return out
+
+
+def _class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[int, int],
+                  sg: tuple[int, int], k: int, tier: int) -> SearchResult:
+    ids = mg.state_ids()
+    A, w, ce, B = _graph(mg)
+    mult = mg.ms.mult
+    forward = bool(mult[s0[1]] == 1)
+    src, dst = (ids[s0], ids[sg]) if forward else (ids[sg], ids[s0])
+    D = dijkstra(A, indices=int(src))
+    if not np.isfinite(D[dst]):
+        return SearchResult(initial, goal, tier, None, None, 0, [],
+                            _unreachable(mg, A, int(ids[s0]), int(ids[sg])))
+    Di = np.where(np.isfinite(D), D, -1).astype(np.int64)
+    best = int(Di[dst])
+    # the optimal-step DAG, restricted to the states that lead to the target
+    on = (Di[ce.src] >= 0) & (Di[ce.src] + w == Di[ce.dst])
+    s, d, m = ce.src[on], ce.dst[on], ce.mult[on]
+    n = A.shape[0]
+    rev = csr_matrix((np.ones(len(s)), (d, s)), shape=(n, n))
+    anc = breadth_first_order(rev, int(dst), directed=True, return_predecessors=False)
+    keep = np.zeros(n, bool)
+    keep[anc] = True
+    sel = keep[s] & keep[d]
+    s, d, m = s[sel], d[sel], m[sel]
+    order = np.argsort(Di[s], kind="stable")
+    count: dict[int, int] = {int(src): 1}
+    for a, b, x in zip(s[order].tolist(), d[order].tolist(), m[order].tolist()):
+        count[b] = count.get(b, 0) + count.get(a, 0) * x
+    total = count[int(dst)]
+    end_mult = int(mult[sg[1]] if forward else mult[s0[1]])
+    if total % end_mult:
+        raise GClosureError("internal: the class-level path count is not divisible by the "
+                            "goal class size (please report this)")
+    paths = _list_paths(mg, initial, goal, ids, Di, B, forward, k)
+    return SearchResult(initial, goal, tier, best // B, best % B, total // end_mult, paths)
+
+
+def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np.ndarray, B: int,
+                forward: bool, k: int) -> list[list[tuple[Mode, int, str | None]]]:
+    """The first ``k`` optimal labelled paths, in lexicographic order of their modes.
+
+    ``D`` is exact per labelled mode: the distance from ``initial`` (forward) or to ``goal``
+    (backward).  Forward, the labelled modes that lead to the goal are found first by a walk
+    back from the goal."""
+    if k <= 0:
+        return []
+
+    def dist(m: Mode) -> int:
+        loc = mg._loc(m)
+        return -1 if loc is None else int(D[ids[loc]])
+
+    def wt(c: int) -> int:
+        return c * B + 1
+
+    if forward:
+        total = dist(goal)
+        good = {goal}
+        stack = [goal]
+        while stack:
+            x = stack.pop()
+            dx = dist(x)
+            for ed in mg.neighbours(x):
+                if ed.mode not in good and dist(ed.mode) >= 0 and \
+                        dist(ed.mode) + wt(ed.cost) == dx:
+                    good.add(ed.mode)
+                    stack.append(ed.mode)
+
+        def nxt(x: Mode) -> Iterator:
+            dx = dist(x)
+            for ed in mg.neighbours(x):
+                if ed.mode in good and dist(ed.mode) == dx + wt(ed.cost):
+                    yield ed
+    else:
+        total = dist(initial)
+
+        def nxt(x: Mode) -> Iterator:
+            dx = dist(x)
+            for ed in mg.neighbours(x):
+                dn = dist(ed.mode)
+                if dn >= 0 and dn + wt(ed.cost) == dx:
+                    yield ed
+
+    del total
+    out: list[list[tuple[Mode, int, str | None]]] = []
+    path: list[tuple[Mode, int, str | None]] = [(initial, 0, None)]
+
+    def dfs(x: Mode) -> None:
+        if len(out) >= k:
+            return
+        if x == goal:
+            out.append(list(path))
+            return
+        for ed in nxt(x):
+            path.append((ed.mode, ed.cost, ed.rule))
+            dfs(ed.mode)
+            path.pop()
+            if len(out) >= k:
+                return
+
+    dfs(initial)
+    return out
+
+
+def _unreachable(mg: ModeGraph, A: csr_matrix, s0: int, sg: int) -> str:
+    ncomp, lab = connected_components(A, directed=False)
+    size0 = int((lab == lab[s0]).sum())
+    sizeg = int((lab == lab[sg]).sum())
+    return (f"the initial mode's connected component has {size0} of the {A.shape[0]} mode "
+            f"classes and the goal's has {sizeg} ({ncomp} components in all)")
+
+
+# ---------------------------------------------------------------------------- labelled modes
+
+
+def _labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, tier: int
+                     ) -> SearchResult:
+    """Dijkstra on labelled modes with (cost, steps) ranks and exact path counts."""
+    dist: dict[Mode, tuple[int, int]] = {initial: (0, 0)}
+    count: dict[Mode, int] = {initial: 1}
+    preds: dict[Mode, list[tuple[Mode, int, str]]] = {initial: []}
+    heap = [((0, 0), 0, initial)]
+    tick = 1
+    done: set[Mode] = set()
+    while heap:
+        dx, _, x = heapq.heappop(heap)
+        if x in done or dist[x] != dx:
+            continue
+        done.add(x)
+        if len(done) > LABELLED_LIMIT:
+            raise GClosureError(
+                f"search: both the initial and the goal RCF classes have several labelled "
+                f"members, so the search runs on labelled modes, and it passed {LABELLED_LIMIT} "
+                "modes; start or end with an RCF whose class is unique (e.g. empty)")
+        if x == goal:
+            break
+        for ed in mg.neighbours(x):
+            nd = (dx[0] + ed.cost, dx[1] + 1)
+            y = ed.mode
+            old = dist.get(y)
+            if old is None or nd < old:
+                dist[y], count[y], preds[y] = nd, count[x], [(x, ed.cost, ed.rule)]
+                heapq.heappush(heap, (nd, tick, y))
+                tick += 1
+            elif nd == old:
+                count[y] += count[x]
+                preds[y].append((x, ed.cost, ed.rule))
+    if goal not in done:
+        return SearchResult(initial, goal, tier, None, None, 0, [],
+                            "no path on labelled modes from the initial mode to the goal")
+    paths: list[list[tuple[Mode, int, str | None]]] = []
+
+    def back(y: Mode, tail: list) -> None:
+        if len(paths) >= k:
+            return
+        if y == initial:
+            paths.append([(initial, 0, None), *tail])
+            return
+        for p, c, r in sorted(preds[y], key=lambda t: (t[0].ecf.sort_key(), t[0].rcf.sort_key())):
+            back(p, [(y, c, r), *tail])
+
+    back(goal, [])
+    paths.sort(key=lambda p: [(m.ecf.sort_key(), m.rcf.sort_key()) for m, _, _ in p])
+    c, s = dist[goal]
+    return SearchResult(initial, goal, tier, c, s, count[goal], paths)
