@@ -85,8 +85,14 @@ def test_readme_commands_and_snippet():
 def test_scenario_settings_are_the_defaults(tmp_path, capsys):
     text = (ROOT / "src/gclosure/scenarios/floor-box.toml").read_text()
     p = tmp_path / "fb.toml"
-    p.write_text(text + "\n[settings]\nsamples = 3\nseed = 4\n")
+    p.write_text(text + "\n[settings]\nsamples = 3\nseed = 4\npaths = 1\n"
+                 "[settings.costs]\n\"2a\" = 2\n")
+    costs = {"1a": 1, "1b": 0, "2a": 2, "2b": 1, "2c": 0}
     assert main(["count", str(p), "--json", "-"]) == 0
-    assert json.loads(capsys.readouterr().out)["settings"] == {"samples": 3, "seed": 4}
-    assert main(["count", str(p), "--samples", "5", "--json", "-"]) == 0
-    assert json.loads(capsys.readouterr().out)["settings"] == {"samples": 5, "seed": 4}
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["settings"] == {"samples": 3, "seed": 4, "paths": 1, "costs": costs}
+    assert len(rep["search"]["paths"]) == 1 and rep["search"]["least_cost"] == 2 + 2 + 2
+    assert main(["count", str(p), "--samples", "5", "--paths", "0", "--json", "-"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["settings"] == {"samples": 5, "seed": 4, "paths": 0, "costs": costs}
+    assert rep["search"]["paths"] == []
