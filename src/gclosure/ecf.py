@@ -976,18 +976,65 @@ def pose_cf(scene: _Scene | tuple[ConvexObject, Environment], pose: Pose) -> CF 
     return CF(pcs)
 
 
-def _support_axes(ctx: _Scene, S: Solid, R: FloatArray) -> list[FloatArray]:
-    axes = [S.A[k] for k in range(len(S.b))]
-    axes.extend(-(ctx.FN @ R.T))
-    RE = ctx.E @ R.T
-    for feat in S.features:
-        if feat.kind == "edge":
-            cr = np.cross(np.asarray(feat.direction), RE)
-            for v in cr:
-                n = np.linalg.norm(v)
-                if n > 1e-9:
-                    axes.extend([v / n, -v / n])
-    return axes
+def _support_axes(ctx: _Scene, S: Solid, R: FloatArray) -> FloatArray:
+    """Candidate separating axes (k,3): the solid's facet normals, the object's (rotated) face
+    normals reversed, and both signs of every env-edge × object-edge cross product."""
+    parts = [S.A, -(ctx.FN @ R.T)]
+    dirs = _edge_dirs(S)
+    if len(dirs):
+        RE = ctx.E @ R.T
+        cr = np.cross(dirs[:, None, :], RE[None, :, :]).reshape(-1, 3)
+        n = np.linalg.norm(cr, axis=1)
+        ok = n > 1e-9
+        cr = cr[ok] / n[ok, None]
+        both = np.empty((2 * len(cr), 3))
+        both[0::2], both[1::2] = cr, -cr
+        parts.append(both)
+    return np.concatenate(parts)
+
+
+def _edge_dirs(S: Solid) -> FloatArray:
+    d = S.__dict__.get("_edge_dirs")
+    if d is None:
+        d = np.array([f.direction for f in S.features if f.kind == "edge"], float).reshape(-1, 3)
+        S.__dict__["_edge_dirs"] = d
+    return d
+
+
+def _exposed_many(S: Solid, U: FloatArray, tol: float = 1e-9) -> list[EnvFeature | None]:
+    """:func:`_exposed_env` for every row of ``U`` at once (same answers)."""
+    pre = S.__dict__.get("_expo")
+    if pre is None:
+        edges = list(S.edge_of_planes.items())
+        dirs = np.array([e.direction for _, e in edges], float).reshape(-1, 3)
+        ab = []
+        for key, _ in edges:
+            k, l = sorted(key)
+            a, b = S.A[k], S.A[l]
+            ab.append((a, b, np.linalg.inv(np.array([[a @ a, a @ b], [a @ b, b @ b]]))))
+        pre = (edges, dirs, ab)
+        S.__dict__["_expo"] = pre
+    edges, dirs, ab = pre
+    out: list[EnvFeature | None] = [None] * len(U)
+    k = np.argmax(U @ S.A.T, axis=1)
+    facet = np.linalg.norm(S.A[k] - U, axis=1) < tol
+    cand = np.abs(U @ dirs.T) <= tol if len(edges) else np.zeros((len(U), 0), bool)
+    for i in range(len(U)):
+        if facet[i]:
+            out[i] = S.facet_of_plane.get(int(k[i]))
+            continue
+        js = np.flatnonzero(cand[i])
+        if len(js):
+            j = int(js[0])
+            a, b, Ginv = ab[j]
+            u = U[i]
+            coef = Ginv @ np.array([a @ u, b @ u])
+            if coef.min() > tol and np.linalg.norm(coef[0] * a + coef[1] * b - u) < 1e-7:
+                out[i] = edges[j][1]
+            continue
+        if S.vertices:
+            out[i] = S.exposed(U[i], tol)
+    return out
 
 
 def _solid_contact(ctx: _Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float):
@@ -1005,14 +1052,16 @@ def _solid_contact(ctx: _Scene, S: Solid, R: FloatArray, X: FloatArray, tol: flo
         u = S.A[0]
         gaps.append(float((X @ u).min() - S.b[0]))
         pairs.append((u, S.facet_of_plane[0]))
-    axes = [] if gaps else _support_axes(ctx, S, R)
-    for u in axes:
-        feat = _exposed_env(S, u)
-        if feat is None:
-            continue
-        gap = float((X @ u).min() - u @ np.asarray(feat.point))
-        gaps.append(gap)
-        pairs.append((u, feat))
+    else:
+        U = _support_axes(ctx, S, R)
+        feats = _exposed_many(S, U)
+        sel = [i for i, f in enumerate(feats) if f is not None]
+        if sel:
+            Us = U[sel]
+            P = np.array([feats[i].point for i in sel], float)
+            g = (X @ Us.T).min(axis=0) - np.einsum("ij,ij->i", Us, P)
+            gaps = g.tolist()
+            pairs = [(Us[j], feats[i]) for j, i in enumerate(sel)]
     if not gaps or max(gaps) > tol:
         return None
     if max(gaps) < -tol:
