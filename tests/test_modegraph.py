@@ -139,6 +139,7 @@ def test_switchable_and_passive_robots(tmp_path):
     assert min(by.values()) > 0
 
 
+@pytest.mark.slow
 def test_corner_small_engine_equals_its_explicit_graph():
     """Counts from the class engine = edges of the explicit graph; the search = networkx's
     count on that graph (the brute-force pair oracle runs in the slow suite)."""
@@ -186,8 +187,8 @@ def is_edge(mg: ModeGraph, a: Mode, b: Mode) -> str | None:
 
 @pytest.mark.parametrize("vertex", ["v1", "v5"])
 def test_paper_table2_shape_is_a_path(corner, vertex):
-    """paper-examples.md, Table 2, in our labels: e5 = f2∩f3 is a bottom edge at the wall F2;
-    v1 and v5 are its ends."""
+    """paper-examples.md, Table 2, in our labels: e5 = f2∩f3 is the bottom edge on the +x side,
+    away from wall F1 (the tilt keeps f1 on wall F2); v1 and v5 are its ends."""
     sc, ms, mg = corner
     assert set(sc.obj.boundary("e5")) >= {vertex}
     corner_ecf = "(f6,F1)dn, (f1,F2)dn, (f2,F3)st"

@@ -42,7 +42,23 @@ def _parser() -> argparse.ArgumentParser:
                    help="configurations per class, tier 1 (default: [settings], else 6)")
     c.add_argument("--paths", type=int, default=None, metavar="K",
                    help="least-cost paths to list (default: [settings], else 3)")
-    k = sub.add_parser("check", help="one combination: accessibility, tier-1 dimensions, why")
+    r = sub.add_parser("run", help="the whole pipeline: count, then tier 2 (sampled gravity "
+                       "closure), transitions and search on the tier-2 modes")
+    r.add_argument("scenario", help="a shipped scenario name or a scenario file")
+    r.add_argument("--no-tier2", action="store_true", help="stop after tier 1 (as count)")
+    r.add_argument("--samples", type=int, default=None, metavar="K",
+                   help="configurations per mode class, both tiers (default: [settings], else 6)")
+    r.add_argument("--seed", type=int, default=None, help="(default: [settings], else 0)")
+    r.add_argument("--paths", type=int, default=None, metavar="K",
+                   help="least-cost paths to list (default: [settings], else 3)")
+    r.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes for tier 2 (default: [settings], else 1)")
+    r.add_argument("--method", choices=("socp", "lp"), default="socp",
+                   help="tier-2 cones: exact (socp, default) or inner/outer pyramids (lp)")
+    r.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    k = sub.add_parser("check", help="one combination: accessibility, tier-1 dimensions, "
+                       "tier-2 status and margin, why")
     k.add_argument("scenario", help="a shipped scenario name or a scenario file")
     k.add_argument("--ecf", required=True, metavar="PCS",
                    help='environment PCs, e.g. "(f6,F1)dn, (f2,F3)st", or ∅')
@@ -97,6 +113,16 @@ def _run(args: argparse.Namespace) -> int:
                                  paths=args.paths)
         _emit(report, args.json, dumps, format_counts)
         return 0
+    if args.command == "run":
+        from .report import dumps, format_counts, run_report
+
+        sc = load_scenario(args.scenario)
+        _defaults(args, sc)
+        report = run_report(sc, seed=args.seed, samples=args.samples, paths=args.paths,
+                            tier2=not args.no_tier2, method=args.method, workers=args.workers,
+                            progress=not args.quiet and sys.stderr.isatty())
+        _emit(report, args.json, dumps, format_counts)
+        return 0
     if args.command == "check":
         from .contacts import parse_cf
         from .report import check_report, dumps, format_check
@@ -120,6 +146,8 @@ def _defaults(args: argparse.Namespace, sc) -> None:
         args.samples = int(sc.settings.get("samples", 6))
     if getattr(args, "paths", 0) is None:
         args.paths = int(sc.settings.get("paths", 3))
+    if getattr(args, "workers", 1) is None:
+        args.workers = int(sc.settings.get("workers", 1))
     _check_ints(args)
 
 
@@ -130,6 +158,8 @@ def _check_ints(args: argparse.Namespace) -> None:
         raise GClosureError(f"--samples must be >= 1, got {args.samples}")
     if getattr(args, "paths", 0) < 0:
         raise GClosureError(f"--paths must be >= 0, got {args.paths}")
+    if getattr(args, "workers", 1) < 1:
+        raise GClosureError(f"--workers must be >= 1, got {args.workers}")
 
 
 def _emit(report: dict, json_path: str | None, dumps, fmt) -> None:

@@ -113,7 +113,15 @@ def _near(ctx: _Scene, a: Pose, b: Pose, step: float) -> bool:
 
 def gcr_graph(res: ECFEnumeration, seed: int = 0) -> nx.Graph:
     """The GCR graph: nodes are the primitive CFs and ∅; an edge joins two CFs that meet the
-    combinatorial condition and have a geometric witness (stored as the edge's ``witness``)."""
+    combinatorial condition and have a geometric witness (stored as the edge's ``witness``).
+    Memoised on ``res`` per seed (treat the returned graph as read-only)."""
+    cache = res.__dict__.setdefault("_gcr_cache", {})
+    if seed not in cache:
+        cache[seed] = _build(res, seed)
+    return cache[seed]
+
+
+def _build(res: ECFEnumeration, seed: int) -> nx.Graph:
     ctx = _Scene(res.obj, res.env)
     nodes = [EMPTY, *res.primitive_cfs]
     valid = set(nodes)

@@ -123,7 +123,7 @@ class ModeGraph:
                  seed: int = 0, keep: NDArray[np.bool_] | None = None) -> None:
         self.ms = ms
         self.costs = costs or Costs()
-        self.gcr = gcr if gcr is not None else _cached_gcr(ms, seed)
+        self.gcr = gcr if gcr is not None else gcr_graph(ms.res, seed)
         nE, nC = len(ms.ecf_list), len(ms.robots)
         self.nE, self.nC = nE, nC
         M = np.zeros((nE, nC), bool)
@@ -442,11 +442,4 @@ def _role_ways(a: RCFClass, b: RCFClass) -> int:
 def _dot(a: NDArray[np.int64], b: NDArray[np.int64]) -> int:
     """Exact Σ a·b in Python integers (no int64 overflow)."""
     return sum(int(x) * int(y) for x, y in zip(a.tolist(), b.tolist()) if x and y)
-
-
-def _cached_gcr(ms: ModeSpace, seed: int) -> nx.Graph:
-    cache = ms.res.__dict__.setdefault("_gcr_cache", {})
-    if seed not in cache:
-        cache[seed] = gcr_graph(ms.res, seed)
-    return cache[seed]
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from .contacts import CF
+from .contacts import CF, Mode
 from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs
 from .errors import GClosureError, ScenarioError
 from .gcr import gcr_graph
@@ -17,7 +18,7 @@ from .search import search
 from .tier1 import BLOCKING, ModeSpace, Tier1Settings
 
 __all__ = ["Timer", "check_report", "count_report", "dumps", "format_check", "format_counts",
-           "format_paths", "scenario_costs"]
+           "format_paths", "run_report", "scenario_costs"]
 
 
 @dataclass
@@ -109,6 +110,71 @@ def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
     return report, ms
 
 
+def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
+               tier2: bool = True, method: str = "socp", workers: int = 1,
+               progress: bool = False, costs: Costs | None = None
+               ) -> dict[str, Any]:
+    """The whole pipeline (``gclosure run``): :func:`count_report`, then tier 2 over every
+    tier-1 mode class, the mode graph and the search on the tier-2 mode set."""
+    timer = Timer()
+    st = EnumerationSettings(seed=seed)
+    report, ms = count_report(sc, st, timer, Tier1Settings(samples=samples, seed=seed),
+                              paths=paths, costs=costs)
+    report["settings"]["tier2"] = {"method": method} if tier2 else None
+    if not tier2:
+        report["timings_s"] = timer.total()
+        return report
+    from .tier2 import Tier2, Tier2Settings
+
+    costs = costs or scenario_costs(sc)
+    gcr = gcr_graph(ms.res, seed)
+    mg1 = ModeGraph(ms, gcr, costs)
+    with timer.stage("tier2"):
+        t2 = Tier2(mg1, Tier2Settings(samples=samples, seed=seed, method=method))
+        bar = _bar(mg1.M.shape[0], "tier 2", progress)
+        res = t2.run(progress=bar.update if bar else None, workers=workers)
+        if bar:
+            bar.close()
+    mult = ms.mult
+    n1 = report["counts"]["modes_tier1"]
+    kept = _labelled(res.keep, mult)
+    undet = _labelled(res.undetermined, mult)
+    with timer.stage("transitions"):
+        mg2 = ModeGraph(ms, gcr, costs, keep=res.keep)
+        report["counts"]["modes_tier2"] = kept
+        report["counts"]["transitions_tier2"] = mg2.transitions()
+    report["tier2"] = {"samples": samples, "method": method, "pruned": n1 - kept,
+                       "undetermined": undet, "classes": int(mg1.M.sum()),
+                       "classes_pruned": int(mg1.M.sum() - res.keep.sum()),
+                       "solves": res.solves, "implied": res.implied}
+    if sc.initial is not None and sc.goal is not None:
+        for which, mode in (("initial", sc.initial), ("goal", sc.goal)):
+            loc = mg2._loc(mode)
+            if loc is None:
+                report["search"] = {"tier": 2, "least_cost": None, "steps": None,
+                                    "least_cost_paths": 0, "paths": [],
+                                    "reason": f"the task's {which} mode is pruned by tier 2 "
+                                              "(no sampled configuration is gravity-closed)"}
+                break
+        else:
+            with timer.stage("search"):
+                report["search"] = search(mg2, sc.initial, sc.goal, k=paths, tier=2).to_json()
+    report["timings_s"] = timer.total()
+    return report
+
+
+def _labelled(mask: Any, mult: Any) -> int:
+    return sum(int(a) * int(b) for a, b in zip(mask.sum(axis=0).tolist(), mult.tolist()))
+
+
+def _bar(total: int, what: str, on: bool) -> Any:
+    if not on:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=what, unit="ECF", file=sys.stderr, leave=False)
+
+
 def scenario_costs(sc: Scenario) -> Costs:
     """The step costs of the scenario's ``[settings.costs]`` (default: :class:`Costs`)."""
     d = sc.settings.get("costs")
@@ -136,9 +202,10 @@ def check_modes(sc: Scenario, ms: ModeSpace) -> None:
                                 f"mode: dim W^ps + dim W^ac = {dps} + {dac} < 7 (paper Eq. 5)")
 
 
-def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
-                 ) -> dict[str, Any]:
-    """The report of ``gclosure check``: one combination, accessibility, tier-1 dimensions."""
+def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0,
+                 tier2: bool = True, method: str = "socp") -> dict[str, Any]:
+    """The report of ``gclosure check``: one combination, accessibility, tier-1 dimensions, and
+    (for a tier-1 mode) the tier-2 status and margin."""
     from .scenario import check_ecf as _ce
     from .scenario import check_rcf as _cr
 
@@ -152,6 +219,15 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
     acc = ms.accessible(ecf, rcf)
     dps, dac = ms.dims(ecf, rcf)
     ok = acc and dps + dac >= 7
+    t2 = None
+    if ok and tier2:
+        from .tier2 import Tier2, Tier2Settings
+
+        mg = ModeGraph(ms, gcr_graph(res, seed))
+        e, c = mg.locate(Mode(ecf, rcf))
+        v, used = Tier2(mg, Tier2Settings(samples=samples, seed=seed, method=method)).check(e, c)
+        t2 = {"status": v.status, "margin": round(v.margin, 9), "samples": used,
+              "method": method, "why": v.reason}
     if not acc:
         blocked = sorted({pc.obj for pc in ecf
                           if (sc.obj.primitive(pc.obj).kind, sc.env.feature(pc.other).kind)
@@ -160,13 +236,18 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
                "touch it")
     elif ok:
         why = f"a mode: dim W^ps + dim W^ac = {dps} + {dac} = {dps + dac} >= 7"
+        if t2 is not None:
+            why += {"closed": f"; tier 2: gravity-closed in sample {t2['samples']}",
+                    "not-closed": f"; tier 2: pruned, no gravity closure in {t2['samples']} "
+                                  "samples",
+                    "undetermined": "; tier 2: undetermined (kept)"}[t2["status"]]
     else:
         why = f"not a mode: dim W^ps + dim W^ac = {dps} + {dac} = {dps + dac} < 7 (paper Eq. 5)"
     return {
         "mode": {"ecf": ecf.strings(), "rcf": rcf.strings()},
         "accessible": bool(acc),
         "tier1": {"dim_ps": dps, "dim_ac": dac, "pass": bool(ok)},
-        "tier2": None,
+        "tier2": t2,
         "why": why,
     }
 
@@ -182,6 +263,12 @@ def format_counts(report: dict[str, Any]) -> str:
     w = max(len(k) for k, _ in rows)
     lines = [f"scenario {report['scenario']}"]
     lines += [f"  {k:<{w}}  {v if v is not None else '-':>12}" for k, v in rows]
+    t2 = report.get("tier2")
+    if t2:
+        lines.append(f"  tier 2: {t2['samples']} samples per class ({t2['method']}); pruned "
+                     f"{t2['pruned']} labelled modes ({t2['classes_pruned']} of {t2['classes']} "
+                     f"classes), {t2['undetermined']} undetermined (kept); {t2['solves']} solves, "
+                     f"{t2['implied']} implied by monotonicity")
     found = report.get("search")
     if found is not None:
         lines.append(f"  {'least_cost':<{w}}  {_dash(found['least_cost']):>12}")
@@ -229,4 +316,6 @@ def format_check(rep: dict[str, Any]) -> str:
                       f"accessible  {'yes' if rep['accessible'] else 'no'}",
                       f"tier 1      dim W^ps = {t['dim_ps']}, dim W^ac = {t['dim_ac']}: "
                       f"{'pass' if t['pass'] else 'fail'}",
+                      *([f"tier 2      {rep['tier2']['status']}, margin {rep['tier2']['margin']:.3g} "
+                         f"({rep['tier2']['why']})"] if rep.get("tier2") else []),
                       f"verdict     {rep['why']}"])

@@ -75,10 +75,12 @@ class EnvContact:
     static: bool
 
 
-def env_contacts(ctx: _Scene, ecf: CF, pose: Pose) -> list[EnvContact]:
+def env_contacts(ctx: _Scene, ecf: CF, pose: Pose, all_points: bool = False
+                 ) -> list[EnvContact]:
     """Contact points (paper Fig. 7) of every PC of ``ecf`` (in sorted order) at ``pose`` (a witness of its
     primitive CF): a vertex or a crossing → 1 point, an edge or a face on an edge → the 2 ends of
-    the contact segment, a face on a face → 3 non-collinear corners of the contact polygon."""
+    the contact segment, a face on a face → 3 non-collinear corners of the contact polygon (every
+    corner with ``all_points``: tier 2 needs the whole contact wrench cone)."""
     R, t = pose.rotation, pose.translation
     obj = ctx.obj
     X = obj.vertices @ R.T + t
@@ -109,14 +111,16 @@ def env_contacts(ctx: _Scene, ecf: CF, pose: Pose) -> list[EnvContact]:
             K = _clip(K, S.A[k], S.b[k] + ctx.tol)
         if len(K) == 0:
             K = X[ids[:1]]
-        pts = _pick_points(K, a.kind, feat.kind)
+        pts = _pick_points(K, a.kind, feat.kind, all_points)
         out.append(EnvContact((pts - com) @ R, R.T @ normal, pc.state == "st"))
     return out
 
 
-def _pick_points(K: FloatArray, akind: str, bkind: str) -> FloatArray:
+def _pick_points(K: FloatArray, akind: str, bkind: str, all_points: bool = False) -> FloatArray:
     if len(K) == 1 or (akind == "edge" and bkind == "edge") or "vertex" in (akind, bkind):
         return K.mean(axis=0, keepdims=True)
+    if all_points and akind == "face" and bkind == "face":
+        return K  # every corner of the contact polygon: its friction cones generate the patch's
     # farthest pair, then (for a polygon) the point farthest from their line
     D = np.linalg.norm(K[:, None] - K[None], axis=-1)
     i, j = np.unravel_index(np.argmax(D), D.shape)
