@@ -76,7 +76,8 @@ def test_readme_commands_and_snippet():
     snippet = re.findall(r"```python\n(.*?)```", readme, re.DOTALL)[0]
     r = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.splitlines()[0] == "1134 1977"
+    out = r.stdout.splitlines()
+    assert out[:3] == ["26 53", "690 1740", "4 8"]
     r = subprocess.run([sys.executable, "-m", "gclosure", "count", "corner"], capture_output=True,
                        text=True)
     assert r.returncode == 0 and re.search(r"primitive_cfs\s+1134\n", r.stdout)

@@ -52,4 +52,5 @@ def test_corner_examples():
     # flat on the floor, away from the walls, it must touch the wall first (method.md §7)
     assert not relaxes(res, parse_cf("(f2,F3)"), parse_cf("(f1,F2), (e5,F3)"))
     # face -> vertex tilts are direct
-    assert _witness(ctx, parse_cf("(f2,F3)"), res.witnesses[parse_cf("(f2,F3)")], parse_cf("(v1,F3)"), rng) is not None
+    flat = parse_cf("(f2,F3)")
+    assert _witness(ctx, flat, res.witnesses[flat], parse_cf("(v1,F3)"), rng) is not None
