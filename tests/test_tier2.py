@@ -153,6 +153,31 @@ def test_odd_solver_status_is_undetermined(monkeypatch):
     assert v.status == "undetermined" and "MaxIterations" in v.reason
 
 
+def test_a_certificate_that_does_not_check_is_undetermined(monkeypatch):
+    """A "Solved" optimum of t = 0 whose dual vector is not dual feasible, and a claimed
+    infeasibility whose certificate is zero, must not prune."""
+    g = box_on_floor(0.5, [(0.1, -0.2, -0.4), (0.3, -0.2, -0.4), (0.3, 0.2, -0.4),
+                           (0.1, 0.2, -0.4)])
+    real = t2._Shape.solve
+
+    def fake(status):
+        def solve(self, gens, mu_scale):
+            sol, data = real(self, gens, mu_scale)
+
+            class S:
+                pass
+
+            out = S()
+            out.status, out.x, out.z = status, np.asarray(sol.x) * 0, np.zeros(len(sol.z))
+            return out, data
+        return solve
+
+    for status in ("Solved", "PrimalInfeasible"):
+        monkeypatch.setattr(t2._Shape, "solve", fake(status))
+        v = closure(g)
+        assert v.status == "undetermined", v.reason
+
+
 # ---------------------------------------------------------------------------- sampled configurations
 
 

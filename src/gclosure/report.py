@@ -64,7 +64,7 @@ def check_task(sc: Scenario, res: ECFEnumeration) -> None:
 
 def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
                  timer: Timer | None = None, tier1: Tier1Settings | None = None,
-                 paths: int = 3, costs: Costs | None = None
+                 paths: int = 3, costs: Costs | None = None, searching: bool = True
                  ) -> tuple[dict[str, Any], ModeSpace]:
     """ECFs, RCFs, tier 1, the mode graph's transitions and the least-cost search of ``sc``:
     the report of ``gclosure count``."""
@@ -85,7 +85,7 @@ def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
         mg = ModeGraph(ms, gcr, costs)
         transitions = mg.transitions()
     found = None
-    if sc.initial is not None and sc.goal is not None:
+    if searching and sc.initial is not None and sc.goal is not None:
         with timer.stage("search"):
             found = search(mg, sc.initial, sc.goal, k=paths, tier=1)
     report: dict[str, Any] = {
@@ -119,7 +119,7 @@ def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
     timer = Timer()
     st = EnumerationSettings(seed=seed)
     report, ms = count_report(sc, st, timer, Tier1Settings(samples=samples, seed=seed),
-                              paths=paths, costs=costs)
+                              paths=paths, costs=costs, searching=not tier2)
     report["settings"]["tier2"] = {"method": method} if tier2 else None
     if not tier2:
         report["timings_s"] = timer.total()
