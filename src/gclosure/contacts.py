@@ -72,7 +72,7 @@ class CF(frozenset):
         return super().__new__(cls, pcs)
 
     def sorted(self) -> list[PC]:
-        return sorted(self, key=PC.sort_key)
+        return list(self)
 
     def primitive(self) -> CF:
         """The primitive CF (states forgotten): Ĉ in the paper."""
@@ -97,7 +97,12 @@ class CF(frozenset):
         return f"CF({self!s})"
 
     def __iter__(self) -> Iterator[PC]:
-        return super().__iter__()
+        """Always the canonical order (never the hash order, which changes between runs)."""
+        order = self.__dict__.get("_order")
+        if order is None:
+            order = tuple(sorted(super().__iter__(), key=PC.sort_key))
+            self.__dict__["_order"] = order
+        return iter(order)
 
 
 EMPTY = CF()

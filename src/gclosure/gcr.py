@@ -48,7 +48,7 @@ def relaxes(res: ECFEnumeration, a: CF, b: CF) -> bool:
 def _relaxations(res: ECFEnumeration, pc: PC, valid_pcs: set[PC]) -> list[PC | None]:
     obj, env = res.obj, res.env
     out: list[PC | None] = [None]  # the contact may be given up
-    for q in valid_pcs:
+    for q in sorted(valid_pcs, key=PC.sort_key):
         if (env.feature(q.other).solid == env.feature(pc.other).solid
                 and obj.contains(pc.obj, q.obj) and env.contains(pc.other, q.other)):
             out.append(q)
@@ -128,14 +128,17 @@ def _build(res: ECFEnumeration, seed: int) -> nx.Graph:
     valid_pcs = {pc for cf in res.primitive_cfs for pc in cf}
     G = nx.Graph()
     G.add_nodes_from(nodes)
+    index = {cf: i for i, cf in enumerate(nodes)}
     for ia, a in enumerate(res.primitive_cfs):
-        rng = np.random.default_rng([seed, ia])  # per CF: the graph does not depend on the order
         pcs = a.sorted()
         options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
         for combo in itertools.product(*options):
             b = CF(q for q in combo if q is not None)
             if b == a or b not in valid or G.has_edge(a, b):
                 continue
+            # one random stream per pair: the graph depends on neither the order of work nor
+            # the hash order of sets
+            rng = np.random.default_rng([seed, ia, index[b]])
             w = _witness(ctx, a, res.witnesses[a], b, rng)
             if w is not None:
                 G.add_edge(a, b, witness=w)
