@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -97,3 +98,17 @@ def test_scenario_settings_are_the_defaults(tmp_path, capsys):
     rep = json.loads(capsys.readouterr().out)
     assert rep["settings"] == {"samples": 5, "seed": 4, "paths": 0, "costs": costs}
     assert rep["search"]["paths"] == []
+
+
+def test_reports_do_not_depend_on_the_hash_seed():
+    """Same inputs and seed, same report, whatever PYTHONHASHSEED (set iteration order)."""
+    outs = []
+    for h in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": h}
+        r = subprocess.run([sys.executable, "-m", "gclosure", "run", "floor-box", "--json", "-"],
+                           capture_output=True, text=True, env=env)
+        assert r.returncode == 0, r.stderr
+        rep = json.loads(r.stdout)
+        rep.pop("timings_s")
+        outs.append(rep)
+    assert outs[0] == outs[1]
