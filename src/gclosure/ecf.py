@@ -633,8 +633,8 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
     Rs = _orientations(ctx, st)
     found, cells = _analyse(ctx, Rs, st)
     witnesses: dict[CF, list[Pose]] = {}
-    for key, poses in found.items():
-        cf = CF(PC(a, b) for a, b in key)
+    for pairs, poses in found.items():
+        cf = CF(PC(a, b) for a, b in pairs)
         good = [p for p in poses if pose_cf(ctx, p) == cf]
         if good:
             witnesses[cf] = good

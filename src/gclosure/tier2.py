@@ -443,6 +443,8 @@ class Tier2:
                     nbr.append((_flatness(ms, other), other.sort_key(), w))
             nbr.sort(key=lambda x: (-x[0], x[1]))
             seq = []
+            if own:
+                own = [_centred(ms, pcf, own[0]), *own]
             for i in range(max(len(own), len(nbr))):
                 if i < len(own):
                     seq.append(own[i])
@@ -610,6 +612,38 @@ class Tier2:
                 und = v
             last = v
         return (und or last), self.st.samples
+
+
+def _centred(ms, cf, pose, iters: int = 6):
+    """Slide a pose of ``cf`` within its contact planes so that the centre of mass moves over
+    the centroid of the contact points (kept only while the CF stays ``cf``): enumeration
+    witnesses tend to sit at the edges of their cells, e.g. a box half over the step edge."""
+    from .ecf import Pose, _pc_planes, pose_cf
+    from .wrenches import env_contacts
+
+    ctx = ms.ctx
+    obj = ms.sc.obj
+    for _ in range(iters):
+        R, t = pose.rotation, pose.translation
+        cts = env_contacts(ctx, cf, pose, all_points=True)
+        pts = np.concatenate([c.points for c in cts]) if cts else np.zeros((0, 3))
+        rows = _pc_planes(ctx, R, cf)
+        if not len(pts) or rows is None:
+            return pose
+        d = R @ pts.mean(axis=0)  # contact centroid relative to the centre of mass, world frame
+        U = np.array([u for u, _ in rows])
+        Q, _ = np.linalg.qr(U.T)
+        d = d - Q @ (Q.T @ d)  # keep every contact plane
+        if np.linalg.norm(d) < 1e-6 * obj.scale:
+            return pose
+        for a in (1.0, 0.5, 0.25):
+            cand = Pose.of(R, t + a * d)
+            if pose_cf(ctx, cand) == cf:
+                pose = cand
+                break
+        else:
+            return pose
+    return pose
 
 
 _WORKER: Tier2 | None = None
