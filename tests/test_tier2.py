@@ -306,8 +306,24 @@ def test_run_command_report(tmp_path, capsys):
 
 
 def test_check_reports_tier2(capsys):
-    assert main(["check", "corner-small", "--ecf", "(f1,F2)dn, (e5,F3)st", "--rcf", "(f3,r1)ac",
-                 "--json", "-"]) == 0
+    """`check` gives, for one labelled mode, the verdict of its class: a pruned class of
+    floor-box reports not-closed, the corner's goal closed with a positive margin."""
+    sc = load_scenario("floor-box")
+    mg = ModeGraph(ModeSpace(sc))
+    res = Tier2(mg, Tier2Settings(samples=6)).run()
+    e, c = (int(x[0]) for x in np.nonzero(mg.M & ~res.keep))
+    rcf = next(mg.ms.robots.expand(mg.ms.robots.classes[c]))
+    ecf = mg.ms.ecf_list[e]
+    assert main(["check", "floor-box", "--ecf", ", ".join(ecf.strings()) or "∅",
+                 "--rcf", ", ".join(rcf.strings()) or "∅", "--json", "-"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["tier1"]["pass"] and rep["tier2"]["status"] == "not-closed"
     assert rep["tier2"]["samples"] == 6 and rep["tier2"]["margin"] == 0
+    assert "pruned" in rep["why"]
+    goal = load_scenario("corner").goal
+    assert main(["check", "corner", "--ecf", "∅", "--rcf", ", ".join(goal.rcf.strings()),
+                 "--json", "-"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["tier2"]["status"] == "closed" and rep["tier2"]["margin"] > 0
+    assert main(["check", "floor-box", "--ecf", "(f2,F1)dn", "--rcf", "∅", "--json", "-"]) == 0
+    assert json.loads(capsys.readouterr().out)["tier2"] is None  # not a tier-1 mode
