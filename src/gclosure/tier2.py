@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from collections.abc import Iterator
 from typing import Any
 
 import clarabel
@@ -532,33 +533,32 @@ class Tier2:
         ecfs = [e for e in range(mg.M.shape[0]) if mg.M[e].any()]
         if progress is not None:
             progress(mg.M.shape[0] - len(ecfs))
-        if workers > 1 and len(ecfs) > 1:
-            import multiprocessing as mp
+        for e, cl, un, ns, ni in self._results(ecfs, workers):
+            closed[e, cl] = True
+            undet[e, un] = True
+            solves += ns
+            implied += ni
+            if progress is not None:
+                progress(1)
+        undet &= ~closed
+        return Tier2Result(closed, undet, solves, implied)
 
-            global _WORKER
-            _WORKER = self
+    def _results(self, ecfs: list[int], workers: int) -> Iterator[tuple]:
+        if workers <= 1 or len(ecfs) <= 1:
+            for e in ecfs:
+                yield self._one(e)
+            return
+        import multiprocessing as mp
+
+        global _WORKER
+        _WORKER = self
+        try:
             chunks = [ecfs[i::workers * 8] for i in range(workers * 8)]
             with mp.get_context("fork").Pool(workers) as pool:
                 for part in pool.imap_unordered(_run_chunk, chunks):
-                    for e, cl, un, ns, ni in part:
-                        closed[e, cl] = True
-                        undet[e, un] = True
-                        solves += ns
-                        implied += ni
-                        if progress is not None:
-                            progress(1)
+                    yield from part
+        finally:
             _WORKER = None
-        else:
-            for e in ecfs:
-                _, cl, un, ns, ni = self._one(e)
-                closed[e, cl] = True
-                undet[e, un] = True
-                solves += ns
-                implied += ni
-                if progress is not None:
-                    progress(1)
-        undet &= ~closed
-        return Tier2Result(closed, undet, solves, implied)
 
     def _one(self, e: int) -> tuple[int, list[int], list[int], int, int]:
         size = self.CV.sum(axis=1)
