@@ -46,6 +46,9 @@ def explicit_vs_engine() -> None:
 
 
 def whole(name: str) -> None:
+    from gclosure import ecf
+
+    ecf._CACHE.clear()  # time the enumeration and the GCR graph too (corner-small shares both)
     sc = load_scenario(name)
     times = {}
     t = time.perf_counter()
