@@ -327,3 +327,21 @@ def test_check_reports_tier2(capsys):
     assert rep["tier2"]["status"] == "closed" and rep["tier2"]["margin"] > 0
     assert main(["check", "floor-box", "--ecf", "(f2,F1)dn", "--rcf", "∅", "--json", "-"]) == 0
     assert json.loads(capsys.readouterr().out)["tier2"] is None  # not a tier-1 mode
+
+
+def test_verdicts_do_not_depend_on_solve_history():
+    """Solvers are reused per problem shape; with no equilibration kept from the first problem,
+    the same problem gives the same verdict and margin whatever was solved before (this is what
+    makes reports identical for any number of workers)."""
+    sc = load_scenario("floor-box")
+    mg = ModeGraph(ModeSpace(sc))
+    T = Tier2(mg, Tier2Settings(samples=6))
+    gens = sampled_generators(T, 300, 3)
+
+    def run(order):
+        t2._SHAPES.clear()
+        return {i: (v.status, v.margin) for i in order for v in [closure(gens[i])]}
+
+    a = run(range(len(gens)))
+    b = run(reversed(range(len(gens))))
+    assert a == b

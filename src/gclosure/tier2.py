@@ -194,6 +194,7 @@ class _Shape:
             st.presolve_enable = False
             st.input_sparse_dropzeros = False
             st.max_iter = 100
+            st.equilibrate_enable = False  # no scaling kept from the first problem: history-free
             self.solver = clarabel.DefaultSolver(sparse.csc_matrix((self.nv, self.nv)), self.q,
                                                  A, self.b, self.cones, st)
         else:
