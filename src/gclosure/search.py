@@ -170,7 +170,6 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
         return c * B + 1
 
     if forward:
-        total = dist(goal)
         good = {goal}
         stack = [goal]
         while stack:
@@ -188,7 +187,6 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
                 if ed.mode in good and dist(ed.mode) == dx + wt(ed.cost):
                     yield ed
     else:
-        total = dist(initial)
 
         def nxt(x: Mode) -> Iterator:
             dx = dist(x)
@@ -197,7 +195,6 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
                 if dn >= 0 and dn + wt(ed.cost) == dx:
                     yield ed
 
-    del total
     out: list[list[tuple[Mode, int, str | None]]] = []
     path: list[tuple[Mode, int, str | None]] = [(initial, 0, None)]
 
