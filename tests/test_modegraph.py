@@ -226,13 +226,7 @@ def test_each_rule_broken_is_not_an_edge(corner):
     assert mg.gcr.has_edge(a.ecf.primitive(), b.ecf.primitive())
     assert ms.dims(a.ecf, a.rcf)[0] == ms.dims(b.ecf, b.rcf)[0] == 6
     assert is_edge(mg, a, b) is None
-    # 1a: GCR-adjacent with dim W^ps < 6, but no active robot
-    a, b = M(corner_ecf, "(f4,r1)ac"), M(tilt, "(f4,r1)ac")
-    a0, b0 = M(corner_ecf, ""), M(tilt, "")
-    if ms.is_mode(a0) and ms.is_mode(b0):
-        assert is_edge(mg, a0, b0) is None
     # 2a: two robots at once; one robot moving to another face
-    a = M(tilt, "")
     assert is_edge(mg, M(tilt, "(f3,r1)ac"), M(tilt, "(f3,r1)ac, (f4,r2)ac, (f5,r3)ac")) is None
     assert is_edge(mg, M(tilt, "(f3,r1)ac"), M(tilt, "(f4,r1)ac")) is None
     assert is_edge(mg, M(tilt, "(f3,r1)ac"), M(tilt, "(f3,r2)ac")) is None
@@ -240,12 +234,36 @@ def test_each_rule_broken_is_not_an_edge(corner):
     a, b = M(tilt, "(f3,r1)ac, (f2,r7)ps"), M(tilt, "(f3,r1)ac, (f2,r7)ps, (f2,r8)ps")
     assert ms.dims(a.ecf, a.rcf)[0] == ms.dims(b.ecf, b.rcf)[0] == 6
     assert is_edge(mg, a, b) is None
-    # 2b: a passive robot joins with dim W^ps < 6 but no active robot anywhere
-    a, b = M("", "(f2,r7)ps, (f2,r8)ps"), M("", "(f2,r7)ps, (f2,r8)ps, (f2,r9)ps")
-    if ms.is_mode(a):
-        assert is_edge(mg, a, b) is None
     # ECF and RCF never change in one step
     assert is_edge(mg, M(corner_ecf, ""), M(tilt, "(f3,r1)ac")) is None
+
+
+def test_the_active_robot_conditions(corner):
+    """1a and 2b need an active PC.  On tier-1 modes that is implied (without one dim W^ac = 1,
+    so a mode has dim W^ps = 6), so the check is exercised by admitting two non-modes with
+    dim W^ps = 5 into a copy of the mode set: they get no 1a / 2b edge without a pusher, and do
+    get one with a pusher."""
+    sc, ms, _ = corner
+    mg = ModeGraph(ms)
+    corner_ecf = "(f6,F1)dn, (f1,F2)dn, (f2,F3)st"
+    tilt = "(f1,F2)dn, (e5,F3)st"
+    two, three = "(f2,r7)ps, (f2,r8)ps", "(f2,r7)ps, (f2,r8)ps, (f2,r9)ps"
+    for m in (M(tilt, ""), M("", two)):
+        assert not ms.is_mode(m) and ms.dims(m.ecf, m.rcf)[0] == 5
+        e, c = ms.ecf_index[m.ecf], mg._class_index(m.rcf)
+        mg.M[e, c] = True
+    assert is_edge_raw(mg, M(corner_ecf, ""), M(tilt, "")) is None          # 1a, no pusher
+    assert is_edge_raw(mg, M(corner_ecf, "(f3,r1)ac"), M(tilt, "(f3,r1)ac")) == "1a"
+    assert is_edge_raw(mg, M("", two), M("", three)) is None                 # 2b, no pusher
+    assert is_edge_raw(mg, M("", "(f3,r1)ac, " + two), M("", "(f3,r1)ac, " + three)) == "2b"
+
+
+def is_edge_raw(mg: ModeGraph, a: Mode, b: Mode) -> str | None:
+    """Like is_edge, for a mode set that the test has edited by hand."""
+    assert mg._loc(a) is not None and mg._loc(b) is not None
+    rules = {ed.mode: ed.rule for ed in mg.neighbours(a)}
+    assert rules.get(b) == {ed.mode: ed.rule for ed in mg.neighbours(b)}.get(a)
+    return rules.get(b)
 
 
 def test_count_reports_the_search(corner, tmp_path, capsys):
