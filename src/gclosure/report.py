@@ -65,7 +65,7 @@ def check_task(sc: Scenario, res: ECFEnumeration) -> None:
 def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
                  timer: Timer | None = None, tier1: Tier1Settings | None = None,
                  paths: int = 3, costs: Costs | None = None, searching: bool = True
-                 ) -> tuple[dict[str, Any], ModeSpace]:
+                 ) -> tuple[dict[str, Any], ModeGraph]:
     """ECFs, RCFs, tier 1, the mode graph's transitions and the least-cost search of ``sc``:
     the report of ``gclosure count``."""
     timer = timer or Timer()
@@ -107,7 +107,7 @@ def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
         "search": found.to_json() if found is not None else None,
         "timings_s": timer.total(),
     }
-    return report, ms
+    return report, mg
 
 
 def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
@@ -118,17 +118,15 @@ def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
     tier-1 mode class, the mode graph and the search on the tier-2 mode set."""
     timer = Timer()
     st = EnumerationSettings(seed=seed)
-    report, ms = count_report(sc, st, timer, Tier1Settings(samples=samples, seed=seed),
-                              paths=paths, costs=costs, searching=not tier2)
+    report, mg1 = count_report(sc, st, timer, Tier1Settings(samples=samples, seed=seed),
+                               paths=paths, costs=costs, searching=not tier2)
     report["settings"]["tier2"] = {"method": method} if tier2 else None
     if not tier2:
         report["timings_s"] = timer.total()
         return report
     from .tier2 import Tier2, Tier2Settings
 
-    costs = costs or scenario_costs(sc)
-    gcr = gcr_graph(ms.res, seed)
-    mg1 = ModeGraph(ms, gcr, costs)
+    ms, gcr = mg1.ms, mg1.gcr
     with timer.stage("tier2"):
         t2 = Tier2(mg1, Tier2Settings(samples=samples, seed=seed, method=method))
         bar = _bar(mg1.M.shape[0], "tier 2", progress)
@@ -140,7 +138,7 @@ def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
     kept = _labelled(res.keep, mult)
     undet = _labelled(res.undetermined, mult)
     with timer.stage("transitions"):
-        mg2 = ModeGraph(ms, gcr, costs, keep=res.keep)
+        mg2 = ModeGraph(ms, gcr, mg1.costs, keep=res.keep)
         report["counts"]["modes_tier2"] = kept
         report["counts"]["transitions_tier2"] = mg2.transitions()
     report["tier2"] = {"samples": samples, "method": method, "pruned": n1 - kept,
