@@ -65,21 +65,9 @@ class SearchResult:
 
     def format(self) -> str:
         """The paths as tables in the shape of the paper's Tables 2 and 4."""
-        if self.least_cost is None:
-            return f"goal unreachable: {self.reason}"
-        head = (f"least cost {self.least_cost} in {self.steps} steps; "
-                f"{self.least_cost_paths} least-cost path{'s' if self.least_cost_paths != 1 else ''}")
-        out = [head]
-        for i, p in enumerate(self.paths, 1):
-            out.append(f"\npath {i}:")
-            rows = [("step", "ECF", "RCF", "cost", "rule")]
-            for j, (m, c, r) in enumerate(p):
-                rows.append((f"s{j + 1}" if j < len(p) - 1 else "sG", str(m.ecf), str(m.rcf),
-                             str(c), r or ""))
-            widths = [max(len(r[k]) for r in rows) for k in range(5)]
-            for r in rows:
-                out.append("  ".join(x.ljust(w) for x, w in zip(r, widths)).rstrip())
-        return "\n".join(out)
+        from .report import format_paths
+
+        return format_paths(self.to_json())
 
 
 def search(mg: ModeGraph, initial: Mode, goal: Mode, k: int = 3, tier: int = 1) -> SearchResult:
