@@ -7,7 +7,8 @@ would be valid.
 
 from __future__ import annotations
 
-__all__ = ["GClosureError", "GeometryError", "LabelError", "ScenarioError", "SolverError"]
+__all__ = ["CheckpointError", "ClusterError", "GClosureError", "GeometryError", "LabelError",
+           "ResourceError", "ScenarioError", "SolverError"]
 
 
 class GClosureError(Exception):
@@ -28,3 +29,15 @@ class LabelError(GClosureError):
 
 class SolverError(GClosureError):
     """A numerical solver failed in a way that cannot be reported as 'undetermined'."""
+
+
+class ResourceError(GClosureError):
+    """Work that would not fit (memory, size limits); the message says what to change."""
+
+
+class ClusterError(GClosureError):
+    """A Dask scheduler cannot be reached or its workers cannot run this gclosure."""
+
+
+class CheckpointError(GClosureError):
+    """A checkpoint file cannot be used (locked by another run, unwritable)."""
