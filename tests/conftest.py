@@ -78,3 +78,10 @@ def prism() -> ConvexObject:
 @pytest.fixture
 def irregular() -> ConvexObject:
     return ConvexObject.from_points(irregular_points())
+
+
+@pytest.fixture(autouse=True)
+def _private_checkpoints(tmp_path_factory, monkeypatch):
+    """Every test gets its own tier-2 checkpoint directory: results cached by one test (or by a
+    user's earlier runs) must never stand in for a computation another test is checking."""
+    monkeypatch.setenv("GCLOSURE_CACHE", str(tmp_path_factory.mktemp("gclosure-cache")))

@@ -42,6 +42,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="configurations per class, tier 1 (default: [settings], else 6)")
     c.add_argument("--paths", type=int, default=None, metavar="K",
                    help="least-cost paths to list (default: [settings], else 3)")
+    c.add_argument("--quiet", action="store_true", help="no progress bars")
     r = sub.add_parser("run", help="the whole pipeline: count, then tier 2 (sampled gravity "
                        "closure), transitions and search on the tier-2 modes")
     r.add_argument("scenario", help="a shipped scenario name or a scenario file")
@@ -52,11 +53,25 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--paths", type=int, default=None, metavar="K",
                    help="least-cost paths to list (default: [settings], else 3)")
     r.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="processes for tier 2 (default: [settings], else 1)")
+                   help="local processes for tier 2, or the size of --scheduler local "
+                   "(default: [settings], else 1)")
+    r.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="run tier 2 on the Dask cluster at ADDR (e.g. tcp://host:8786), or "
+                   "'local' for a Dask LocalCluster of --workers processes; needs "
+                   "gclosure[dask]")
+    r.add_argument("--checkpoint", metavar="DIR", default=None,
+                   help="directory of resumable tier-2 results (default: $GCLOSURE_CACHE, "
+                   "else ~/.cache/gclosure)")
+    r.add_argument("--no-checkpoint", action="store_true",
+                   help="neither read nor write tier-2 checkpoints")
     r.add_argument("--method", choices=("socp", "lp"), default="socp",
                    help="tier-2 cones: exact (socp, default) or inner/outer pyramids (lp)")
     r.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--out", metavar="DIR", default=None,
+                   help="write report.json, summary.md, classes.npz, graph.graphml (small "
+                   "scenarios) and figures/ into DIR")
+    r.add_argument("--no-figures", action="store_true", help="with --out: no figures")
+    r.add_argument("--quiet", action="store_true", help="no progress bars")
     k = sub.add_parser("check", help="one combination: accessibility, tier-1 dimensions, "
                        "tier-2 status and margin, why")
     k.add_argument("scenario", help="a shipped scenario name or a scenario file")
@@ -110,18 +125,28 @@ def _run(args: argparse.Namespace) -> int:
         _defaults(args, sc)
         report, _ = count_report(sc, EnumerationSettings(seed=args.seed),
                                  tier1=Tier1Settings(samples=args.samples, seed=args.seed),
-                                 paths=args.paths)
+                                 paths=args.paths, progress=_progress(args))
         _emit(report, args.json, dumps, format_counts)
         return 0
     if args.command == "run":
-        from .report import dumps, format_counts, run_report
+        from .checkpoint import default_dir
+        from .report import dumps, format_counts, run_pipeline
 
         sc = load_scenario(args.scenario)
         _defaults(args, sc)
-        report = run_report(sc, seed=args.seed, samples=args.samples, paths=args.paths,
-                            tier2=not args.no_tier2, method=args.method, workers=args.workers,
-                            progress=not args.quiet and sys.stderr.isatty())
-        _emit(report, args.json, dumps, format_counts)
+        if args.no_checkpoint and args.checkpoint:
+            raise GClosureError("--checkpoint and --no-checkpoint exclude each other")
+        ck = None if args.no_checkpoint else (args.checkpoint or str(default_dir()))
+        run = run_pipeline(sc, seed=args.seed, samples=args.samples, paths=args.paths,
+                           tier2=not args.no_tier2, method=args.method, workers=args.workers,
+                           progress=_progress(args), scheduler=args.scheduler, checkpoint=ck)
+        if args.out:
+            from .output import write_out
+            from .progress import reporting
+
+            with reporting(_progress(args)):
+                write_out(run, args.out, figures=not args.no_figures)
+        _emit(run.report, args.json, dumps, format_counts)
         return 0
     if args.command == "check":
         from .contacts import parse_cf
@@ -135,6 +160,10 @@ def _run(args: argparse.Namespace) -> int:
         _emit(rep, args.json, dumps, format_check)
         return 0
     raise AssertionError(args.command)
+
+
+def _progress(args: argparse.Namespace) -> bool:
+    return not args.quiet and sys.stderr.isatty()
 
 
 def _defaults(args: argparse.Namespace, sc) -> None:

@@ -774,20 +774,30 @@ def _analyse(ctx: _Scene, Rs: FloatArray, st: EnumerationSettings
     """Contact formations of all orientations ``Rs``: orientations are grouped by signature (the
     principal contact of every candidate plane), and each group's arrangements are analysed in
     one batch."""
+    from .progress import stage
+
     found: dict[frozenset[tuple[str, str]], list[Pose]] = {}
     cells = 0
     chunk = 2048
-    for lo in range(0, len(Rs), chunk):
-        R = Rs[lo:lo + chunk]
-        col = _columns(ctx, R)
-        sig = np.concatenate([col.feat, col.obj], axis=1)
-        _, inv = np.unique(sig, axis=0, return_inverse=True)
-        inv = inv.reshape(-1)
-        order = np.argsort(inv, kind="stable")
-        bounds = np.flatnonzero(np.diff(inv[order])) + 1
-        for grp in np.split(order, bounds):
-            cells += _analyse_group(ctx, R[grp], col, grp, found, st)
+    with stage("ECFs", total=len(Rs), unit="orientation") as tick:
+        for lo in range(0, len(Rs), chunk):
+            cells += _analyse_chunk(ctx, Rs[lo:lo + chunk], found, st)
+            tick(len(Rs[lo:lo + chunk]))
     return found, cells
+
+
+def _analyse_chunk(ctx: _Scene, R: FloatArray, found: dict[frozenset[tuple[str, str]], list[Pose]],
+                   st: EnumerationSettings) -> int:
+    cells = 0
+    col = _columns(ctx, R)
+    sig = np.concatenate([col.feat, col.obj], axis=1)
+    _, inv = np.unique(sig, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    order = np.argsort(inv, kind="stable")
+    bounds = np.flatnonzero(np.diff(inv[order])) + 1
+    for grp in np.split(order, bounds):
+        cells += _analyse_group(ctx, R[grp], col, grp, found, st)
+    return cells
 
 
 def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int64],

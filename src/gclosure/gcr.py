@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
+from .progress import stage
 from .ecf import ECFEnumeration, Pose, _alignments, _pc_planes, _project, _Scene, pose_cf
 from .tolerances import TOL
 
@@ -129,17 +130,24 @@ def _build(res: ECFEnumeration, seed: int) -> nx.Graph:
     G = nx.Graph()
     G.add_nodes_from(nodes)
     index = {cf: i for i, cf in enumerate(nodes)}
-    for ia, a in enumerate(res.primitive_cfs):
-        pcs = a.sorted()
-        options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
-        for combo in itertools.product(*options):
-            b = CF(q for q in combo if q is not None)
-            if b == a or b not in valid or G.has_edge(a, b):
-                continue
-            # one random stream per pair: the graph depends on neither the order of work nor
-            # the hash order of sets
-            rng = np.random.default_rng([seed, ia, index[b]])
-            w = _witness(ctx, a, res.witnesses[a], b, rng)
-            if w is not None:
-                G.add_edge(a, b, witness=w)
+    with stage("GCR graph", total=len(res.primitive_cfs), unit="CF") as tick:
+        for ia, a in enumerate(res.primitive_cfs):
+            _edges_from(res, ctx, G, ia, a, valid, valid_pcs, index, seed)
+            tick(1)
     return G
+
+
+def _edges_from(res: ECFEnumeration, ctx: _Scene, G: nx.Graph, ia: int, a: CF, valid: set,
+                valid_pcs: set[PC], index: dict, seed: int) -> None:
+    pcs = a.sorted()
+    options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
+    for combo in itertools.product(*options):
+        b = CF(q for q in combo if q is not None)
+        if b == a or b not in valid or G.has_edge(a, b):
+            continue
+        # one random stream per pair: the graph depends on neither the order of work nor
+        # the hash order of sets
+        rng = np.random.default_rng([seed, ia, index[b]])
+        w = _witness(ctx, a, res.witnesses[a], b, rng)
+        if w is not None:
+            G.add_edge(a, b, witness=w)

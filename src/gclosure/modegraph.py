@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .contacts import CF, PC, Mode
-from .errors import GClosureError, LabelError
+from .errors import GClosureError, LabelError, ResourceError
 from .gcr import gcr_graph
 from .robots import RCFClass, Slot
 from .tier1 import ModeSpace
@@ -399,7 +399,7 @@ class ModeGraph:
         built with :meth:`neighbours`.  Refused above ``limit`` modes."""
         n = self.count_modes()
         if n > limit:
-            raise GClosureError(f"the mode graph has {n} modes, above the explicit-graph limit of "
+            raise ResourceError(f"the mode graph has {n} modes, above the explicit-graph limit of "
                                 f"{limit}; use the implicit engine (ModeGraph.neighbours, "
                                 "transitions, search) or raise the limit")
         G = nx.Graph()

@@ -13,12 +13,13 @@ from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs
 from .errors import GClosureError, ScenarioError
 from .gcr import gcr_graph
 from .modegraph import Costs, ModeGraph
+from .progress import reporting, stage
 from .scenario import Scenario
 from .search import search
 from .tier1 import BLOCKING, ModeSpace, Tier1Settings
 
 __all__ = ["Timer", "check_report", "count_report", "dumps", "format_check", "format_counts",
-           "format_paths", "run_report", "scenario_costs"]
+           "format_paths", "run_pipeline", "run_report", "scenario_costs", "Run"]
 
 
 @dataclass
@@ -64,10 +65,17 @@ def check_task(sc: Scenario, res: ECFEnumeration) -> None:
 
 def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
                  timer: Timer | None = None, tier1: Tier1Settings | None = None,
-                 paths: int = 3, costs: Costs | None = None, searching: bool = True
-                 ) -> tuple[dict[str, Any], ModeGraph]:
+                 paths: int = 3, costs: Costs | None = None, searching: bool = True,
+                 progress: bool = False) -> tuple[dict[str, Any], ModeGraph]:
     """ECFs, RCFs, tier 1, the mode graph's transitions and the least-cost search of ``sc``:
-    the report of ``gclosure count``."""
+    the report of ``gclosure count``.  ``progress`` shows tqdm bars on standard error."""
+    with reporting(progress):
+        return _count_report(sc, settings, timer, tier1, paths, costs, searching)
+
+
+def _count_report(sc: Scenario, settings: EnumerationSettings | None, timer: Timer | None,
+                  tier1: Tier1Settings | None, paths: int, costs: Costs | None, searching: bool
+                  ) -> tuple[dict[str, Any], ModeGraph]:
     timer = timer or Timer()
     st = settings or EnumerationSettings()
     t1 = tier1 or Tier1Settings(seed=st.seed)
@@ -75,18 +83,18 @@ def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
     with timer.stage("ecfs"):
         res = enumerate_ecfs(sc.obj, sc.env, st)
     check_task(sc, res)
-    with timer.stage("tier1"):
+    with timer.stage("tier1"), stage("tier 1"):
         ms = ModeSpace(sc, res, t1)
         c = ms.counts()
     check_modes(sc, ms)
     with timer.stage("gcr"):
         gcr = gcr_graph(res, st.seed)
-    with timer.stage("transitions"):
+    with timer.stage("transitions"), stage("mode graph"):
         mg = ModeGraph(ms, gcr, costs)
         transitions = mg.transitions()
     found = None
     if searching and sc.initial is not None and sc.goal is not None:
-        with timer.stage("search"):
+        with timer.stage("search"), stage("search"):
             found = search(mg, sc.initial, sc.goal, k=paths, tier=1)
     report: dict[str, Any] = {
         "scenario": sc.name,
@@ -110,34 +118,66 @@ def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
     return report, mg
 
 
+@dataclass
+class Run:
+    """Everything a ``gclosure run`` computed: the report, the tier-1 mode graph, the tier-2
+    evaluator and its verdicts (``None`` with ``tier2=False``), and the mode graph that was
+    searched (tier 2's when it ran)."""
+
+    report: dict[str, Any]
+    mg1: ModeGraph
+    tier2: Any = None
+    verdicts: Any = None
+    mg: ModeGraph | None = None
+
+
 def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                tier2: bool = True, method: str = "socp", workers: int = 1,
-               progress: bool = False, costs: Costs | None = None
+               progress: bool = False, costs: Costs | None = None,
+               scheduler: str | None = None, checkpoint: str | None = None
                ) -> dict[str, Any]:
-    """The whole pipeline (``gclosure run``): :func:`count_report`, then tier 2 over every
-    tier-1 mode class, the mode graph and the search on the tier-2 mode set."""
+    """The report of the whole pipeline (``gclosure run``); see :func:`run_pipeline`."""
+    return run_pipeline(sc, seed, samples, paths, tier2, method, workers, progress, costs,
+                        scheduler, checkpoint).report
+
+
+def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
+                 tier2: bool = True, method: str = "socp", workers: int = 1,
+                 progress: bool = False, costs: Costs | None = None,
+                 scheduler: str | None = None, checkpoint: str | None = None) -> Run:
+    """:func:`count_report`, then tier 2 over every tier-1 mode class, the mode graph and the
+    search on the tier-2 mode set.
+
+    ``workers``/``scheduler`` say where tier 2 runs (:mod:`gclosure.parallel`); ``checkpoint``
+    is a directory for resumable tier-2 results (:mod:`gclosure.checkpoint`), ``None`` for
+    none.  Neither changes the report."""
     timer = Timer()
     st = EnumerationSettings(seed=seed)
     report, mg1 = count_report(sc, st, timer, Tier1Settings(samples=samples, seed=seed),
-                               paths=paths, costs=costs, searching=not tier2)
+                               paths=paths, costs=costs, searching=not tier2, progress=progress)
     report["settings"]["tier2"] = {"method": method} if tier2 else None
     if not tier2:
         report["timings_s"] = timer.total()
-        return report
+        return Run(report, mg1, mg=mg1)
     from .tier2 import Tier2, Tier2Settings
 
     ms, gcr = mg1.ms, mg1.gcr
     with timer.stage("tier2"):
         t2 = Tier2(mg1, Tier2Settings(samples=samples, seed=seed, method=method))
-        bar = _bar(mg1.M.shape[0], "tier 2", progress)
-        res = t2.run(progress=bar.update if bar else None, workers=workers)
-        if bar:
-            bar.close()
+        ck = None
+        if checkpoint is not None:
+            from .checkpoint import Checkpoint, tier2_key
+
+            ck = Checkpoint(checkpoint, sc.name, tier2_key(t2), mg1.M.shape)
+        with reporting(progress), stage("tier 2", total=mg1.M.shape[0], unit="ECF") as tick:
+            res = t2.run(progress=tick, workers=workers, scheduler=scheduler, checkpoint=ck)
+        if ck is not None and t2.resumed:
+            log(f"tier 2: {t2.resumed} ECFs read back from checkpoint {ck.path}", progress)
     mult = ms.mult
     n1 = report["counts"]["modes_tier1"]
     kept = _labelled(res.keep, mult)
     undet = _labelled(res.undetermined, mult)
-    with timer.stage("transitions"):
+    with timer.stage("transitions"), reporting(progress), stage("mode graph, tier 2"):
         mg2 = ModeGraph(ms, gcr, mg1.costs, keep=res.keep)
         report["counts"]["modes_tier2"] = kept
         report["counts"]["transitions_tier2"] = mg2.transitions()
@@ -155,22 +195,20 @@ def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                                               "(no sampled configuration is gravity-closed)"}
                 break
         else:
-            with timer.stage("search"):
+            with timer.stage("search"), reporting(progress), stage("search, tier 2"):
                 report["search"] = search(mg2, sc.initial, sc.goal, k=paths, tier=2).to_json()
     report["timings_s"] = timer.total()
-    return report
+    return Run(report, mg1, t2, res, mg2)
+
+
+def log(msg: str, on: bool = True) -> None:
+    """A line of progress information on standard error (only when progress is shown)."""
+    if on:
+        sys.stderr.write(f"gclosure: {msg}\n")
 
 
 def _labelled(mask: Any, mult: Any) -> int:
     return sum(int(a) * int(b) for a, b in zip(mask.sum(axis=0).tolist(), mult.tolist()))
-
-
-def _bar(total: int, what: str, on: bool) -> Any:
-    if not on:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=what, unit="ECF", file=sys.stderr, leave=False)
 
 
 def scenario_costs(sc: Scenario) -> Costs:

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from collections.abc import Iterator
 from typing import Any
 
 import clarabel
@@ -524,42 +523,68 @@ class Tier2:
         return g
 
     # -------------------------------------------------------------- the filter
-    def run(self, progress=None, workers: int = 1) -> Tier2Result:
-        """Evaluate every tier-1 mode class.  ECFs are independent, so ``workers`` processes
-        share them; the result does not depend on ``workers``."""
+    def run(self, progress=None, workers: int = 1, scheduler: str | None = None,
+            checkpoint=None) -> Tier2Result:
+        """Evaluate every tier-1 mode class.
+
+        ECFs are independent, so they are shared out (:func:`gclosure.parallel.map_chunks`):
+        ``workers`` local processes, or a Dask cluster at ``scheduler`` (``"local"`` starts a
+        ``LocalCluster`` of ``workers`` processes).  With a :class:`~gclosure.checkpoint.Checkpoint`,
+        the ECFs it holds are read back and every newly finished ECF is appended to it.  The
+        result depends on neither."""
+        import time
+
+        from .parallel import map_chunks, split
+
         mg = self.mg
+        nE = mg.M.shape[0]
         closed = np.zeros(mg.M.shape, bool)
         undet = np.zeros(mg.M.shape, bool)
-        solves = implied = 0
-        ecfs = [e for e in range(mg.M.shape[0]) if mg.M[e].any()]
-        if progress is not None:
-            progress(mg.M.shape[0] - len(ecfs))
-        for e, cl, un, ns, ni in self._results(ecfs, workers):
+        totals = [0, 0]
+        ecfs = [e for e in range(nE) if mg.M[e].any()]
+        done = checkpoint.open() if checkpoint is not None else {}
+
+        def merge(rec) -> None:
+            e, cl, un, ns, ni = rec
             closed[e, cl] = True
             undet[e, un] = True
-            solves += ns
-            implied += ni
-            if progress is not None:
-                progress(1)
-        undet &= ~closed
-        return Tier2Result(closed, undet, solves, implied)
+            totals[0] += ns
+            totals[1] += ni
 
-    def _results(self, ecfs: list[int], workers: int) -> Iterator[tuple]:
-        if workers <= 1 or len(ecfs) <= 1:
-            for e in ecfs:
-                yield self._one(e)
-            return
-        import multiprocessing as mp
-
-        global _WORKER
-        _WORKER = self
+        todo = []
+        for e in ecfs:
+            rec = done.get(e)
+            if rec is not None and mg.M[e, rec[1]].all() and mg.M[e, rec[2]].all():
+                merge(rec)
+            else:
+                todo.append(e)
+        self.resumed = len(ecfs) - len(todo)
+        if progress is not None:
+            progress(nE - len(todo))
+        parallel = scheduler is not None or workers > 1
+        chunks = split(todo, -(-len(todo) // 8)) if parallel else [[e] for e in todo]
+        last_sync = time.monotonic()
         try:
-            chunks = [ecfs[i::workers * 8] for i in range(workers * 8)]
-            with mp.get_context("fork").Pool(workers) as pool:
-                for part in pool.imap_unordered(_run_chunk, chunks):
-                    yield from part
+            for part in map_chunks(_run_chunk, self, chunks, workers, scheduler):
+                for rec in part:
+                    merge(rec)
+                if checkpoint is not None:
+                    sync = time.monotonic() - last_sync > 2.0
+                    checkpoint.append(part, sync=sync)
+                    if sync:
+                        last_sync = time.monotonic()
+                if progress is not None:
+                    progress(len(part))
         finally:
-            _WORKER = None
+            if checkpoint is not None:
+                checkpoint.close()
+        undet &= ~closed
+        return Tier2Result(closed, undet, totals[0], totals[1])
+
+    def __getstate__(self) -> dict:
+        d = dict(self.__dict__)
+        d["_robot_cache"] = {}
+        return d
 
     def _one(self, e: int) -> tuple[int, list[int], list[int], int, int]:
         size = self.CV.sum(axis=1)
@@ -647,12 +672,8 @@ def _centred(ms, cf, pose, iters: int = 6):
     return pose
 
 
-_WORKER: Tier2 | None = None
-
-
-def _run_chunk(ecfs: list[int]) -> list:
-    assert _WORKER is not None
-    return [_WORKER._one(e) for e in ecfs]
+def _run_chunk(t2: Tier2, ecfs: list[int]) -> list:
+    return [t2._one(e) for e in ecfs]
 
 
 def _flatness(ms, cf) -> int:

@@ -1,0 +1,188 @@
+"""``gclosure run --out DIR``: the report, a Markdown summary, the mode classes, the explicit
+graph of a small scenario and the figures, in one directory (docs/getting-started.md)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from .contacts import Mode, parse_cf
+from .errors import GClosureError
+from .progress import stage
+from .report import Run, dumps
+
+__all__ = ["GRAPHML_LIMIT", "format_summary", "write_out"]
+
+#: --out writes graph.graphml only up to this many labelled modes (building the explicit graph
+#: takes about 0.4 ms a mode; see gclosure.export.write_graphml for bigger graphs)
+GRAPHML_LIMIT = 20_000
+
+
+def write_out(run: Run, directory: str | Path, figures: bool = True) -> list[Path]:
+    """Write every output of a run into ``directory`` (created if needed); returns the files."""
+    from .export import write_classes, write_graphml
+
+    out = Path(directory)
+    try:
+        (out / "figures").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GClosureError(f"--out {directory}: cannot create the directory "
+                            f"({exc.strerror})") from None
+    rep = run.report
+    notes: dict[str, str] = {}
+    files = [_write(out / "report.json", dumps(rep))]
+    files.append(write_classes(run.mg1, out / "classes.npz", run.verdicts, rep["scenario"]))
+    mg = run.mg if run.mg is not None else run.mg1
+    n = mg.count_modes()
+    if n <= GRAPHML_LIMIT:
+        files.append(write_graphml(mg, out / "graph.graphml", limit=GRAPHML_LIMIT))
+    else:
+        notes["graphml"] = (f"graph.graphml not written: {n} modes, above the limit of "
+                            f"{GRAPHML_LIMIT} for --out (use gclosure.export.write_graphml with a "
+                            "higher limit)")
+    figs: list[str] = []
+    if figures:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            notes["figures"] = ("figures not drawn: matplotlib is not installed "
+                                "(pip install 'gclosure[plot]')")
+        else:
+            figs = _figures(run, out / "figures")
+            files += [out / f for f in figs]
+    files.append(_write(out / "summary.md", format_summary(rep, figs, notes,
+                                                           [f.name for f in files])))
+    for msg in notes.values():
+        sys.stderr.write(f"gclosure: {msg}\n")
+    return files
+
+
+def _write(path: Path, text: str) -> Path:
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise GClosureError(f"{path}: cannot write ({exc.strerror})") from None
+    return path
+
+
+def _mode(step: dict[str, Any]) -> Mode:
+    return Mode(parse_cf(", ".join(step["ecf"]), "ecf"), parse_cf(", ".join(step["rcf"]), "rcf"))
+
+
+def _figures(run: Run, d: Path) -> list[str]:
+    from . import render
+    from .tier2 import Tier2, Tier2Settings
+
+    rep = run.report
+    t2 = run.tier2
+    if t2 is None:  # --no-tier2: the same configurations, for drawing only
+        st = rep["settings"]
+        t2 = Tier2(run.mg1, Tier2Settings(samples=st["samples"], seed=st["seed"]))
+    names = []
+    found = rep.get("search") or {}
+    paths = found.get("paths") or []
+    with stage("figures", total=1 + len(paths) + 2 * bool(paths), unit="figure") as tick:
+        render.save(render.counts_figure(rep), d / "counts.png")
+        names.append("figures/counts.png")
+        tick(1)
+        if paths:
+            for which, step in (("initial", paths[0][0]), ("goal", paths[0][-1])):
+                render.save(render.mode_figure(t2, _mode(step), title=f"{which} mode"),
+                            d / f"{which}.png")
+                names.append(f"figures/{which}.png")
+                tick(1)
+        for i, p in enumerate(paths, 1):
+            fig = render.path_figure(t2, [_mode(s) for s in p], costs=[s["cost"] for s in p],
+                                     rules=[s.get("rule", "") for s in p])
+            render.save(fig, d / f"path-{i}.png")
+            names.append(f"figures/path-{i}.png")
+            tick(1)
+    return names
+
+
+def _cf(pcs: list[str]) -> str:
+    return "{" + ", ".join(pcs) + "}" if pcs else "∅"
+
+
+def _n(v: Any) -> str:
+    return "–" if v is None else f"{v:,}"
+
+
+def format_summary(rep: dict[str, Any], figures: list[str] | None = None,
+                   notes: dict[str, str] | None = None, files: list[str] | None = None) -> str:
+    """The run as Markdown: the counts in the shape of the paper's Tables 1 and 3, and every
+    listed least-cost path in the shape of its Tables 2 and 4."""
+    figures = figures or []
+    notes = notes or {}
+    c = rep["counts"]
+    st = rep["settings"]
+    t2 = rep.get("tier2")
+    L = [f"# gclosure run: {rep['scenario']}", ""]
+    L.append(f"Settings: {st['samples']} samples per mode class, seed {st['seed']}, "
+             f"{st['paths']} paths listed; tier 2 "
+             f"{'by ' + t2['method'].upper() if t2 else 'not run'}; step costs "
+             + ", ".join(f"{k} {v}" for k, v in st.get("costs", {}).items()) + ".")
+    L += ["", "## Counts (the shape of the paper's Tables 1 and 3)", "",
+          "| | all candidates | tier 1: rank test (paper) | tier 2: gravity closure |",
+          "|---|---:|---:|---:|",
+          f"| modes | {_n(c['combinations'])} combinations | {_n(c['modes_tier1'])} | "
+          f"{_n(c['modes_tier2'])} |",
+          f"| transitions | {_n(c['transitions_all_pairs'])} pairs | {_n(c['transitions_tier1'])} | "
+          f"{_n(c['transitions_tier2'])} |", "",
+          f"Primitive ECFs {_n(c['primitive_cfs'])}; ECFs after the static/dynamic split "
+          f"{_n(c['ecfs'])} (∅ included); labelled RCFs {_n(c['rcfs'])}; ECF–RCF combinations "
+          f"passing accessibility {_n(c['combinations'])}."]
+    if t2:
+        L += ["", f"Tier 2 ({t2['samples']} sampled configurations per mode class, "
+                  f"{t2['method'].upper()}): pruned {_n(t2['pruned'])} labelled modes "
+                  f"({_n(t2['classes_pruned'])} of {_n(t2['classes'])} classes); "
+                  f"{_n(t2['undetermined'])} undetermined and kept; {_n(t2['solves'])} conic "
+                  f"programs solved, {_n(t2['implied'])} verdicts implied by monotonicity."]
+    if "figures/counts.png" in figures:
+        L += ["", "![counts before and after each tier](figures/counts.png)"]
+    found = rep.get("search")
+    L += ["", "## Least-cost manipulation sequences", ""]
+    if found is None:
+        L.append("The scenario has no task (initial and goal modes), so nothing was searched.")
+    elif found["least_cost"] is None:
+        L.append(f"The goal is unreachable from the initial mode (tier {found['tier']}): "
+                 f"{found.get('reason', '')}.")
+    else:
+        n = found["least_cost_paths"]
+        L.append(f"Searched the tier-{found['tier']} mode graph. Least cost {found['least_cost']} "
+                 f"in {found['steps']} steps; {n:,} least-cost path{'s' if n != 1 else ''}, "
+                 f"the first {len(found['paths'])} listed (the shape of the paper's Tables 2 "
+                 "and 4).")
+        for which in ("initial", "goal"):
+            f = f"figures/{which}.png"
+            if f in figures:
+                L += ["", f"![{which} mode]({f})"]
+        for i, p in enumerate(found["paths"], 1):
+            L += ["", f"### Path {i}", "", "| step | ECF | RCF | cost | rule |",
+                  "|---|---|---|---:|---|"]
+            for j, s in enumerate(p):
+                name = "s_G" if j == len(p) - 1 else f"s_{j + 1}"
+                L.append(f"| {name} | {_cf(s['ecf'])} | {_cf(s['rcf'])} | {s['cost']} | "
+                         f"{s.get('rule') or '–'} |")
+            f = f"figures/path-{i}.png"
+            if f in figures:
+                L += ["", f"![path {i}]({f})"]
+    L += ["", "## Files", ""]
+    desc = {"report.json": "the JSON report (docs/cli.md)",
+            "classes.npz": "every tier-1 mode class with its tier-2 status, for planners "
+                           "(docs/export.md; `numpy.load(..., allow_pickle=False)`)",
+            "graph.graphml": "the explicit labelled mode graph (nodes: modes; edges: rule, cost)",
+            "summary.md": "this page"}
+    for f in [*(files or []), "summary.md"]:
+        if f in desc:
+            L.append(f"* `{f}` — {desc[f]}")
+    if figures:
+        L.append(f"* `figures/` — {', '.join(Path(f).name for f in figures)}")
+    for msg in notes.values():
+        L.append(f"* {msg}")
+    t = rep.get("timings_s") or {}
+    if t:
+        L += ["", "Timings (s): " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()) + "."]
+    return "\n".join(L) + "\n"
+
