@@ -1,0 +1,239 @@
+"""Scale-out and resumable runs: the report does not depend on where tier 2 ran (1, 2, 4 local
+processes, a Dask LocalCluster started here), an interrupted run resumes to the same report, and
+a changed scenario or setting never reads stale results."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gclosure.checkpoint import Checkpoint, tier2_key
+from gclosure.cli import main
+from gclosure.ecf import EnumerationSettings
+from gclosure.errors import CheckpointError, ClusterError
+from gclosure.report import count_report, dumps, run_pipeline
+from gclosure.scenario import load_scenario
+from gclosure.tier1 import Tier1Settings
+from gclosure.tier2 import Tier2, Tier2Settings
+
+SHIPPED = Path(__file__).resolve().parents[1] / "src" / "gclosure" / "scenarios"
+
+
+def _canonical(report: dict) -> str:
+    r = dict(report)
+    r.pop("timings_s", None)
+    return dumps(r)
+
+
+@pytest.fixture(scope="module")
+def floor_graph():
+    sc = load_scenario("floor-box")
+    _, mg = count_report(sc, EnumerationSettings(seed=0), tier1=Tier1Settings(samples=6, seed=0),
+                         searching=False)
+    return sc, mg
+
+
+@pytest.fixture(scope="module")
+def serial(floor_graph):
+    sc, _ = floor_graph
+    return run_pipeline(sc, samples=6, seed=0, checkpoint=None)
+
+
+@pytest.mark.parametrize("workers", [2, 4])
+def test_local_processes_give_the_same_report(serial, floor_graph, workers):
+    sc, _ = floor_graph
+    other = run_pipeline(sc, samples=6, seed=0, workers=workers, checkpoint=None)
+    assert _canonical(other.report) == _canonical(serial.report)
+    assert np.array_equal(other.verdicts.closed, serial.verdicts.closed)
+    assert np.array_equal(other.verdicts.undetermined, serial.verdicts.undetermined)
+
+
+def test_dask_local_cluster_gives_the_same_report(serial, floor_graph):
+    pytest.importorskip("distributed")
+    sc, _ = floor_graph
+    other = run_pipeline(sc, samples=6, seed=0, workers=2, scheduler="local", checkpoint=None)
+    assert _canonical(other.report) == _canonical(serial.report)
+
+
+def test_existing_dask_cluster_by_address(serial, floor_graph):
+    """--scheduler ADDR: a cluster started here, reached by its address like a remote one."""
+    distributed = pytest.importorskip("distributed")
+    sc, _ = floor_graph
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        other = run_pipeline(sc, samples=6, seed=0, scheduler=cluster.scheduler_address,
+                             checkpoint=None)
+    assert _canonical(other.report) == _canonical(serial.report)
+
+
+def test_unreachable_scheduler_is_one_line(capsys):
+    pytest.importorskip("distributed")
+    import gclosure.parallel as par
+
+    old = par.CONNECT_TIMEOUT_S
+    par.CONNECT_TIMEOUT_S = 2
+    try:
+        code = main(["run", "floor-box", "--scheduler", "tcp://127.0.0.1:9", "--no-checkpoint"])
+    finally:
+        par.CONNECT_TIMEOUT_S = old
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("gclosure: --scheduler tcp://127.0.0.1:9: ")
+
+
+def test_worker_with_other_code_is_refused(floor_graph, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    import gclosure.parallel as par
+
+    _, mg = floor_graph
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        # in-process workers share this module: make the client's fingerprint differ
+        real = par._fingerprint
+        calls = {"n": 0}
+
+        def client_side() -> str:
+            calls["n"] += 1
+            return real() + ("-client" if calls["n"] == 1 else "")
+
+        monkeypatch.setattr(par, "_fingerprint", client_side)
+        with pytest.raises(ClusterError, match="other gclosure code"):
+            Tier2(mg, Tier2Settings(samples=2)).run(scheduler=cluster.scheduler_address)
+
+
+# ------------------------------------------------------------------------ checkpoints
+def test_checkpoint_round_trip_and_key(floor_graph, tmp_path):
+    sc, mg = floor_graph
+    t2 = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    key = tier2_key(t2)
+    a = t2.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
+    assert t2.resumed == 0
+    t2b = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    assert tier2_key(t2b) == key
+    b = t2b.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
+    assert t2b.resumed == int(mg.M.any(axis=1).sum())
+    assert np.array_equal(a.closed, b.closed) and (a.solves, a.implied) == (b.solves, b.implied)
+    # any setting changes the key
+    assert tier2_key(Tier2(mg, Tier2Settings(samples=5, seed=0))) != key
+    assert tier2_key(Tier2(mg, Tier2Settings(samples=6, seed=1))) != key
+    assert tier2_key(Tier2(mg, Tier2Settings(samples=6, seed=0, method="lp"))) != key
+
+
+def test_changed_scenario_never_reads_stale_results(tmp_path, capsys):
+    src = (SHIPPED / "floor-box.toml").read_text()
+    p = tmp_path / "box.toml"
+    p.write_text(src)
+    ck = tmp_path / "ck"
+    assert main(["run", str(p), "--checkpoint", str(ck), "--json", str(tmp_path / "a.json")]) == 0
+    assert len(list(ck.iterdir())) == 1
+    # change a friction coefficient: another key, another file, a fresh computation
+    changed = src.replace("mu = 0.5", "mu = 0.3", 1)
+    assert changed != src
+    p.write_text(changed)
+    assert main(["run", str(p), "--checkpoint", str(ck), "--json", str(tmp_path / "b.json")]) == 0
+    assert len(list(ck.iterdir())) == 2
+    fresh = tmp_path / "fresh"
+    assert main(["run", str(p), "--checkpoint", str(fresh), "--json",
+                 str(tmp_path / "c.json")]) == 0
+    b = json.loads((tmp_path / "b.json").read_text())
+    c = json.loads((tmp_path / "c.json").read_text())
+    assert _canonical(b) == _canonical(c)
+
+
+def test_torn_and_corrupt_lines_are_recomputed(floor_graph, tmp_path):
+    sc, mg = floor_graph
+    t2 = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    key = tier2_key(t2)
+    full = t2.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
+    path = Checkpoint(tmp_path, sc.name, key, mg.M.shape).path
+    lines = path.read_text().splitlines(keepends=True)
+    n = len(lines) - 1
+    assert n >= 4
+    # keep the header and two records, then a record with an out-of-range class, then a torn one
+    bad = json.dumps({"e": 0, "closed": [10**6], "undetermined": [], "solves": 0,
+                      "implied": 0}) + "\n"
+    path.write_text("".join(lines[:3]) + bad + lines[3][: len(lines[3]) // 2])
+    t2b = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    again = t2b.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
+    assert t2b.resumed == 2
+    assert np.array_equal(again.closed, full.closed)
+    assert (again.solves, again.implied) == (full.solves, full.implied)
+    assert all(json.loads(x) for x in path.read_text().splitlines())  # valid JSON throughout
+
+
+def test_checkpoint_in_use_is_refused(floor_graph, tmp_path):
+    sc, mg = floor_graph
+    t2 = Tier2(mg, Tier2Settings(samples=2, seed=0))
+    key = tier2_key(t2)
+    held = Checkpoint(tmp_path, sc.name, key, mg.M.shape)
+    held.open()
+    try:
+        with pytest.raises(CheckpointError, match="in use by another gclosure run"):
+            t2.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
+    finally:
+        held.close()
+
+
+def test_checkpoint_file_is_data(floor_graph, tmp_path):
+    """A checkpoint whose header names another key (e.g. a file copied by hand) is ignored."""
+    sc, mg = floor_graph
+    t2 = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    key = tier2_key(t2)
+    ck = Checkpoint(tmp_path, sc.name, key, mg.M.shape)
+    ck.path.parent.mkdir(parents=True, exist_ok=True)
+    ck.path.write_text(json.dumps({"format": "gclosure-tier2-checkpoint", "version": 1,
+                                   "key": "0" * 64, "shape": list(mg.M.shape)}) + "\n"
+                       + json.dumps({"e": 1, "closed": [], "undetermined": [], "solves": 0,
+                                     "implied": 0}) + "\n")
+    t2.run(checkpoint=ck)
+    assert t2.resumed == 0
+
+
+KILLER = textwrap.dedent("""
+    import os, signal, sys
+    import gclosure.tier2 as t2mod
+    from gclosure.cli import main
+    real = t2mod.Tier2._one
+    done = {"n": 0}
+    def one(self, e):
+        out = real(self, e)
+        done["n"] += 1
+        if done["n"] > int(sys.argv[1]):
+            os.kill(os.getpid(), signal.SIGKILL)   # a hard kill, mid-run
+        return out
+    t2mod.Tier2._one = one
+    sys.exit(main(sys.argv[2:]))
+""")
+
+
+def test_killed_run_resumes_to_the_same_report(tmp_path):
+    """`gclosure run` killed (SIGKILL) in the middle of tier 2, then run again: the second run
+    reads back what the first finished and ends with the report of an uninterrupted run."""
+    ck = tmp_path / "ck"
+    args = ["run", "floor-box", "--checkpoint", str(ck), "--json", str(tmp_path / "r.json")]
+    env = dict(os.environ)
+    r = subprocess.run([sys.executable, "-c", KILLER, "9", *args], capture_output=True,
+                       text=True, env=env, timeout=300)
+    assert r.returncode == -signal.SIGKILL, r.stderr
+    assert not (tmp_path / "r.json").exists()
+    [path] = list(ck.iterdir())
+    finished = len(path.read_text().splitlines()) - 1
+    assert finished == 9
+    # resume: the same command, not killed
+    r = subprocess.run([sys.executable, "-m", "gclosure", *args], capture_output=True, text=True,
+                       env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    resumed = json.loads((tmp_path / "r.json").read_text())
+    assert main(["run", "floor-box", "--no-checkpoint", "--json", str(tmp_path / "u.json")]) == 0
+    uninterrupted = json.loads((tmp_path / "u.json").read_text())
+    assert _canonical(resumed) == _canonical(uninterrupted)
+    total = int(sum(1 for _ in path.read_text().splitlines())) - 1
+    assert total > finished
