@@ -30,6 +30,7 @@ from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, Mode
 from .ecf import ECFEnumeration, EnumerationSettings, _Scene, enumerate_ecfs
+from .guards import check_mode_space
 from .errors import LabelError
 from .robots import RCFClass, RobotClasses, Slot
 from .scenario import Scenario, check_ecf, check_rcf
@@ -69,8 +70,9 @@ class ModeSpace:
         self.settings = settings or Tier1Settings()
         self.res = ecfs or enumerate_ecfs(sc.obj, sc.env, ecf_settings)
         self.ctx = _Scene(sc.obj, sc.env)
-        self.robots = RobotClasses(sc)
         self.ecf_list: list[CF] = self.res.ecfs()
+        check_mode_space(sc, len(self.ecf_list))
+        self.robots = RobotClasses(sc)
         self.ecf_index = {e: i for i, e in enumerate(self.ecf_list)}
         self.pcf_list: list[CF] = [EMPTY, *self.res.primitive_cfs]
         pidx = {p: i for i, p in enumerate(self.pcf_list)}
