@@ -194,6 +194,7 @@ class _Shape:
             st.input_sparse_dropzeros = False
             st.max_iter = 100
             st.equilibrate_enable = False  # no scaling kept from the first problem: history-free
+            st.time_limit = SOLVE_TIME_LIMIT_S
             self.solver = clarabel.DefaultSolver(sparse.csc_matrix((self.nv, self.nv)), self.q,
                                                  A, self.b, self.cones, st)
         else:
@@ -207,6 +208,10 @@ class _Shape:
 
 
 _SHAPES: dict[tuple[int, int, str, int], _Shape] = {}
+
+#: Wall-clock limit of one conic program (solves take ~0.2 ms; one that runs out of time is
+#: reported undetermined, and its mode class is kept)
+SOLVE_TIME_LIMIT_S = 5.0
 
 
 def _shape(nc: int, nr: int, method: str, k: int) -> _Shape:
