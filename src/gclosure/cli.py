@@ -95,6 +95,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("gclosure: interrupted\n")
         return 1
+    except BrokenPipeError:  # e.g. `gclosure count corner | head`: the reader left, say nothing
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
     except Exception as exc:  # pragma: no cover - the safety net
         if os.environ.get("GCLOSURE_DEBUG"):
             raise
