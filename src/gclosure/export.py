@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import GClosureError
 
-__all__ = ["CLASSES_FORMAT", "read_classes", "write_classes", "write_graphml"]
+__all__ = ["CLASSES_FORMAT", "node_id", "read_classes", "write_classes", "write_graphml"]
 
 CLASSES_FORMAT = "gclosure-mode-classes/1"
 
@@ -98,18 +98,24 @@ def read_classes(path: str | Path) -> dict[str, np.ndarray]:
     return out
 
 
+def node_id(mode: Any) -> str:
+    """The GraphML node id of a mode: ``"{(f2,F1)st} | {(f1,r1)ac}"`` (ECF, then RCF, in their
+    canonical strings; ``∅`` for an empty one)."""
+    return f"{mode.ecf} | {mode.rcf}"
+
+
 def write_graphml(mg: Any, path: str | Path, limit: int = 250_000) -> Path:
     """The explicit labelled mode graph (:meth:`ModeGraph.to_networkx`) as GraphML: node ids are
-    the modes' canonical strings, with attributes ``ecf`` and ``rcf``; edges carry ``rule`` and
+    :func:`node_id` strings, with attributes ``ecf`` and ``rcf``; edges carry ``rule`` and
     ``cost``.  Refused (:class:`~gclosure.errors.ResourceError`) above ``limit`` modes."""
     import networkx as nx
 
     G = mg.to_networkx(limit=limit)
     H = nx.Graph()
     for m in G.nodes:
-        H.add_node(str(m), ecf=str(m.ecf), rcf=str(m.rcf))
+        H.add_node(node_id(m), ecf=str(m.ecf), rcf=str(m.rcf))
     for a, b, d in G.edges(data=True):
-        H.add_edge(str(a), str(b), rule=str(d["rule"]), cost=int(d["cost"]))
+        H.add_edge(node_id(a), node_id(b), rule=str(d["rule"]), cost=int(d["cost"]))
     path = Path(path)
     try:
         nx.write_graphml(H, path)
