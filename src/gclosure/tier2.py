@@ -380,7 +380,7 @@ class Tier2Settings:
     """``samples`` configurations per mode class (K), the seed, the cone model (``socp``: exact
     cones; ``lp``: inner and outer pyramids of ``pyramid`` facets)."""
 
-    samples: int = 8
+    samples: int = 6
     seed: int = 0
     method: str = "socp"
     pyramid: int = 8
