@@ -443,7 +443,7 @@ class Tier2:
         for pcf in ms.pcf_list:
             own = list(ms.res.witnesses.get(pcf, [])) if pcf != EMPTY else []
             nbr = []
-            for other in gcr.neighbors(pcf):
+            for other in (gcr.neighbors(pcf) if pcf in gcr else ()):  # a partial graph: none
                 w = gcr.edges[pcf, other].get("witness")
                 if w is not None and relaxes(ms.res, other, pcf):  # w is a pose of pcf
                     nbr.append((_flatness(ms, other), other.sort_key(), w))
