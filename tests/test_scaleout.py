@@ -237,3 +237,26 @@ def test_killed_run_resumes_to_the_same_report(tmp_path):
     assert _canonical(resumed) == _canonical(uninterrupted)
     total = int(sum(1 for _ in path.read_text().splitlines())) - 1
     assert total > finished
+
+
+def _edges(G) -> list:
+    return sorted((str(min(a, b, key=str)), str(max(a, b, key=str)),
+                   d["witness"].rotation.tobytes(), d["witness"].translation.tobytes())
+                  for a, b, d in G.edges(data=True))
+
+
+@pytest.mark.parametrize("where", [{"workers": 2}, {"workers": 2, "scheduler": "local"}])
+def test_gcr_graph_does_not_depend_on_where_it_runs(where):
+    """The GCR witness searches shared out give the same edges and the same witness poses, bit
+    for bit."""
+    if "scheduler" in where:
+        pytest.importorskip("distributed")
+    from gclosure.ecf import enumerate_ecfs
+    from gclosure.gcr import _build
+
+    sc = load_scenario("floor-box")
+    res = enumerate_ecfs(sc.obj, sc.env, EnumerationSettings(seed=0))
+    a = _build(res, 0)
+    b = _build(res, 0, **where)
+    assert a.number_of_edges() > 50
+    assert _edges(a) == _edges(b)

@@ -42,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="configurations per class, tier 1 (default: [settings], else 6)")
     c.add_argument("--paths", type=int, default=None, metavar="K",
                    help="least-cost paths to list (default: [settings], else 3)")
+    c.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local processes for the GCR graph's witness searches (default: "
+                   "[settings], else 1)")
     c.add_argument("--quiet", action="store_true", help="no progress bars")
     r = sub.add_parser("run", help="the whole pipeline: count, then tier 2 (sampled gravity "
                        "closure), transitions and search on the tier-2 modes")
@@ -53,10 +56,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--paths", type=int, default=None, metavar="K",
                    help="least-cost paths to list (default: [settings], else 3)")
     r.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local processes for tier 2, or the size of --scheduler local "
-                   "(default: [settings], else 1)")
+                   help="local processes for the GCR graph and tier 2, or the size of "
+                   "--scheduler local (default: [settings], else 1)")
     r.add_argument("--scheduler", metavar="ADDR", default=None,
-                   help="run tier 2 on the Dask cluster at ADDR (e.g. tcp://host:8786), or "
+                   help="run the GCR graph and tier 2 on the Dask cluster at ADDR (e.g. tcp://host:8786), or "
                    "'local' for a Dask LocalCluster of --workers processes; needs "
                    "gclosure[dask]")
     r.add_argument("--checkpoint", metavar="DIR", default=None,
@@ -129,7 +132,8 @@ def _run(args: argparse.Namespace) -> int:
         _defaults(args, sc)
         report, _ = count_report(sc, EnumerationSettings(seed=args.seed),
                                  tier1=Tier1Settings(samples=args.samples, seed=args.seed),
-                                 paths=args.paths, progress=_progress(args))
+                                 paths=args.paths, progress=_progress(args),
+                                 workers=args.workers)
         _emit(report, args.json, dumps, format_counts)
         return 0
     if args.command == "run":

@@ -112,42 +112,85 @@ def _near(ctx: _Scene, a: Pose, b: Pose, step: float) -> bool:
     return ang <= 20 * step and dist <= 20 * step * ctx.scale
 
 
-def gcr_graph(res: ECFEnumeration, seed: int = 0) -> nx.Graph:
+def gcr_graph(res: ECFEnumeration, seed: int = 0, workers: int = 1,
+              scheduler: str | None = None) -> nx.Graph:
     """The GCR graph: nodes are the primitive CFs and ∅; an edge joins two CFs that meet the
     combinatorial condition and have a geometric witness (stored as the edge's ``witness``).
-    Memoised on ``res`` per seed (treat the returned graph as read-only)."""
+
+    The witness searches of different CFs are independent: ``workers`` local processes or the
+    Dask cluster at ``scheduler`` share them (:func:`gclosure.parallel.map_chunks`), and the
+    graph is the same whichever runs them.  Memoised on ``res`` per seed (treat the returned
+    graph as read-only)."""
     cache = res.__dict__.setdefault("_gcr_cache", {})
     if seed not in cache:
-        cache[seed] = _build(res, seed)
+        cache[seed] = _build(res, seed, workers, scheduler)
     return cache[seed]
 
 
-def _build(res: ECFEnumeration, seed: int) -> nx.Graph:
-    ctx = _Scene(res.obj, res.env)
-    nodes = [EMPTY, *res.primitive_cfs]
-    valid = set(nodes)
-    valid_pcs = {pc for cf in res.primitive_cfs for pc in cf}
+def _build(res: ECFEnumeration, seed: int, workers: int = 1,
+           scheduler: str | None = None) -> nx.Graph:
+    from .parallel import map_chunks, split
+
+    prims = res.primitive_cfs
+    nodes = [EMPTY, *prims]
     G = nx.Graph()
     G.add_nodes_from(nodes)
-    index = {cf: i for i, cf in enumerate(nodes)}
-    with stage("GCR graph", total=len(res.primitive_cfs), unit="CF") as tick:
-        for ia, a in enumerate(res.primitive_cfs):
-            _edges_from(res, ctx, G, ia, a, valid, valid_pcs, index, seed)
-            tick(1)
+    n = len(prims)
+    todo = list(range(n))
+    parallel = scheduler is not None or workers > 1
+    chunks = split(todo, -(-n // 8)) if parallel else [[i] for i in todo]
+    found: dict[int, list[tuple[int, Pose]]] = {}
+    with stage("GCR graph", total=n, unit="CF") as tick:
+        for part in map_chunks(_edges_of, (res, seed), chunks, workers, scheduler):
+            for ia, edges in part:
+                found[ia] = edges
+            tick(len(part))
+    # merged in CF order: the graph (and which side's witness an edge keeps) never depends on
+    # where or in which order the searches ran
+    for ia in todo:
+        a = prims[ia]
+        for ib, w in found[ia]:
+            b = nodes[ib]
+            if not G.has_edge(a, b):
+                G.add_edge(a, b, witness=w)
     return G
 
 
-def _edges_from(res: ECFEnumeration, ctx: _Scene, G: nx.Graph, ia: int, a: CF, valid: set,
-                valid_pcs: set[PC], index: dict, seed: int) -> None:
+_SCENES: dict[int, tuple[ECFEnumeration, _Scene, set, set, dict, list[CF]]] = {}
+
+
+def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
+              ) -> list[tuple[int, list[tuple[int, Pose]]]]:
+    res, seed = payload
+    got = _SCENES.get(id(res))
+    if got is None or got[0] is not res:
+        prims = res.primitive_cfs  # a sorted copy each time it is asked for: once here
+        nodes = [EMPTY, *prims]
+        got = (res, _Scene(res.obj, res.env), set(nodes), {pc for cf in prims for pc in cf},
+               {cf: i for i, cf in enumerate(nodes)}, prims)
+        _SCENES.clear()
+        _SCENES[id(res)] = got
+    _, ctx, valid, valid_pcs, index, prims = got
+    return [(ia, _edges_from(res, ctx, ia, prims[ia], valid, valid_pcs, index, seed))
+            for ia in chunk]
+
+
+def _edges_from(res: ECFEnumeration, ctx: _Scene, ia: int, a: CF, valid: set,
+                valid_pcs: set[PC], index: dict, seed: int) -> list[tuple[int, Pose]]:
+    """The relaxations of ``a`` with a witness: (node index, witness pose), each CF once."""
     pcs = a.sorted()
     options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
+    tried: set[CF] = set()
+    out: list[tuple[int, Pose]] = []
     for combo in itertools.product(*options):
         b = CF(q for q in combo if q is not None)
-        if b == a or b not in valid or G.has_edge(a, b):
+        if b == a or b not in valid or b in tried:
             continue
+        tried.add(b)
         # one random stream per pair: the graph depends on neither the order of work nor
         # the hash order of sets
         rng = np.random.default_rng([seed, ia, index[b]])
         w = _witness(ctx, a, res.witnesses[a], b, rng)
         if w is not None:
-            G.add_edge(a, b, witness=w)
+            out.append((index[b], w))
+    return out

@@ -66,15 +66,20 @@ def check_task(sc: Scenario, res: ECFEnumeration) -> None:
 def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
                  timer: Timer | None = None, tier1: Tier1Settings | None = None,
                  paths: int = 3, costs: Costs | None = None, searching: bool = True,
-                 progress: bool = False) -> tuple[dict[str, Any], ModeGraph]:
+                 progress: bool = False, workers: int = 1, scheduler: str | None = None
+                 ) -> tuple[dict[str, Any], ModeGraph]:
     """ECFs, RCFs, tier 1, the mode graph's transitions and the least-cost search of ``sc``:
-    the report of ``gclosure count``.  ``progress`` shows tqdm bars on standard error."""
+    the report of ``gclosure count``.  ``progress`` shows tqdm bars on standard error;
+    ``workers``/``scheduler`` share the GCR graph's witness searches (the report does not
+    depend on them)."""
     with reporting(progress):
-        return _count_report(sc, settings, timer, tier1, paths, costs, searching)
+        return _count_report(sc, settings, timer, tier1, paths, costs, searching, workers,
+                             scheduler)
 
 
 def _count_report(sc: Scenario, settings: EnumerationSettings | None, timer: Timer | None,
-                  tier1: Tier1Settings | None, paths: int, costs: Costs | None, searching: bool
+                  tier1: Tier1Settings | None, paths: int, costs: Costs | None, searching: bool,
+                  workers: int = 1, scheduler: str | None = None
                   ) -> tuple[dict[str, Any], ModeGraph]:
     timer = timer or Timer()
     st = settings or EnumerationSettings()
@@ -88,7 +93,7 @@ def _count_report(sc: Scenario, settings: EnumerationSettings | None, timer: Tim
         c = ms.counts()
     check_modes(sc, ms)
     with timer.stage("gcr"):
-        gcr = gcr_graph(res, st.seed)
+        gcr = gcr_graph(res, st.seed, workers=workers, scheduler=scheduler)
     with timer.stage("transitions"), stage("mode graph"):
         mg = ModeGraph(ms, gcr, costs)
         transitions = mg.transitions()
@@ -154,7 +159,8 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
     timer = Timer()
     st = EnumerationSettings(seed=seed)
     report, mg1 = count_report(sc, st, timer, Tier1Settings(samples=samples, seed=seed),
-                               paths=paths, costs=costs, searching=not tier2, progress=progress)
+                               paths=paths, costs=costs, searching=not tier2, progress=progress,
+                               workers=workers, scheduler=scheduler)
     report["settings"]["tier2"] = {"method": method} if tier2 else None
     if not tier2:
         report["timings_s"] = timer.total()
