@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from gclosure.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,3 +114,43 @@ def test_reports_do_not_depend_on_the_hash_seed():
         rep.pop("timings_s")
         outs.append(rep)
     assert outs[0] == outs[1]
+
+
+BAD_INVOCATIONS = [
+    [],
+    ["nosuch"],
+    ["count"],
+    ["count", "no-such-scenario"],
+    ["count", "floor-box", "--samples", "0"],
+    ["count", "floor-box", "--samples", "abc"],
+    ["count", "floor-box", "--seed", "-1"],
+    ["count", "floor-box", "--paths", "-1"],
+    ["count", "floor-box", "--workers", "0"],
+    ["count", "floor-box", "--json", "/nonexistent-dir/r.json"],
+    ["count", "floor-box", "--bogus"],
+    ["describe", "/nonexistent-dir/s.toml"],
+    ["describe", "/"],
+    ["run", "floor-box", "--workers", "0"],
+    ["run", "floor-box", "--method", "qp"],
+    ["run", "floor-box", "--checkpoint", "x", "--no-checkpoint"],
+    ["check", "floor-box"],
+    ["check", "floor-box", "--ecf", "(f9,F1)st", "--rcf", ""],
+    ["check", "floor-box", "--ecf", "(f2,F1", "--rcf", ""],
+    ["check", "floor-box", "--ecf", "(f2,F1)xx", "--rcf", ""],
+    ["check", "floor-box", "--ecf", "(f2,F7)st", "--rcf", ""],
+    ["check", "floor-box", "--ecf", "(f2,F1)st", "--rcf", "(f1,r9)ac"],
+    ["check", "floor-box", "--ecf", "(f2,F1)st", "--rcf", "(f1,r1)ps"],
+    ["check", "floor-box", "--ecf", "(f2,F1)st, (f3,F1)st", "--rcf", ""],
+]
+
+
+@pytest.mark.parametrize("argv", BAD_INVOCATIONS, ids=lambda a: " ".join(a) or "(none)")
+def test_every_command_line_error_is_one_line_with_status_2(argv, capsys):
+    try:
+        code = main(argv)
+    except SystemExit as e:  # argparse's own errors leave through SystemExit
+        code = e.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gclosure: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err and "internal error" not in err
