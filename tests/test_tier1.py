@@ -165,7 +165,7 @@ def test_check_explains(capsys):
     ("(f2,F3", "", "cannot read '(f2,F3'"),
     ("(f2,F3)st", "(f3,r12)ac", "unknown robot 'r12'"),
     ("(f2,F3)st", "(f3,r7)ps", "a transporter may not touch f3"),
-    ("(f2,F3)st", "(f3,r1)ps", "r1 is a active pusher"),
+    ("(f2,F3)st", "(f3,r1)ps", "r1 is an active pusher"),
     ("(f2,F9)st", "", "unknown environment primitive 'F9'"),
     ("(f2,F1)st", "", "F1 is frictionless"),
 ])

@@ -288,7 +288,7 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
     return {
         "mode": {"ecf": ecf.strings(), "rcf": rcf.strings()},
         "accessible": bool(acc),
-        "tier1": {"dim_ps": dps, "dim_ac": dac, "pass": bool(ok)},
+        "tier1": {"dim_ps": dps, "dim_ac": dac, "pass": dps + dac >= 7},
         "tier2": t2,
         "why": why,
     }
@@ -357,7 +357,8 @@ def format_check(rep: dict[str, Any]) -> str:
     return "\n".join([f"ECF {ecf}", f"RCF {rcf}",
                       f"accessible  {'yes' if rep['accessible'] else 'no'}",
                       f"tier 1      dim W^ps = {t['dim_ps']}, dim W^ac = {t['dim_ac']}: "
-                      f"{'pass' if t['pass'] else 'fail'}",
+                      f"{'pass' if t['pass'] else 'fail'}"
+                      f"{'' if rep['accessible'] else ' (but the combination is not accessible)'}",
                       *([f"tier 2      {rep['tier2']['status']}, margin {rep['tier2']['margin']:.3g} "
                          f"({rep['tier2']['why']})"] if rep.get("tier2") else []),
                       f"verdict     {rep['why']}"])

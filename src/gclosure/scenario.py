@@ -1,6 +1,6 @@
 """Scenario files: the object, the environment, the robots and the task, in TOML.
 
-The schema is documented in ``docs/scenarios.md``.  Every problem is reported as a
+The schema is documented in ``docs/scenario-reference.md``.  Every problem is reported as a
 :class:`~gclosure.errors.ScenarioError` whose message starts with the file and the key, e.g.
 ``corner.toml: environment.solid[2].faces[1].mu: friction must be >= 0, got -0.2``.
 Files are data: they are parsed with :mod:`tomllib`, never evaluated; mesh paths are resolved
@@ -481,7 +481,8 @@ def check_rcf(sc: Scenario, rcf: CF, where: str) -> None:
         if pc.state not in ("ac", "ps"):
             raise LabelError(f"{where}: {pc}: a robot contact is 'ac' or 'ps'")
         if rt.role != "switchable" and pc.state != ("ac" if rt.role == "active" else "ps"):
-            raise LabelError(f"{where}: {pc}: {pc.other} is a {rt.role} {rt.name}; its contact is "
+            raise LabelError(f"{where}: {pc}: {pc.other} is {'an' if rt.role[0] in 'aeiou' else 'a'} "
+                             f"{rt.role} {rt.name}; its contact is "
                              f"'{'ac' if rt.role == 'active' else 'ps'}'")
         if pc.obj not in rt.primitives:
             raise LabelError(f"{where}: {pc}: a {rt.name} may not touch {pc.obj} (allowed: "
