@@ -214,4 +214,4 @@ def _record(d: Any, nE: int, nC: int) -> Record | None:
 
     if not (idx(e, nE) and ids(cl) and ids(un) and count(ns) and count(ni)):
         return None
-    return (e, cl, un, ns, ni)
+    return (int(e), list(cl), list(un), int(ns), int(ni))  # type: ignore[arg-type]

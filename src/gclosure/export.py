@@ -79,7 +79,7 @@ def write_classes(mg: Any, path: str | Path, verdicts: Any = None, scenario: str
     path = Path(path)
     try:
         with open(path, "wb") as fh:
-            np.savez_compressed(fh, **cols)
+            np.savez_compressed(fh, **cols)  # type: ignore[arg-type]
     except OSError as exc:
         raise GClosureError(f"{path}: cannot write ({exc.strerror})") from None
     return path
