@@ -154,3 +154,24 @@ def test_every_command_line_error_is_one_line_with_status_2(argv, capsys):
     err = capsys.readouterr().err
     assert err.startswith("gclosure: ") and err.count("\n") == 1, err
     assert "Traceback" not in err and "internal error" not in err
+
+
+def test_progress_bars_only_on_request(capsys):
+    """Bars go to standard error for stages over a second, and never when it is not a terminal
+    (as under pytest) or with --quiet."""
+    import time
+
+    from gclosure.progress import reporting, stage
+
+    with reporting(True), stage("a long stage", total=2, unit="step") as tick:
+        time.sleep(1.3)
+        tick(1)
+        time.sleep(0.6)
+        tick(1)
+    with reporting(True), stage("a short stage", total=1) as tick:
+        tick(1)
+    err = capsys.readouterr().err
+    assert "a long stage" in err and "step" in err
+    assert "a short stage" not in err
+    assert main(["count", "floor-box"]) == 0
+    assert capsys.readouterr().err == ""

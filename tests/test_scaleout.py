@@ -260,3 +260,14 @@ def test_gcr_graph_does_not_depend_on_where_it_runs(where):
     b = _build(res, 0, **where)
     assert a.number_of_edges() > 50
     assert _edges(a) == _edges(b)
+
+
+@pytest.mark.slow
+def test_corner_small_report_is_the_same_everywhere():
+    """The determinism check at a size where chunks really interleave (1977 ECFs would be corner;
+    corner-small has enough for every layout to split the work differently)."""
+    pytest.importorskip("distributed")
+    sc = load_scenario("corner-small")
+    base = _canonical(run_pipeline(sc, checkpoint=None).report)
+    for where in ({"workers": 2}, {"workers": 4}, {"workers": 2, "scheduler": "local"}):
+        assert _canonical(run_pipeline(sc, checkpoint=None, **where).report) == base, where
