@@ -86,7 +86,7 @@ BAD = [
     ("missing environment", BASE.split("[[environment.solid]]")[0], "environment: is required"),
     ("robot state", BASE.replace('initial = { ecf = ["(f2,F1)st"], rcf = [] }',
                                  'initial = { ecf = ["(f2,F1)st"], rcf = ["(f3,r1)ps"] }'),
-     "r1 is a active pusher"),
+     "r1 is an active pusher"),
 ]
 
 
