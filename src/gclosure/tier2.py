@@ -587,8 +587,15 @@ class Tier2:
         return Tier2Result(closed, undet, totals[0], totals[1])
 
     def __getstate__(self) -> dict:
+        """What a worker process needs and no more: the class mask, not the mode graph's edge
+        tables and GCR graph; the pieces of the mode space configurations are made of, not its
+        enumeration and tier-1 tables (for corner: ~2 MB instead of ~16 MB to send)."""
         d = dict(self.__dict__)
         d["_robot_cache"] = {}
+        d["mg"] = _Lite(M=self.mg.M)
+        ms = self.ms
+        d["ms"] = _Lite(sc=ms.sc, ctx=ms.ctx, ecf_list=ms.ecf_list, ecf_pcf=ms.ecf_pcf,
+                        pcf_list=ms.pcf_list, robots=_Lite(classes=ms.robots.classes))
         return d
 
     def _one(self, e: int) -> tuple[int, list[int], list[int], int, int]:
@@ -675,6 +682,13 @@ def _centred(ms, cf, pose, iters: int = 6):
         else:
             return pose
     return pose
+
+
+class _Lite:
+    """A plain record of attributes (what a pickled Tier2 keeps of its mode graph and space)."""
+
+    def __init__(self, **kw: Any) -> None:
+        self.__dict__.update(kw)
 
 
 def _run_chunk(t2: Tier2, ecfs: list[int]) -> list:
