@@ -592,6 +592,8 @@ class Tier2:
         enumeration and tier-1 tables (for corner: ~2 MB instead of ~16 MB to send)."""
         d = dict(self.__dict__)
         d["_robot_cache"] = {}
+        K = self.st.samples  # sample s < K uses pose s % len: beyond K poses none is used
+        d["poses"] = [seq if len(seq) <= K else seq[:K] for seq in self.poses]
         d["mg"] = _Lite(M=self.mg.M)
         ms = self.ms
         d["ms"] = _Lite(sc=ms.sc, ctx=ms.ctx, ecf_list=ms.ecf_list, ecf_pcf=ms.ecf_pcf,
