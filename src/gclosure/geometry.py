@@ -19,6 +19,7 @@ Labelling rules (deterministic, documented in ``docs/geometry.md``):
 from __future__ import annotations
 
 import itertools
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -93,9 +94,10 @@ class ConvexObject:
         center_of_mass: FloatArray | None = None,
     ) -> ConvexObject:
         """A cuboid centred at its centroid with full side lengths ``size`` along x, y, z."""
-        a, b, c = (0.5 * float(s) for s in size)
-        if min(a, b, c) <= 0:
-            raise GeometryError(f"box size {list(size)}: every side must be positive")
+        sz = np.asarray(size, dtype=float)
+        if sz.shape != (3,) or not np.isfinite(sz).all() or (sz <= 0).any():
+            raise GeometryError(f"box size {list(sz.ravel())}: give three finite side lengths > 0")
+        a, b, c = (0.5 * float(s) for s in sz)
         pts = np.array(list(itertools.product([-a, a], [-b, b], [-c, c])), dtype=float)
         return cls.from_points(pts, mass=mass, center_of_mass=center_of_mass)
 
@@ -112,23 +114,39 @@ class ConvexObject:
 
         place = where or str(path)
         p = Path(path)
-        if not p.is_file():
-            raise GeometryError(f"{place}: mesh file '{path}' does not exist")
         try:
-            mesh = trimesh.load(p, force="mesh", process=True)
-        except Exception as exc:  # trimesh raises many types on bad files
-            raise GeometryError(f"{place}: cannot read mesh '{p.name}': {exc}") from None
-        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-            raise GeometryError(f"{place}: mesh '{p.name}' has no triangles")
-        if not mesh.is_watertight:
-            raise GeometryError(f"{place}: mesh '{p.name}' is not closed (not watertight)")
-        if abs(mesh.volume) <= 1e-12 * max(1.0, float(np.ptp(mesh.vertices, axis=0).max())) ** 3:
-            raise GeometryError(f"{place}: mesh '{p.name}' has zero volume")
-        if not mesh.is_convex:
-            raise GeometryError(
-                f"{place}: mesh '{p.name}' is not convex (gclosure needs a convex polyhedron; "
-                "it does not hull shapes silently)"
-            )
+            found = p.is_file()
+        except (OSError, ValueError) as exc:  # a name too long for the file system, ...
+            raise GeometryError(f"{place}: cannot open mesh file '{path}' "
+                                f"({getattr(exc, 'strerror', None) or exc})") from None
+        if not found:
+            raise GeometryError(f"{place}: mesh file '{path}' does not exist")
+        # trimesh warns (numpy RuntimeWarnings) on degenerate meshes; the checks below say
+        # what is wrong in one line, and a warning would add lines to the error output
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                mesh = trimesh.load(p, force="mesh", process=True)
+            except Exception as exc:  # trimesh raises many types on bad files
+                why = " ".join(str(exc).split()) or type(exc).__name__
+                raise GeometryError(f"{place}: cannot read mesh '{p.name}': {why}") from None
+            if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+                raise GeometryError(f"{place}: mesh '{p.name}' has no triangles")
+            ext = float(np.ptp(mesh.vertices, axis=0).max())
+            if not np.isfinite(ext):
+                raise GeometryError(f"{place}: mesh '{p.name}' has coordinates that are not "
+                                    "finite numbers")
+            if not ext <= 1e100:
+                raise GeometryError(f"{place}: mesh '{p.name}' is too large (extent {ext:g})")
+            if not mesh.is_watertight:
+                raise GeometryError(f"{place}: mesh '{p.name}' is not closed (not watertight)")
+            if not abs(float(mesh.volume)) > 1e-12 * ext**3:
+                raise GeometryError(f"{place}: mesh '{p.name}' has zero volume")
+            if not mesh.is_convex:
+                raise GeometryError(
+                    f"{place}: mesh '{p.name}' is not convex (gclosure needs a convex "
+                    "polyhedron; it does not hull shapes silently)"
+                )
         return cls.from_points(np.asarray(mesh.vertices, dtype=float), mass=mass,
                                center_of_mass=center_of_mass, where=place)
 
@@ -141,9 +159,16 @@ class ConvexObject:
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 4:
             raise GeometryError(f"{where}: need at least 4 points in 3-D, got shape {pts.shape}")
+        if not np.isfinite(pts).all():
+            raise GeometryError(f"{where}: every coordinate must be a finite number")
+        mass = float(mass)
+        if not (np.isfinite(mass) and mass > 0):
+            raise GeometryError(f"{where}: the mass must be a finite number > 0, got {mass}")
         scale = float(np.ptp(pts, axis=0).max())
         if scale <= 0:
             raise GeometryError(f"{where}: all points coincide")
+        if not scale <= 1e100:  # volumes (scale**3) must stay finite
+            raise GeometryError(f"{where}: the shape is too large (extent {scale:g}; at most 1e100)")
         try:
             hull = ConvexHull(pts)
         except Exception:
@@ -151,15 +176,33 @@ class ConvexObject:
         if hull.volume <= 1e-12 * scale**3:
             raise GeometryError(f"{where}: the shape has zero volume")
         tol = TOL.contact * scale
-        # Merge the hull's triangles into planar faces by their plane equations.
+        # Faces merge and vertices lie on planes within 1e3·tol (below); a shape not clearly
+        # wider than that has opposite faces within it of each other and no consistent faces.
+        proj = pts @ hull.equations[:, :3].T
+        width = float((proj.max(axis=0) - proj.min(axis=0)).min())
+        if width <= 1e4 * tol:
+            raise GeometryError(f"{where}: the shape is too thin: {width:.3g} across at its "
+                                f"narrowest, under 1e-05 of its extent {scale:.3g}")
+        # Merge the hull's triangles into planar faces: a triangle whose corners all lie on an
+        # earlier plane of the same orientation (within the on-plane distance used for vertices
+        # below) belongs to it.  Comparing offsets instead would scale the normals' noise by the
+        # distance from the origin: small single-precision triangles far from it missed merging.
         planes: list[tuple[FloatArray, float]] = []
-        for eq in hull.equations:
+        for eq, simplex in zip(hull.equations, hull.simplices):
             n, d = eq[:3], -eq[3]
+            corners = pts[simplex]
             for pn, pd in planes:
-                if np.linalg.norm(pn - n) < TOL.normal_merge and abs(pd - d) < 1e3 * tol:
+                if (np.linalg.norm(pn - n) < TOL.normal_merge
+                        or (pn @ n > 0.5 and np.abs(corners @ pn - pd).max() < 1e3 * tol)):
                     break
             else:
                 planes.append((n / np.linalg.norm(n), float(d)))
+        # A face spans a plane.  Qhull can return a sliver facet through (nearly) collinear
+        # points — a point on an edge that rounding pushed out by ~1e-9 (an edge midpoint of
+        # a subdivided mesh written in single precision): it is no face, and keeping it would
+        # make that point a false vertex.
+        planes = [(n, d) for n, d in planes
+                  if _spans_plane(pts[np.abs(pts @ n - d) < 1e3 * tol], 1e3 * tol)]
         normals = np.array([p[0] for p in planes])
         offsets = np.array([p[1] for p in planes])
         # True vertices lie on at least three face planes.
@@ -216,6 +259,11 @@ class ConvexObject:
         edge_faces = [edges[k] for k in eorder]
 
         com = verts.mean(axis=0) if center_of_mass is None else np.asarray(center_of_mass, float)
+        if center_of_mass is not None and (
+                com.shape != (3,) or not np.isfinite(com).all()
+                or not (normals @ com - offsets < 0).all()):
+            raise GeometryError(f"{where}: center_of_mass {com.tolist()} is not a point inside "
+                                "the object")
         if center_of_mass is None:
             # centroid of the solid (not of the vertices)
             com = _solid_centroid(verts, face_vertices)
@@ -311,6 +359,13 @@ class ConvexObject:
         return _unit(self.vertices[b] - self.vertices[a])
 
 
+def _spans_plane(P: FloatArray, tol: float) -> bool:
+    """True when the points ``P`` contain three that are not collinear (up to ``tol``)."""
+    if len(P) < 3:
+        return False
+    return bool(np.linalg.svd(P - P.mean(axis=0), compute_uv=False)[1] > tol)
+
+
 def _solid_centroid(verts: FloatArray, faces: list[tuple[int, ...]]) -> FloatArray:
     """Volume centroid by fan tetrahedralisation from an interior point."""
     o = verts.mean(axis=0)
@@ -364,6 +419,34 @@ class Solid:
     vertices: list[EnvFeature] = field(default_factory=list)
     finite_points: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
 
+    def __post_init__(self) -> None:
+        """Check the planes and friction; rows of ``A`` are scaled to unit length (with ``b``),
+        which leaves the solid unchanged."""
+        A = np.asarray(self.A, dtype=float)
+        b = np.asarray(self.b, dtype=float)
+        m = len(b)
+        where = f"solid '{self.name}'"
+        if A.ndim != 2 or A.shape != (m, 3) or b.ndim != 1 or m == 0:
+            raise GeometryError(f"{where}: A must be (m, 3) and b (m,) with m >= 1, got "
+                                f"{A.shape} and {b.shape}")
+        if not (np.isfinite(A).all() and np.isfinite(b).all()):
+            raise GeometryError(f"{where}: the planes must be finite numbers")
+        big = np.abs(A).max(axis=1, keepdims=True)
+        if (big < 1e-12).any():
+            raise GeometryError(f"{where}: a face normal is the zero vector")
+        A, b = A / big, b / big[:, 0]
+        norm = np.linalg.norm(A, axis=1)
+        self.A, self.b = A / norm[:, None], b / norm
+        if len(self.face_mu) != m or len(self.face_labels) != m:
+            raise GeometryError(f"{where}: give one friction value and one label (or None) per "
+                                f"face: {m} faces, {len(self.face_mu)} mu, "
+                                f"{len(self.face_labels)} labels")
+        for k, mu in enumerate(self.face_mu):
+            if isinstance(mu, bool) or not isinstance(mu, (int, float, np.floating, np.integer)) \
+                    or not np.isfinite(mu) or mu < 0:
+                raise GeometryError(f"{where}: face {k + 1}: friction must be a finite number "
+                                    f">= 0, got {mu!r}")
+
     def exposed(self, u: FloatArray, tol: float = 1e-9) -> EnvFeature | None:
         """The feature of this solid exposed in direction ``u`` (unit), i.e. whose normal cone
         contains ``u`` in its relative interior; ``None`` when the support in ``u`` is infinite or
@@ -399,6 +482,9 @@ class Environment:
     def __init__(self, solids: list[Solid], edge_labels: dict[str, tuple[str, str]] | None = None,
                  vertex_labels: dict[str, tuple[str, ...]] | None = None,
                  edge_friction: str = "min", where: str = "environment") -> None:
+        if edge_friction not in ("min", "max"):
+            raise GeometryError(f"{where}: edge_friction must be 'min' or 'max', got "
+                                f"{edge_friction!r}")
         self.solids = solids
         self.where = where
         self.features: dict[str, EnvFeature] = {}
@@ -411,7 +497,18 @@ class Environment:
     def _build(self, edge_labels: dict[str, tuple[str, str]],
                vertex_labels: dict[str, tuple[str, ...]]) -> None:
         # 1. faces: numbered in the order listed, unless labelled
-        used = {lab for s in self.solids for lab in s.face_labels if lab}
+        given = [lab for s in self.solids for lab in s.face_labels if lab is not None]
+        for lab, head in ([(x, "F") for x in given] + [(x, "E") for x in edge_labels]
+                          + [(x, "V") for x in vertex_labels]):
+            if not (isinstance(lab, str) and lab.startswith(head) and lab[1:].isdigit()
+                    and lab[1:].isascii() and int(lab[1:]) >= 1):
+                raise GeometryError(f"{self.where}: {lab!r} is not a label of an environment "
+                                    f"{ {'F': 'face', 'E': 'edge', 'V': 'vertex'}[head]} "
+                                    f"({head}1, {head}2, ...)")
+        dup = sorted({x for x in given if given.count(x) > 1})
+        if dup:
+            raise GeometryError(f"{self.where}: face label {dup[0]} is used twice")
+        used = set(given)
         counter = itertools.count(1)
         face_num: dict[tuple[int, int], int] = {}
         face_label: dict[tuple[int, int], str] = {}
@@ -560,7 +657,11 @@ def _face_lattice(A: FloatArray, b: FloatArray, big: float, where: str):
     if res.status != 0 or res.x[3] <= 1e-9:
         raise GeometryError(f"{where}: the solid has no interior (its faces enclose no volume)")
     x0 = res.x[:3]
-    hs = HalfspaceIntersection(np.hstack([AA, -bb[:, None]]), x0)
+    try:
+        hs = HalfspaceIntersection(np.hstack([AA, -bb[:, None]]), x0)
+    except Exception:  # Qhull: the faces are too close to degenerate for a clean intersection
+        raise GeometryError(f"{where}: the faces do not bound a proper solid (Qhull could not "
+                            "intersect them)") from None
     pts = hs.intersections
     tol = 1e-7
     tight = np.abs(pts @ AA.T - bb) < tol * (1 + np.abs(bb))

@@ -56,6 +56,11 @@ class RCFClass:
         return "{" + ", ".join(f"{k}×({s.prim},type{s.type}){s.state}" for s, k in self.counts) + "}"
 
 
+#: labelled RCFs of one scenario: tier 1 keeps multiplicities in int64 and the mode graph
+#: multiplies them by neighbour counts (at most MAX_ROBOTS < 2^10), so 2^53 leaves room
+MAX_LABELLED = 2**53
+
+
 def _role_states(rt: RobotType) -> tuple[str, ...]:
     return {"active": ("ac",), "passive": ("ps",), "switchable": ("ac", "ps")}[rt.role]
 
@@ -64,8 +69,14 @@ class RobotClasses:
     """All RCF classes of a scenario's robots, with labelled multiplicities and expansion."""
 
     def __init__(self, sc: Scenario) -> None:
+        from .guards import CLASS_BYTES, rcf_class_count, require
+
         self.sc = sc
         self.types = sc.robot_types
+        n = rcf_class_count(self.types)  # counted before they are built (docs/scale-out.md)
+        require(n * CLASS_BYTES, f"{sc.source}: {n if n < 10**9 else f'{n:.2e}'} RCF classes",
+                "use fewer robots (robots.count), fewer primitives per robot type "
+                "(robots.primitives) or a lower robots.max_per_primitive")
         per_type = [list(self._type_vectors(i, rt)) for i, rt in enumerate(self.types)]
         self.per_type = per_type
         self.classes: list[RCFClass] = []
@@ -78,6 +89,14 @@ class RobotClasses:
                 m *= _labelled(self.types[i].count, [k for _, k in vec])
             self.multiplicity.append(m)
         self.index = {c: i for i, c in enumerate(self.classes)}
+        total = self.total_rcfs()
+        if total > MAX_LABELLED:
+            from .errors import ResourceError
+
+            raise ResourceError(
+                f"{sc.source}: robots: {total:.3e} labelled RCFs, more than the 2^53 that tier 1 "
+                "and the mode graph count exactly; use fewer robots (robots.count) or fewer "
+                "primitives per robot type (robots.primitives)")
 
     def _type_vectors(self, ti: int, rt: RobotType) -> Iterator[tuple[tuple[Slot, int], ...]]:
         states = _role_states(rt)
@@ -146,7 +165,7 @@ def _assign(labels: list[str], slots: list[tuple[Slot, int]]) -> Iterator[list[P
 
 def _labelled(n: int, ks: list[int]) -> int:
     K = sum(ks)
-    m = math.factorial(n) // math.factorial(n - K)
+    m = math.perm(n, K)  # n!/(n-K)! without computing n! (n may be large)
     for k in ks:
         m //= math.factorial(k)
     return m

@@ -9,6 +9,7 @@ relative to the scenario file.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -31,6 +32,11 @@ __all__ = [
     "shipped_scenarios",
 ]
 
+#: robots in one scenario, all types together: labels r1..rN are built one by one, and the
+#: labelled counts (n!/(n-K)! per class) must stay exact in the 64-bit arrays of tier 1
+MAX_ROBOTS = 100
+#: a step cost; the search weighs a path as cost·B + steps in 64-bit integers and doubles
+MAX_COST = 10**6
 ROLES = ("active", "passive", "switchable")
 MODELS = ("actuator-line", "universal-joint", "six-axis")
 _PRIM_GROUPS = ("faces", "edges", "vertices", "all")
@@ -49,6 +55,26 @@ class RobotType:
     mu: float
     pad: tuple[float, float] = (0.0, 0.0)
     labels: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        where = f"robot type '{self.name}'"
+        if self.role not in ROLES:
+            raise ScenarioError(f"{where}: role '{self.role}' is not one of {', '.join(ROLES)}")
+        if self.model not in MODELS:
+            raise ScenarioError(f"{where}: model '{self.model}' is not one of {', '.join(MODELS)}")
+        for k in ("count", "max_per_primitive"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ScenarioError(f"{where}: {k} must be a whole number >= 1, got {v!r}")
+        if self.count > MAX_ROBOTS:
+            raise ScenarioError(f"{where}: count {self.count} is more than {MAX_ROBOTS} robots")
+        if not _finite(self.mu) or self.mu < 0:
+            raise ScenarioError(f"{where}: friction must be a finite number >= 0, got {self.mu!r}")
+        if self.labels and len(self.labels) != self.count:
+            raise ScenarioError(f"{where}: {len(self.labels)} labels for {self.count} robots")
+        # No more than `count` robots of a type can share a primitive: a larger bound means
+        # the same and would only make the class enumeration loop over impossible numbers.
+        object.__setattr__(self, "max_per_primitive", min(self.max_per_primitive, self.count))
 
 
 @dataclass(frozen=True)
@@ -105,8 +131,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     base: Path
     p = Path(src)
     shipped = resources.files("gclosure") / "scenarios" / f"{src}.toml"
-    if p.suffix == ".toml" or p.exists() or "/" in src or "\\" in src:
-        if not p.is_file():
+    if p.suffix == ".toml" or _ok(p.exists) or "/" in src or "\\" in src:
+        if not _ok(p.is_file):
             raise ScenarioError(f"{src}: no such scenario file")
         try:
             text = p.read_text(encoding="utf-8")
@@ -115,7 +141,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         where = p.name
         base = p.resolve().parent
         name_default = p.stem
-    elif shipped.is_file():
+    elif _ok(shipped.is_file):
         text = shipped.read_text(encoding="utf-8")
         where = f"{src}.toml"
         base = Path(str(shipped)).parent
@@ -140,6 +166,27 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 # ---------------------------------------------------------------------------- helpers
 
 
+def _ok(test: Any) -> bool:
+    """A file-system test that is False, not an OSError, for names the system refuses (too
+    long, a NUL byte)."""
+    try:
+        return bool(test())
+    except (OSError, ValueError):
+        return False
+
+
+def _finite(x: int | float) -> bool:
+    """A finite number that fits a float (TOML integers are unbounded: 2**70 is one)."""
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
+
+
+def _join(key: str, k: str) -> str:
+    return f"{key}.{k}" if key else k
+
+
 class _Ctx:
     def __init__(self, where: str) -> None:
         self.where = where
@@ -162,54 +209,56 @@ class _Ctx:
                minimum: float | None = None, strict: bool = False) -> float:
         if k not in d:
             if default is None:
-                raise self.err(f"{key}.{k}" if key else k, "is required")
+                raise self.err(_join(key, k), "is required")
             return default
         v = d[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-            raise self.err(f"{key}.{k}" if key else k, f"must be a finite number, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+            raise self.err(_join(key, k), f"must be a finite number, got {v!r}")
         if minimum is not None and (v < minimum or (strict and v <= minimum)):
             what = ">" if strict else ">="
             noun = "friction" if k == "mu" else "value"
-            raise self.err(f"{key}.{k}" if key else k, f"{noun} must be {what} {minimum}, got {v}")
+            raise self.err(_join(key, k), f"{noun} must be {what} {minimum}, got {v}")
         return float(v)
 
     def integer(self, d: dict[str, Any], k: str, key: str, default: int | None = None,
-                minimum: int = 0) -> int:
+                minimum: int = 0, maximum: int | None = None) -> int:
         if k not in d:
             if default is None:
-                raise self.err(f"{key}.{k}", "is required")
+                raise self.err(_join(key, k), "is required")
             return default
         v = d[k]
         if isinstance(v, bool) or not isinstance(v, int):
-            raise self.err(f"{key}.{k}", f"must be a whole number, got {v!r}")
+            raise self.err(_join(key, k), f"must be a whole number, got {v!r}")
         if v < minimum:
-            raise self.err(f"{key}.{k}", f"must be >= {minimum}, got {v}")
+            raise self.err(_join(key, k), f"must be >= {minimum}, got {v}")
+        if maximum is not None and v > maximum:
+            raise self.err(_join(key, k), f"must be <= {maximum}, got {v}")
         return v
 
     def vector(self, d: dict[str, Any], k: str, key: str, n: int = 3,
                default: list[float] | None = None) -> np.ndarray:
         if k not in d:
             if default is None:
-                raise self.err(f"{key}.{k}", "is required")
+                raise self.err(_join(key, k), "is required")
             return np.array(default, float)
         v = d[k]
         if (not isinstance(v, list) or len(v) != n
                 or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v)
-                or not np.all(np.isfinite(v))):
-            raise self.err(f"{key}.{k}", f"must be a list of {n} numbers, got {v!r}")
+                or not all(_finite(x) for x in v)):
+            raise self.err(_join(key, k), f"must be a list of {n} numbers, got {v!r}")
         return np.array(v, float)
 
     def string(self, d: dict[str, Any], k: str, key: str, default: str | None = None,
                choices: tuple[str, ...] | None = None) -> str:
         if k not in d:
             if default is None:
-                raise self.err(f"{key}.{k}", "is required")
+                raise self.err(_join(key, k), "is required")
             return default
         v = d[k]
         if not isinstance(v, str):
-            raise self.err(f"{key}.{k}", f"must be a string, got {v!r}")
+            raise self.err(_join(key, k), f"must be a string, got {v!r}")
         if choices and v not in choices:
-            raise self.err(f"{key}.{k}", f"'{v}' is not one of {', '.join(choices)}")
+            raise self.err(_join(key, k), f"'{v}' is not one of {', '.join(choices)}")
         return v
 
 
@@ -236,7 +285,7 @@ def _build(data: dict[str, Any], where: str, base: Path, name_default: str, src:
         costs = c.table(settings["costs"], "settings.costs")
         c.keys(costs, "settings.costs", {"1a", "1b", "2a", "2b", "2c"})
         for k in costs:
-            c.integer(costs, k, "settings.costs", minimum=0)
+            c.integer(costs, k, "settings.costs", minimum=0, maximum=MAX_COST)
     if "seed" in settings:
         c.integer(settings, "seed", "settings", minimum=0)
     sc = Scenario(name, src, desc, obj, env, robot_types, settings=dict(settings))
@@ -264,16 +313,16 @@ def _object(c: _Ctx, d: dict[str, Any], base: Path) -> ConvexObject:
         size = c.vector(d, "box", "object")
         if (size <= 0).any():
             raise c.err("object.box", f"every side length must be > 0, got {size.tolist()}")
-        obj = ConvexObject.box(size.tolist(), mass=mass, center_of_mass=com)
+        obj = ConvexObject.box(size.tolist(), mass=mass)
     else:
         rel = c.string(d, "mesh", "object")
         path = (base / rel) if not Path(rel).is_absolute() else Path(rel)
-        obj = ConvexObject.from_mesh(path, mass=mass, center_of_mass=com,
-                                     where=f"{c.where}: object.mesh")
+        obj = ConvexObject.from_mesh(path, mass=mass, where=f"{c.where}: object.mesh")
     if com is not None:
         inside = (obj.face_normals @ com - obj.face_offsets < 0).all()
         if not inside:
             raise c.err("object.center_of_mass", f"{com.tolist()} is not inside the object")
+        obj.center_of_mass = np.where(np.abs(com) < 1e-12 * obj.scale, 0.0, com) + 0.0
     return obj
 
 
@@ -304,8 +353,9 @@ def _environment(c: _Ctx, d: dict[str, Any], base: Path) -> Environment:
                 fd = c.table(fd, fk)
                 c.keys(fd, fk, {"label", "normal", "point", "mu"})
                 n = c.vector(fd, "normal", fk)
-                if np.linalg.norm(n) < 1e-12:
+                if np.abs(n).max() < 1e-12:
                     raise c.err(f"{fk}.normal", "must not be the zero vector")
+                n = n / np.abs(n).max()  # first: the norm of [1e308, 1e308, 0] overflows
                 n = n / np.linalg.norm(n)
                 p = c.vector(fd, "point", fk)
                 mu = c.number(fd, "mu", fk, minimum=0.0)
@@ -361,7 +411,7 @@ def _environment(c: _Ctx, d: dict[str, Any], base: Path) -> Environment:
 
 
 def _is_env_label(lab: str, head: str) -> bool:
-    return lab.startswith(head) and lab[1:].isdigit() and int(lab[1:]) >= 1
+    return lab.startswith(head) and lab[1:].isascii() and lab[1:].isdigit() and int(lab[1:]) >= 1
 
 
 def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
@@ -382,6 +432,8 @@ def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
         role = c.string(rd, "role", key, choices=ROLES)
         model = c.string(rd, "model", key, choices=MODELS)
         count = c.integer(rd, "count", key, minimum=1)
+        if n + count > MAX_ROBOTS:
+            raise c.err(f"{key}.count", f"{n + count} robots in all is more than {MAX_ROBOTS}")
         mpp = c.integer(rd, "max_per_primitive", key, default=1, minimum=1)
         mu = c.number(rd, "mu", key, default=0.5, minimum=0.0)
         pad = (0.0, 0.0)
