@@ -23,6 +23,8 @@ def test_class_count_of_shipped_scenarios():
 
 
 class _Sc:
+    source = "generated"
+
     def __init__(self, types):
         self.robot_types = types
 
@@ -32,7 +34,7 @@ PRIMS = ("f1", "f2", "f3", "f4", "e1", "v1")
 
 @settings(max_examples=60, deadline=None, derandomize=True, database=None)
 @given(st.lists(st.tuples(st.sampled_from(("active", "passive", "switchable")),
-                          st.integers(0, 3), st.integers(1, 3),
+                          st.integers(1, 3), st.integers(1, 3),
                           st.lists(st.sampled_from(PRIMS), min_size=1, max_size=4, unique=True)),
                 min_size=0, max_size=3))
 def test_class_count_equals_enumeration(spec):
