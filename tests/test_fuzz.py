@@ -424,18 +424,21 @@ def robot_types(draw, small: bool) -> list[dict[str, Any]]:
 
 
 @st.composite
-def scenario_case(draw, single_plane: bool | None = None) -> dict[str, Any]:
+def scenario_case(draw, single_plane: bool | None = None, two_planes: bool = False
+                  ) -> dict[str, Any]:
     """A valid scenario: ``data`` (the TOML table), ``files`` (name -> bytes), and what is known
     about it for the oracles."""
     files: dict[str, bytes] = {}
     data: dict[str, Any] = {}
+    # a box between two half-spaces (slow run only: tens of seconds to enumerate)
+    two = two_planes and single_plane is None and draw(st.integers(0, 5)) == 0
     if draw(st.booleans()):
         data["name"] = draw(st.sampled_from(["fuzz", "a b", "ünï", "x" * 30]))
     if draw(st.booleans()):
         data["description"] = draw(st.sampled_from(["one line", "two\nlines", "", "∅ µ"]))
     # ---- object
     obj: dict[str, Any] = {}
-    if draw(st.integers(0, 3)) == 0:
+    if two or draw(st.integers(0, 3)) == 0:
         size = [draw(st.sampled_from([0.05, 0.3, 0.6, 1.0, 2.5])) for _ in range(3)]
         obj["box"] = size
         counts = (6, 12, 8)
@@ -465,10 +468,11 @@ def scenario_case(draw, single_plane: bool | None = None) -> dict[str, Any]:
     data["object"] = obj
     # ---- environment
     env: dict[str, Any] = {}
-    single = draw(st.booleans()) if single_plane is None else single_plane
+    single = False if two else draw(st.booleans()) if single_plane is None else single_plane
     nums = draw(st.permutations(list(range(1, 10))))
     labels = [f"F{k}" for k in nums]
     plane_label = None
+    countable = single
     solids = []
     edges: dict = {}
     verts: dict = {}
@@ -476,6 +480,12 @@ def scenario_case(draw, single_plane: bool | None = None) -> dict[str, Any]:
         plane_label = labels[0] if draw(st.booleans()) else None
         solids.append(draw(halfspace_solid(plane_label)))
         plane_label = plane_label or "F1"
+    elif two:  # a floor and a wall: count, slowly
+        solids.append(draw(halfspace_solid("F1")))
+        solids.append(draw(halfspace_solid("F2")))
+        assume(np.linalg.matrix_rank(np.array([solids[0]["faces"][0]["normal"],
+                                               solids[1]["faces"][0]["normal"]])) == 2)
+        countable = True
     else:
         li = 0
         for _ in range(draw(st.integers(1, 3))):
@@ -506,7 +516,7 @@ def scenario_case(draw, single_plane: bool | None = None) -> dict[str, Any]:
         env["edge_friction"] = draw(st.sampled_from(["min", "max"]))
     data["environment"] = env
     # ---- robots
-    robots = draw(robot_types(small=single))
+    robots = draw(robot_types(small=countable))
     if robots:
         data["robots"] = robots
     # ---- task (single plane: modes a face static on the plane, or random PCs)
@@ -568,7 +578,8 @@ def scenario_case(draw, single_plane: bool | None = None) -> dict[str, Any]:
                                          unique=True, max_size=5))}
         data["settings"] = s_
     return {"data": data, "files": files, "counts": counts, "single": single, "mu": mu,
-            "plane": plane_label, "known_modes": known_modes, "exact": exact}
+            "plane": plane_label, "known_modes": known_modes, "exact": exact,
+            "countable": countable}
 
 
 # ============================================================================ oracles
@@ -696,7 +707,7 @@ def write_case(root: Path, data: dict[str, Any] | None, files: dict[str, bytes],
 
 
 def count_eligible(case: dict[str, Any]) -> bool:
-    return bool(case.get("single"))
+    return bool(case.get("countable"))
 
 
 def _valid_body(capsys, case: dict[str, Any], test: str) -> None:
@@ -765,7 +776,7 @@ def test_valid_scenarios_describe(capsys, case):
 
 @pytest.mark.slow
 @settings(SLOW, max_examples=300)
-@given(case=scenario_case())
+@given(case=scenario_case(two_planes=True))
 def test_valid_scenarios_slow(capsys, case):
     _valid_body(capsys, case, "slow: valid scenarios")
 
@@ -853,14 +864,15 @@ WEIRD = [None, "", "x", "∅", -1, 0, 1, 2**70, -0.0, 1e308, -1e308, float("nan"
 
 MUTATIONS = ("toml-syntax", "non-utf8", "unknown-key", "missing-key", "wrong-type", "bad-number",
              "bad-mesh", "bad-path", "label", "not-a-mode", "huge", "settings", "structure",
-             "weird")
+             "weird", "check-args")
 
 
 @st.composite
 def mutated_case(draw, kind: str | None = None) -> dict[str, Any]:
     """A valid case and one mutation; ``must_fail`` when the result is certainly invalid,
     ``needle`` a text the error must contain (its key)."""
-    case = draw(scenario_case(single_plane=True if kind in ("not-a-mode", "huge") else None))
+    case = draw(scenario_case(single_plane=True if kind in ("not-a-mode", "huge", "check-args")
+                              else None))
     data = json.loads(json.dumps(case["data"]))  # deep copy (floats and strings only)
     files = dict(case["files"])
     raw = None
@@ -898,7 +910,7 @@ def mutated_case(draw, kind: str | None = None) -> dict[str, Any]:
     elif kind == "missing-key":
         required = [p for p in paths if p[-1] in (
             "object", "environment", "solid", "faces", "normal", "point", "role", "model",
-            "count", "min", "max") or (p[-1] == "mu" and len(p) == 3)
+            "count", "min", "max") or (p[-1] == "mu" and len(p) == 3 and p[0] == "environment")
             or (p[-1] == "mu" and "faces" in p) or (p[-1] == "name" and p[0] == "robots")
             or (p[-1] in ("box", "mesh") and p[0] == "object")]
         assume(required)
@@ -1023,7 +1035,7 @@ def mutated_case(draw, kind: str | None = None) -> dict[str, Any]:
         mu = case["mu"]
         how = draw(st.sampled_from(["edge", "vertex", "inaccessible", "static-frictionless"]))
         which = draw(st.sampled_from(["initial", "goal"]))
-        task = data.setdefault("task", {})
+        task = data["task"] = {}  # the original task may itself be no mode
         if how == "edge" and mu:
             task[which] = {"ecf": [f"(e1,{plane})st"], "rcf": []}
         elif how == "vertex" and mu:
@@ -1069,7 +1081,7 @@ def mutated_case(draw, kind: str | None = None) -> dict[str, Any]:
             data["object"] = {"mesh": "ball.obj"}
             data.pop("robots", None)
             data.pop("task", None)
-            case = {**case, "single": False}  # describe only: too many faces for a fast count
+            case = {**case, "single": False, "countable": False}  # describe only: many faces
             must_fail = False
         else:
             s_ = data.setdefault("settings", {})
@@ -1130,12 +1142,19 @@ def mutated_case(draw, kind: str | None = None) -> dict[str, Any]:
         else:
             data["task"] = {"initial": "(f1,F1)st"}
             needle = "task.initial"
+    elif kind == "check-args":
+        pcs = st.one_of(PC_TEXT, st.sampled_from(["(f1,F1)st", "(e2,F1)dn", "(f2,r1)ac",
+                                                  "(f3,r2)ps", "(v1,F1)dn", "(f1,F1)ac"]))
+        texts = st.one_of(st.lists(pcs, max_size=3).map(", ".join),
+                          st.sampled_from(["∅", "", "{}", "{(f1,F1)st", "(f1,F1)st,", "nonsense",
+                                           "(f1,F1)st, (f1,F1)st", "\n", "(f1,F1)st\n(f2,F1)st"]))
+        must_fail = False
+        return {**case, "data": data, "files": files, "raw": None, "must_fail": False,
+                "needle": None, "kind": kind, "check": (draw(texts), draw(texts))}
     else:  # weird: any value anywhere
         p = draw(st.sampled_from(paths))
         _get(data, p[:-1])[p[-1]] = draw(st.sampled_from(WEIRD))
-        must_fail = False
-        if isinstance(p[-1], str) and p[-1] in NUMERIC | VECTORS and _get(data, p) is None:
-            must_fail = True
+        must_fail = False  # None drops the key: required or not, either outcome may be right
     return {**case, "data": data, "files": files, "raw": raw, "must_fail": must_fail,
             "needle": needle, "kind": kind}
 
@@ -1158,6 +1177,22 @@ def _mutated_body(capsys, case: dict[str, Any], test: str) -> None:
             path = write_case(root, strip_none(case["data"]), case["files"], case["raw"])
             note(path.read_bytes().decode("utf-8", "replace")[:3000])
             rcs = []
+            if case.get("check"):
+                ecf, rcf = case["check"]
+                rc, out, err = run_cli(capsys, ["check", str(path), "--ecf", ecf, "--rcf", rcf,
+                                                "--samples", "2", "--json", "-"], LIMIT_COUNT)
+                assert rc in (0, 2), f"exit {rc}: {err!r}"
+                if rc == 0:
+                    rep = json.loads(out)
+                    assert {"mode", "accessible", "tier1", "tier2"} <= set(rep)
+                    assert type(rep["tier1"]["dim_ps"]) is int and type(rep["tier1"]["dim_ac"]) is int
+                    tally(test, "ok check-args")
+                else:
+                    assert err.endswith("\n") and err.count("\n") == 1, err
+                    assert err.startswith("gclosure: ") and "internal error" not in err, err
+                    assert any(x in err for x in ("--ecf", "--rcf", "s.toml")), err
+                    tally(test, f"error check-args: {error_kind(err, 's.toml')}")
+                return
             rc, out, err = run_cli(capsys, ["describe", str(path)], LIMIT_DESCRIBE)
             rcs.append(rc)
             assert rc in (0, 2), f"exit {rc}: {err!r}"
@@ -1308,7 +1343,7 @@ def _api_box_body(size, test: str) -> None:
         a = np.asarray(size, float)
         valid = a.shape == (3,) and np.isfinite(a).all() and (a > 0).all() and a.max() <= 1e100
         # refused: denormal sizes, shapes thinner than 1e-5 of their extent (geometry.py)
-        sensible = valid and a.min() >= 1e-300 and a.min() / a.max() > 1e-5
+        sensible = valid and a.min() >= 1e-90 and a.min() / a.max() > 1e-4
         with time_limit(30, "box"), warnings.catch_warnings():
             warnings.simplefilter("error")
             try:
@@ -1641,6 +1676,20 @@ def test_regression_single_precision_faces_far_from_the_origin_merge(tmp_path):
     assert (o.n_faces, o.n_edges, o.n_vertices) == regular_counts("prism", 5)
 
 
+def test_regression_small_rotated_box_far_from_the_origin(tmp_path):
+    """A 0.03 x 0.05 x 0.1 box, rotated, 2 from the origin, subdivided, in single precision:
+    the rounding (an ulp of 1.25 is 1.2e-7) exceeded the on-plane distance (1e-6 of the
+    size), faces stayed split and the mesh was refused ('could not resolve the edge')."""
+    m = trimesh.creation.box(extents=[0.03, 0.05, 0.1])
+    m.apply_transform(trimesh.transformations.random_rotation_matrix(
+        np.random.default_rng(0).random(3)))
+    pts = np.asarray(m.vertices) + [-1.25, -1.25, -1.25]
+    p = tmp_path / "box.stl"
+    p.write_bytes(mesh_bytes(hull_mesh(pts).subdivide(), "stl"))
+    o = ConvexObject.from_mesh(p)
+    assert (o.n_faces, o.n_edges, o.n_vertices) == (6, 12, 8)
+
+
 @pytest.mark.parametrize("edit,needle", [
     (("normal = [0, 0, 1]", "normal = [1180591620717411303424, 0, 1]"), None),  # 2**70: loads
     (("mass = 20.0", "mass = " + "9" * 400), "object.mass: must be a finite number"),
@@ -1667,6 +1716,7 @@ def test_regression_huge_normal_is_normalised(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("box,needle", [("[1e300, 1e300, 1e300]", "too large"),
+                                        ("[1e-200, 1e-200, 1e-200]", "too small"),
                                         ("[1, 500000, 0.5]", "too thin")])
 def test_regression_extreme_boxes(tmp_path, capsys, box, needle):
     """box = 1e300: OverflowError in scale**3; 1 x 5e5 x 0.5: thinner than the merge
@@ -1791,6 +1841,16 @@ def test_regression_api_values_are_checked():
     s = Solid("s", np.array([[0, 0, 2.0]]), np.array([1.0]), [0.5], [None])
     assert np.allclose(s.A, [[0, 0, 1]]) and np.allclose(s.b, [0.5])  # same half-space, unit row
     assert RobotType("p", "active", "actuator-line", 2, ("f1",), 10**9, 0.5).max_per_primitive == 2
+
+
+@pytest.mark.parametrize("z", [2e4, -2e4, 1e6])
+def test_regression_far_planes(tmp_path, capsys, z):
+    """Solids were clipped by a fixed box of +-1e4: a floor at z = 2e4 (a scene in millimetres)
+    was 'redundant (it does not bound the solid)', one at -2e4 'had no interior'."""
+    p = _scenario(tmp_path, FLOOR_BOX.replace("point = [0, 0, 0]", f"point = [0, 0, {z}]"))
+    rc, out, err = _cli(capsys, ["describe", str(p)])
+    assert rc == 0, err
+    assert f"F1   face   of floor      at (+0, +0, {z:+.4g})" in out
 
 
 @pytest.mark.xfail(strict=True, reason=(

@@ -167,8 +167,9 @@ class ConvexObject:
         scale = float(np.ptp(pts, axis=0).max())
         if scale <= 0:
             raise GeometryError(f"{where}: all points coincide")
-        if not scale <= 1e100:  # volumes (scale**3) must stay finite
-            raise GeometryError(f"{where}: the shape is too large (extent {scale:g}; at most 1e100)")
+        if not 1e-100 <= scale <= 1e100:  # volumes (scale**3) must stay finite and non-zero
+            raise GeometryError(f"{where}: the shape is too {'large' if scale > 1 else 'small'} "
+                                f"(extent {scale:g}; 1e-100 to 1e100)")
         try:
             hull = ConvexHull(pts)
         except Exception:
@@ -176,46 +177,45 @@ class ConvexObject:
         if hull.volume <= 1e-12 * scale**3:
             raise GeometryError(f"{where}: the shape has zero volume")
         tol = TOL.contact * scale
-        # Faces merge and vertices lie on planes within 1e3·tol (below); a shape not clearly
-        # wider than that has opposite faces within it of each other and no consistent faces.
+        # Faces merge and vertices lie on planes within `near`.  Coordinates that are all
+        # single-precision values (STL, most PLY files) carry up to half an ulp of rounding each:
+        # a small object far from the origin has more noise than 1e3·tol of its size.
+        near = 1e3 * tol
+        if np.array_equal(pts, pts.astype(np.float32).astype(np.float64)):
+            near = max(near, 8 * float(np.finfo(np.float32).eps) * float(np.abs(pts).max()))
+        # A shape not clearly wider than that has opposite faces within it of each other.
         proj = pts @ hull.equations[:, :3].T
         width = float((proj.max(axis=0) - proj.min(axis=0)).min())
-        if width <= 1e4 * tol:
+        if width <= 10 * near:
             raise GeometryError(f"{where}: the shape is too thin: {width:.3g} across at its "
-                                f"narrowest, under 1e-05 of its extent {scale:.3g}")
-        # Merge the hull's triangles into planar faces: a triangle whose corners all lie on an
-        # earlier plane of the same orientation (within the on-plane distance used for vertices
-        # below) belongs to it.  Comparing offsets instead would scale the normals' noise by the
-        # distance from the origin: small single-precision triangles far from it missed merging.
-        planes: list[tuple[FloatArray, float]] = []
-        for eq, simplex in zip(hull.equations, hull.simplices):
-            n, d = eq[:3], -eq[3]
-            corners = pts[simplex]
-            for pn, pd in planes:
-                if (np.linalg.norm(pn - n) < TOL.normal_merge
-                        or (pn @ n > 0.5 and np.abs(corners @ pn - pd).max() < 1e3 * tol)):
-                    break
-            else:
-                planes.append((n / np.linalg.norm(n), float(d)))
+                                f"narrowest for an extent of {scale:.3g} (at least "
+                                f"{10 * near:.3g} needed)")
+        # Merge the hull's triangles into planar faces by region growing: from the largest
+        # triangle, add neighbouring triangles whose corners lie on the face's plane (within the
+        # on-plane distance used for vertices below), refitting the plane to all the face's
+        # points as it grows.  Comparing each triangle with one earlier triangle's plane failed
+        # on single-precision meshes: a small triangle's normal carries the rounding divided by
+        # its size, and faces off the origin stayed split.
+        planes = _merge_facets(pts, hull, near)
         # A face spans a plane.  Qhull can return a sliver facet through (nearly) collinear
         # points — a point on an edge that rounding pushed out by ~1e-9 (an edge midpoint of
         # a subdivided mesh written in single precision): it is no face, and keeping it would
         # make that point a false vertex.
         planes = [(n, d) for n, d in planes
-                  if _spans_plane(pts[np.abs(pts @ n - d) < 1e3 * tol], 1e3 * tol)]
+                  if _spans_plane(pts[np.abs(pts @ n - d) < near], near)]
         normals = np.array([p[0] for p in planes])
         offsets = np.array([p[1] for p in planes])
         # True vertices lie on at least three face planes.
-        on = np.abs(pts @ normals.T - offsets) < 1e3 * tol
+        on = np.abs(pts @ normals.T - offsets) < near
         keep = np.flatnonzero(on.sum(axis=1) >= 3)
         cand = pts[keep]
         # drop duplicate points
         uniq: list[int] = []
         for i in range(len(cand)):
-            if all(np.linalg.norm(cand[i] - cand[j]) > 1e3 * tol for j in uniq):
+            if all(np.linalg.norm(cand[i] - cand[j]) > near for j in uniq):
                 uniq.append(i)
         verts = cand[uniq]
-        on = np.abs(verts @ normals.T - offsets) < 1e3 * tol  # (nv, nf)
+        on = np.abs(verts @ normals.T - offsets) < near  # (nv, nf)
 
         # Face numbering: nearest principal direction in FACE_ORDER, then rounded normal.
         dots = np.round(normals @ FACE_ORDER.T, 9)
@@ -359,6 +359,39 @@ class ConvexObject:
         return _unit(self.vertices[b] - self.vertices[a])
 
 
+def _merge_facets(pts: FloatArray, hull: ConvexHull, tol: float) -> list[tuple[FloatArray, float]]:
+    """Planes (unit outward normal, offset) of the faces formed by Qhull's triangles."""
+    simp, eqs, nbrs = hull.simplices, hull.equations, hull.neighbors
+    cross = np.cross(pts[simp[:, 1]] - pts[simp[:, 0]], pts[simp[:, 2]] - pts[simp[:, 0]])
+    order = np.argsort(-np.linalg.norm(cross, axis=1), kind="stable")
+    group = np.full(len(simp), -1)
+    planes: list[tuple[FloatArray, float]] = []
+    for seed in order:
+        if group[seed] >= 0:
+            continue
+        g = len(planes)
+        group[seed] = g
+        n = eqs[seed, :3] / np.linalg.norm(eqs[seed, :3])
+        d = float(-eqs[seed, 3])
+        ids = set(simp[seed].tolist())
+        grown = True
+        while grown:  # until no neighbour joins (a neighbour refused early is tried again)
+            grown = False
+            border = {int(t) for f in np.flatnonzero(group == g) for t in nbrs[f] if group[t] < 0}
+            for t in sorted(border):
+                if eqs[t, :3] @ n > 0.5 and np.abs(pts[simp[t]] @ n - d).max() < tol:
+                    group[t] = g
+                    ids |= set(simp[t].tolist())
+                    P = pts[sorted(ids)]
+                    c = P.mean(axis=0)
+                    m = np.linalg.svd(P - c)[2][2]
+                    n = m if m @ n > 0 else -m
+                    d = float(n @ c)
+                    grown = True
+        planes.append((n, d))
+    return planes
+
+
 def _spans_plane(P: FloatArray, tol: float) -> bool:
     """True when the points ``P`` contain three that are not collinear (up to ``tol``)."""
     if len(P) < 3:
@@ -434,9 +467,14 @@ class Solid:
         big = np.abs(A).max(axis=1, keepdims=True)
         if (big < 1e-12).any():
             raise GeometryError(f"{where}: a face normal is the zero vector")
-        A, b = A / big, b / big[:, 0]
-        norm = np.linalg.norm(A, axis=1)
-        self.A, self.b = A / norm[:, None], b / norm
+        with np.errstate(over="ignore"):
+            A, b = A / big, b / big[:, 0]
+            norm = np.linalg.norm(A, axis=1)
+            A, b = A / norm[:, None], b / norm
+        if not (np.abs(b) <= 1e100).all():  # the lattice's bounding box must stay finite
+            raise GeometryError(f"{where}: a face plane is too far from the origin (distance "
+                                f"{float(np.abs(b).max()):g}; at most 1e100)")
+        self.A, self.b = A, b
         if len(self.face_mu) != m or len(self.face_labels) != m:
             raise GeometryError(f"{where}: give one friction value and one label (or None) per "
                                 f"face: {m} faces, {len(self.face_mu)} mu, "
@@ -549,7 +587,10 @@ class Environment:
         pending_edges = []
         pending_vertices = []
         for si, s in enumerate(self.solids):
-            lattice = _face_lattice(s.A, s.b, self._BIG, f"{self.where}: solid '{s.name}'")
+            # the box must contain the solid's finite features: a floor 2e4 from the origin
+            # (a scene in millimetres) was "redundant", one at -2e4 "had no interior"
+            big = max(self._BIG, 100.0 * float(np.abs(s.b).max()))
+            lattice = _face_lattice(s.A, s.b, big, f"{self.where}: solid '{s.name}'")
             facets, edges, verts, pts = lattice
             for k in range(len(s.b)):
                 if k not in facets:
