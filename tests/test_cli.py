@@ -123,6 +123,7 @@ BAD_INVOCATIONS = [
     ["count", "no-such-scenario"],
     ["count", "floor-box", "--samples", "0"],
     ["count", "floor-box", "--samples", "abc"],
+    ["count", "floor-box", "--samples", "100000000"],
     ["count", "floor-box", "--seed", "-1"],
     ["count", "floor-box", "--paths", "-1"],
     ["count", "floor-box", "--workers", "0"],

@@ -50,6 +50,20 @@ class Tier1Settings:
     samples: int = 6
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        from .errors import GClosureError, ResourceError
+
+        if self.samples < 1:
+            raise GClosureError(f"tier 1: samples must be >= 1, got {self.samples}")
+        if self.samples > MAX_SAMPLES:
+            raise ResourceError(f"samples = {self.samples} is above the limit of {MAX_SAMPLES} "
+                                "configurations per mode class (tiers 1 and 2 take time linear in "
+                                "it); use fewer samples")
+
+
+#: configurations per mode class, at most (a guard: time and memory grow linearly in it)
+MAX_SAMPLES = 10_000
+
 
 class ModeSpace:
     """The mode space of a scenario after tier 1: is this a mode, its dimensions, iterate the
