@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 
 from .contacts import PC, Mode, label_key, parse_cf
 from .errors import GClosureError
+from .ecf import _clip  # the convex-polygon clip the enumerator uses
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
@@ -328,25 +329,6 @@ def _ray_point(obj, prim: str, u: FloatArray, tau: FloatArray) -> FloatArray:
 
 
 # ============================================================================ geometry helpers
-
-
-def _clip(poly: FloatArray, a: FloatArray, b: float) -> FloatArray:
-    """Sutherland–Hodgman: a convex polygon cut by the half-space ``a·x <= b``."""
-    if len(poly) == 0:
-        return poly
-    v = poly @ a - b
-    if (v <= 1e-12).all():
-        return poly
-    out = []
-    n = len(poly)
-    for i in range(n):
-        p, q = poly[i], poly[(i + 1) % n]
-        vp, vq = v[i], v[(i + 1) % n]
-        if vp <= 0:
-            out.append(p)
-        if (vp < 0 < vq) or (vq < 0 < vp):
-            out.append(p + (vp / (vp - vq)) * (q - p))
-    return np.array(out).reshape(-1, 3)
 
 
 def _plane_axes(n: FloatArray) -> tuple[FloatArray, FloatArray]:
