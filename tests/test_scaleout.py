@@ -235,8 +235,12 @@ def test_killed_run_resumes_to_the_same_report(tmp_path):
     assert main(["run", "floor-box", "--no-checkpoint", "--json", str(tmp_path / "u.json")]) == 0
     uninterrupted = json.loads((tmp_path / "u.json").read_text())
     assert _canonical(resumed) == _canonical(uninterrupted)
-    total = int(sum(1 for _ in path.read_text().splitlines())) - 1
-    assert total > finished
+    # the resumed run appended only what was missing: one record per ECF with modes, none twice
+    records = [json.loads(x)["e"] for x in path.read_text().splitlines()[1:]]
+    sc = load_scenario("floor-box")
+    _, mg = count_report(sc, EnumerationSettings(seed=0), tier1=Tier1Settings(samples=6, seed=0),
+                         searching=False)
+    assert sorted(records) == [e for e in range(mg.M.shape[0]) if mg.M[e].any()]
 
 
 def _edges(G) -> list:
