@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import gclosure.tier2 as t2mod
+import gclosure.closure as t2mod
 from gclosure.report import run_pipeline
 from gclosure.scenario import load_scenario
 

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 sys.path.insert(0, os.path.dirname(__file__))
 
 import oracle_modegraph as o
-import gclosure.tier2 as t2
+import gclosure.closure as t2
 from gclosure import load_scenario
 from gclosure.cli import main
 from gclosure.modegraph import ModeGraph
@@ -93,12 +93,20 @@ def test_contacts_on_a_line_balance_but_rank_5():
 
 
 def test_centre_of_mass_outside_the_support_does_not_close():
-    """Support only at x ∈ [0.1, 0.3]: gravity at x = 0 tips the box; the dual bound is
-    negative and cvxpy agrees."""
+    """Support only at x ∈ [0.1, 0.3]: gravity at x = 0 tips the box; the verdict carries a
+    separating wrench (checked here by hand: every cone force and the gravity ray have y·w <= 0)
+    and cvxpy agrees."""
     g = box_on_floor(0.5, [(0.1, -0.2, -0.4), (0.3, -0.2, -0.4), (0.3, 0.2, -0.4),
                            (0.1, 0.2, -0.4)])
     v = closure(g)
-    assert v.status == "not-closed" and "dual bound" in v.reason
+    assert v.status == "not-closed" and "separating wrench" in v.reason
+    y = v.certificate
+    assert y is not None and abs(np.linalg.norm(y) - 1) < 1e-12
+    for W, mu in zip(g.cone_w, g.cone_mu):  # sample the cone boundary densely
+        for a in np.linspace(0, 2 * np.pi, 73):
+            f = np.array([1.0, mu * np.cos(a), mu * np.sin(a)])
+            assert y @ (W @ f) <= 1e-7
+    assert all(y @ r <= 1e-7 for r in g.rays)
     agrees_with_cvxpy(g, v)
 
 

@@ -156,7 +156,7 @@ def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
     """The tier-2 configuration of ``mode`` at one sample, every generator tagged with its
     contact, and (when closed) the forces of the closure certificate."""
     from .ecf import Pose
-    from .tier2 import Generators, Verdict, closure
+    from .closure import Generators, Verdict, closure
     from .wrenches import env_contacts, tangents
 
     mg, ms = t2.mg, t2.ms

@@ -32,6 +32,17 @@ class Tolerances:
     # align_off**2 >= align_accept keeps hybrid, inconsistent orientations out.
     align_accept: float = 1e-12
     align_off: float = 1e-6
+    # Tier 2 (closure.py).  A configuration is closed when its normalised margin N·t* exceeds
+    # `closure_margin` and the re-checked balance residual is below `closure_residual` per unit of
+    # normal force.  Interior-point solvers return ~1e-9 accurate multipliers, so 1e-6 keeps every
+    # accepted "closed" well clear of solver noise.
+    closure_margin: float = 1e-6
+    closure_residual: float = 1e-7
+    # A unit wrench y separates a set of generators when y·w <= `separation` for each of them
+    # (forces normalised to unit normal component, torques divided by the object size).  Dual
+    # vectors are accurate to ~1e-9; a configuration whose every balance has a slack below this is
+    # treated as not closed, consistently with `closure_margin`.
+    separation: float = 1e-7
 
 
 TOL = Tolerances()
