@@ -32,10 +32,11 @@ from .errors import CheckpointError
 __all__ = ["Checkpoint", "Record", "code_fingerprint", "default_dir", "tier2_key"]
 
 FORMAT = "gclosure-tier2-checkpoint"
-VERSION = 1
+VERSION = 2
 
-# (ECF index, closed class indices, undetermined class indices, solves, implied)
-Record = tuple[int, list[int], list[int], int, int]
+# (ECF index, closed class indices, undetermined class indices, solves, implied,
+#  [cells, reused certificates, unresolved share summed over classes])
+Record = tuple[int, list[int], list[int], int, int, list[float]]
 
 
 def default_dir() -> Path:
@@ -82,7 +83,7 @@ def tier2_key(t2: Any) -> str:
 
     put("code", code_fingerprint())
     st = t2.st
-    put("settings", (st.samples, st.seed, st.method, st.pyramid))
+    put("settings", (st.samples, st.seed, st.method, st.pyramid, st.filter, st.budget))
     o = sc.obj
     put("vertices", np.asarray(o.vertices, float))
     put("mass", (float(o.mass), tuple(np.asarray(o.center_of_mass, float).tolist())))
@@ -172,8 +173,8 @@ class Checkpoint:
         process loses nothing written); ``sync`` also forces it to the disk."""
         assert self._fh is not None
         lines = [json.dumps({"e": e, "closed": cl, "undetermined": un, "solves": ns,
-                             "implied": ni}, separators=(",", ":")) + "\n"
-                 for e, cl, un, ns, ni in records]
+                             "implied": ni, "stats": st}, separators=(",", ":")) + "\n"
+                 for e, cl, un, ns, ni, st in records]
         if lines:
             self._fh.write("".join(lines))
             self._fh.flush()
@@ -201,7 +202,8 @@ def _record(d: Any, nE: int, nC: int) -> Record | None:
     """A validated record, or None when the line is not one."""
     if not isinstance(d, dict):
         return None
-    e, cl, un, ns, ni = (d.get(k) for k in ("e", "closed", "undetermined", "solves", "implied"))
+    e, cl, un, ns, ni, st = (d.get(k) for k in ("e", "closed", "undetermined", "solves", "implied",
+                                                 "stats"))
 
     def idx(v: Any, n: int) -> bool:
         return type(v) is int and 0 <= v < n
@@ -212,6 +214,10 @@ def _record(d: Any, nE: int, nC: int) -> Record | None:
     def count(v: Any) -> bool:
         return type(v) is int and v >= 0
 
-    if not (idx(e, nE) and ids(cl) and ids(un) and count(ns) and count(ni)):
+    def stats(v: Any) -> bool:
+        return (isinstance(v, list) and len(v) == 3
+                and all(type(x) in (int, float) and x >= 0 for x in v))
+
+    if not (idx(e, nE) and ids(cl) and ids(un) and count(ns) and count(ni) and stats(st)):
         return None
-    return (int(e), list(cl), list(un), int(ns), int(ni))  # type: ignore[arg-type]
+    return (int(e), list(cl), list(un), int(ns), int(ni), [float(x) for x in st])

@@ -70,6 +70,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="neither read nor write tier-2 checkpoints")
     r.add_argument("--method", choices=("socp", "lp"), default="socp",
                    help="tier-2 cones: exact (socp, default) or inner/outer pyramids (lp)")
+    r.add_argument("--tier2", choices=("sampled", "certified"), default="sampled",
+                   dest="tier2_filter",
+                   help="tier-2 filter: K sampled configurations per class (sampled, default) "
+                   "or verdicts about the whole mode (certified: closed at a configuration it "
+                   "found, pruned only with a certificate for every configuration)")
+    r.add_argument("--budget", type=int, default=400, metavar="CELLS",
+                   help="certified tier 2: cells examined per mode class before it is called "
+                   "undetermined (default 400)")
     r.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     r.add_argument("--out", metavar="DIR", default=None,
                    help="write report.json, summary.md, classes.npz, graph.graphml (small "
@@ -85,6 +93,10 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--samples", type=int, default=None,
                    help="configurations sampled (default: [settings], else 6)")
     k.add_argument("--seed", type=int, default=None, help="(default: [settings], else 0)")
+    k.add_argument("--tier2", choices=("sampled", "certified"), default="sampled",
+                   dest="tier2_filter", help="tier-2 filter (see run --tier2)")
+    k.add_argument("--budget", type=int, default=400, metavar="CELLS",
+                   help="certified tier 2: cells examined before undetermined (default 400)")
     k.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     return p
 
@@ -148,7 +160,8 @@ def _run(args: argparse.Namespace) -> int:
         ck = None if args.no_checkpoint else (args.checkpoint or str(default_dir()))
         run = run_pipeline(sc, seed=args.seed, samples=args.samples, paths=args.paths,
                            tier2=not args.no_tier2, method=args.method, workers=args.workers,
-                           progress=_progress(args), scheduler=args.scheduler, checkpoint=ck)
+                           progress=_progress(args), scheduler=args.scheduler, checkpoint=ck,
+                           tier2_filter=args.tier2_filter, budget=args.budget)
         if args.out:
             from .output import write_out
             from .progress import reporting
@@ -165,7 +178,8 @@ def _run(args: argparse.Namespace) -> int:
         _defaults(args, sc)
         ecf = parse_cf(args.ecf, "--ecf")
         rcf = parse_cf(args.rcf, "--rcf")
-        rep = check_report(sc, ecf, rcf, samples=args.samples, seed=args.seed)
+        rep = check_report(sc, ecf, rcf, samples=args.samples, seed=args.seed,
+                           tier2_filter=args.tier2_filter, budget=args.budget)
         _emit(rep, args.json, dumps, format_check)
         return 0
     raise AssertionError(args.command)
@@ -194,6 +208,8 @@ def _check_ints(args: argparse.Namespace) -> None:
         raise GClosureError(f"--seed must be >= 0, got {args.seed}")
     if args.samples < 1:
         raise GClosureError(f"--samples must be >= 1, got {args.samples}")
+    if getattr(args, "budget", 1) < 1:
+        raise GClosureError(f"--budget must be >= 1, got {args.budget}")
     if getattr(args, "paths", 0) < 0:
         raise GClosureError(f"--paths must be >= 0, got {args.paths}")
     if getattr(args, "workers", 1) < 1:

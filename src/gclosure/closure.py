@@ -62,15 +62,12 @@ MARGIN_TOL = TOL.closure_margin
 RESID_TOL = TOL.closure_residual
 
 
-class Status(str, enum.Enum):
+class Status(enum.StrEnum):
     """A tier-2 verdict.  A ``str`` enum: ``Status.CLOSED == "closed"``."""
 
     CLOSED = "closed"
     NOT_CLOSED = "not-closed"
     UNDETERMINED = "undetermined"
-
-    def __str__(self) -> str:
-        return self.value
 
 
 #: What each Clarabel status can mean for the verdict.  ``Solved`` is decided by the re-checked

@@ -45,6 +45,7 @@ __all__ = [
     "Pose",
     "enumerate_ecfs",
     "pose_cf",
+    "settle_pose",
     "split_states",
 ]
 
@@ -1188,21 +1189,32 @@ def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
                         spread: float) -> Pose | None:
     """A random pose near witness ``w`` that keeps the orientation constraints of ``cf`` exactly
     and re-solves the contact distances; None when the result is not ``cf``."""
-    R0 = w.rotation
+    R = w.rotation @ Rotation.from_rotvec(rng.normal(size=3) * spread).as_matrix()
+    t0 = w.translation + rng.normal(size=3) * spread * ctx.scale
+    return settle_pose(ctx, cf, R, t0, 1e-3 * spread)
+
+
+def settle_pose(ctx: _Scene, cf: CF, R: FloatArray, t0: FloatArray, clearance: float = 1e-4
+                ) -> Pose | None:
+    """A pose of primitive CF ``cf`` near orientation ``R`` and translation ``t0``: R projected
+    onto the CF's orientation constraints, the contact distances solved from t0 (least squares),
+    then, if an untouched solid is hit, the nearest translation that clears it by ``clearance``
+    (times the scene scale).  None when the result is not ``cf`` (re-checked by pose_cf)."""
     W, D = _alignments(ctx, cf)
-    R = R0 @ Rotation.from_rotvec(rng.normal(size=3) * spread).as_matrix()
     if W:
-        Rr, res = _project(R[None], np.array(W)[None], np.array(D)[None])
+        Rr, res = _project(np.asarray(R, float)[None], np.array(W)[None], np.array(D)[None])
         if res[0] > TOL.align_accept:
             return None
         R = Rr[0]
     rows = _pc_planes(ctx, R, cf)
     if rows is None:
         return None
-    t0 = w.translation + rng.normal(size=3) * spread * ctx.scale
-    M = np.array([u for u, _ in rows])
-    rhs = np.array([c for _, c in rows])
-    t = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
+    if rows:
+        M = np.array([u for u, _ in rows])
+        rhs = np.array([c for _, c in rows])
+        t = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
+    else:
+        M, rhs, t = np.zeros((0, 3)), np.zeros(0), np.asarray(t0, float)
     p = Pose.of(R, t)
     if pose_cf(ctx, p) == cf:
         return p
@@ -1222,7 +1234,7 @@ def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
     from scipy.optimize import linprog
 
     # minimise |t' - t|_1 subject to M t' = rhs and u·t' >= c + margin on the clearing planes
-    margin = 1e-3 * spread * ctx.scale
+    margin = clearance * ctx.scale
     n = 3
     c_obj = np.concatenate([np.zeros(n), np.ones(n)])
     A_ub = [np.concatenate([-q.u, np.zeros(n)]) for q in clear]
@@ -1234,9 +1246,9 @@ def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
         b_ub.append(t[i])
         A_ub.append(np.concatenate([-e, -e]))
         b_ub.append(-t[i])
+    eq = {"A_eq": np.hstack([M, np.zeros((len(M), n))]), "b_eq": rhs} if len(M) else {}
     r = linprog(c_obj, A_ub=np.array(A_ub), b_ub=np.array(b_ub),
-                A_eq=np.hstack([M, np.zeros((len(M), n))]), b_eq=rhs,
-                bounds=[(None, None)] * n + [(0, None)] * n, method="highs")
+                bounds=[(None, None)] * n + [(0, None)] * n, method="highs", **eq)
     if r.status != 0:
         return None
     p = Pose.of(R, r.x[:n])

@@ -8,6 +8,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from .contacts import CF, Mode
 from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs
 from .errors import GClosureError, ScenarioError
@@ -139,19 +141,21 @@ class Run:
 def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                tier2: bool = True, method: str = "socp", workers: int = 1,
                progress: bool = False, costs: Costs | None = None,
-               scheduler: str | None = None, checkpoint: str | None = None
-               ) -> dict[str, Any]:
+               scheduler: str | None = None, checkpoint: str | None = None,
+               tier2_filter: str = "sampled", budget: int = 400) -> dict[str, Any]:
     """The report of the whole pipeline (``gclosure run``); see :func:`run_pipeline`."""
     return run_pipeline(sc, seed, samples, paths, tier2, method, workers, progress, costs,
-                        scheduler, checkpoint).report
+                        scheduler, checkpoint, tier2_filter, budget).report
 
 
 def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                  tier2: bool = True, method: str = "socp", workers: int = 1,
                  progress: bool = False, costs: Costs | None = None,
-                 scheduler: str | None = None, checkpoint: str | None = None) -> Run:
+                 scheduler: str | None = None, checkpoint: str | None = None,
+                 tier2_filter: str = "sampled", budget: int = 400) -> Run:
     """:func:`count_report`, then tier 2 over every tier-1 mode class, the mode graph and the
-    search on the tier-2 mode set.
+    search on the tier-2 mode set.  ``tier2_filter`` is ``sampled`` or ``certified``
+    (:class:`~gclosure.tier2.Tier2Settings`), ``budget`` the certified filter's cells per class.
 
     ``workers``/``scheduler`` say where tier 2 runs (:mod:`gclosure.parallel`); ``checkpoint``
     is a directory for resumable tier-2 results (:mod:`gclosure.checkpoint`), ``None`` for
@@ -161,7 +165,9 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
     report, mg1 = count_report(sc, st, timer, Tier1Settings(samples=samples, seed=seed),
                                paths=paths, costs=costs, searching=not tier2, progress=progress,
                                workers=workers, scheduler=scheduler)
-    report["settings"]["tier2"] = {"method": method} if tier2 else None
+    report["settings"]["tier2"] = ({"method": method, "filter": tier2_filter,
+                                    **({"budget": budget} if tier2_filter == "certified" else {})}
+                                   if tier2 else None)
     if not tier2:
         report["timings_s"] = timer.total()
         return Run(report, mg1, mg=mg1)
@@ -169,7 +175,8 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
 
     ms, gcr = mg1.ms, mg1.gcr
     with timer.stage("tier2"):
-        t2 = Tier2(mg1, Tier2Settings(samples=samples, seed=seed, method=method))
+        t2 = Tier2(mg1, Tier2Settings(samples=samples, seed=seed, method=method,
+                                      filter=tier2_filter, budget=budget))
         ck = None
         if checkpoint is not None:
             from .checkpoint import Checkpoint, tier2_key
@@ -191,6 +198,13 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                        "undetermined": undet, "classes": int(mg1.M.sum()),
                        "classes_pruned": int(mg1.M.sum() - res.keep.sum()),
                        "solves": res.solves, "implied": res.implied}
+    if tier2_filter == "certified":
+        report["tier2"] = {"filter": "certified", "budget": budget, **report["tier2"],
+                           "closed": _labelled(res.closed, mult),
+                           "classes_closed": int((res.closed & mg1.M).sum()),
+                           "classes_undetermined": int(res.undetermined.sum()),
+                           "cells": res.cells, "reused_certificates": res.reused,
+                           "unresolved_share": round(res.unresolved / max(1, int(res.undetermined.sum())), 6)}
     if sc.initial is not None and sc.goal is not None:
         for which, mode in (("initial", sc.initial), ("goal", sc.goal)):
             loc = mg2._loc(mode)
@@ -245,7 +259,8 @@ def check_modes(sc: Scenario, ms: ModeSpace) -> None:
 
 
 def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0,
-                 tier2: bool = True, method: str = "socp") -> dict[str, Any]:
+                 tier2: bool = True, method: str = "socp", tier2_filter: str = "sampled",
+                 budget: int = 400) -> dict[str, Any]:
     """The report of ``gclosure check``: one combination, accessibility, tier-1 dimensions, and
     (for a tier-1 mode) the tier-2 status and margin."""
     from .scenario import check_ecf as _ce
@@ -267,9 +282,25 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
 
         mg = ModeGraph(ms, gcr_graph(res, seed))
         e, c = mg.locate(Mode(ecf, rcf))
-        v, used = Tier2(mg, Tier2Settings(samples=samples, seed=seed, method=method)).check(e, c)
-        t2 = {"status": v.status, "margin": round(v.margin, 9), "samples": used,
+        t2s = Tier2(mg, Tier2Settings(samples=samples, seed=seed, method=method,
+                                      filter=tier2_filter, budget=budget))
+        v, used = t2s.check(e, c)
+        t2 = {"status": str(v.status), "margin": round(v.margin, 9), "samples": used,
               "method": method, "why": v.reason}
+        if tier2_filter == "certified" and v.status != "closed":
+            mv = t2s.certify(e, c)
+            t2 = {"filter": "certified", "status": str(mv.status), "margin": round(mv.margin, 9),
+                  "method": method, "why": mv.reason, "cells": mv.cells, "solves": mv.solves,
+                  "reused_certificates": mv.reused,
+                  "certified_cells": len(mv.certified),
+                  "largest_radius_rad": round(mv.largest_radius, 6),
+                  "unresolved_share": round(mv.unresolved, 6)}
+            if mv.config is not None:
+                pose = mv.config["pose"]
+                t2["configuration"] = _config_json(mv.config)
+                del pose
+        elif tier2_filter == "certified":
+            t2 = {"filter": "certified", **t2}
     if not acc:
         blocked = sorted({pc.obj for pc in ecf
                           if (sc.obj.primitive(pc.obj).kind, sc.env.feature(pc.other).kind)
@@ -279,10 +310,21 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
     elif ok:
         why = f"a mode: dim W^ps + dim W^ac = {dps} + {dac} = {dps + dac} >= 7"
         if t2 is not None:
-            why += {"closed": f"; tier 2: gravity-closed in sample {t2['samples']}",
-                    "not-closed": f"; tier 2: pruned, no gravity closure in {t2['samples']} "
-                                  "samples",
-                    "undetermined": "; tier 2: undetermined (kept)"}[t2["status"]]
+            if t2.get("filter") == "certified" and "cells" in t2:
+                why += {"closed": "; tier 2 (certified): gravity-closed at a configuration found "
+                                  f"in {t2['cells']} cells",
+                        "not-closed": f"; tier 2 (certified): pruned, every one of the "
+                                      f"{t2['certified_cells']} cells of its cover is certified "
+                                      "not closed (largest orientation radius "
+                                      f"{t2['largest_radius_rad']:.3g} rad)",
+                        "undetermined": f"; tier 2 (certified): undetermined (kept), "
+                                        f"{t2['unresolved_share']:.1%} of the cover unresolved "
+                                        f"after {t2['cells']} cells"}[t2["status"]]
+            else:
+                why += {"closed": f"; tier 2: gravity-closed in sample {t2['samples']}",
+                        "not-closed": f"; tier 2: pruned, no gravity closure in {t2['samples']} "
+                                      "samples",
+                        "undetermined": "; tier 2: undetermined (kept)"}[t2["status"]]
     else:
         why = f"not a mode: dim W^ps + dim W^ac = {dps} + {dac} = {dps + dac} < 7 (paper Eq. 5)"
     return {
@@ -292,6 +334,19 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
         "tier2": t2,
         "why": why,
     }
+
+
+def _config_json(conf: dict) -> dict[str, Any]:
+    """A closing configuration as JSON: the object pose and each robot's point, normal, axis
+    (object frame, metres from the centre of mass)."""
+    pose = conf["pose"]
+
+    def r(v: Any) -> Any:
+        return None if v is None else [round(float(x), 9) for x in np.asarray(v).ravel()]
+
+    return {"rotation": [r(row) for row in pose.rotation], "translation": r(pose.translation),
+            "robots": [{"primitive": prim, "point": r(p), "normal": r(n), "axis": r(a)}
+                       for prim, p, n, a in conf["robots"]]}
 
 
 def dumps(report: dict[str, Any]) -> str:

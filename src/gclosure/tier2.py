@@ -20,10 +20,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .closure import MARGIN_TOL, Generators, Status, Verdict, closure, closure_cvxpy
+from .contacts import CF
+from .cover import AxisBox
 from .wrenches import tangents
 
-__all__ = ["MARGIN_TOL", "Generators", "Status", "Tier2", "Tier2Result", "Tier2Settings", "Verdict",
-           "closure", "closure_cvxpy"]
+__all__ = ["MARGIN_TOL", "Generators", "ModeVerdict", "Status", "Tier2", "Tier2Result",
+           "Tier2Settings", "Verdict", "closure", "closure_cvxpy"]
 
 FloatArray = NDArray[np.float64]
 
@@ -33,16 +35,26 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class Tier2Settings:
-    """``samples`` configurations per mode class (K), the seed, the cone model (``socp``: exact
-    cones; ``lp``: inner and outer pyramids of ``pyramid`` facets)."""
+    """``filter``: ``certified`` (verdicts about the whole mode) or ``sampled`` (K structured
+    configurations per class, for comparison); ``samples`` K (the certified filter also starts
+    from these configurations), the seed, the cone model (``socp``: exact cones; ``lp``: inner
+    and outer pyramids of ``pyramid`` facets), and ``budget``: the largest number of cells the
+    certified filter examines for one mode class before calling it undetermined."""
 
     samples: int = 6
     seed: int = 0
     method: str = "socp"
     pyramid: int = 8
+    filter: str = "sampled"
+    budget: int = 400
 
     def __post_init__(self) -> None:
         from .errors import GClosureError
+
+        if self.filter not in ("certified", "sampled"):
+            raise GClosureError(f"tier 2: filter must be certified or sampled, got {self.filter!r}")
+        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
+            raise GClosureError(f"tier 2: budget must be an integer >= 1, got {self.budget!r}")
 
         if self.samples < 1:
             raise GClosureError(f"tier 2: samples must be >= 1, got {self.samples}")
@@ -61,10 +73,48 @@ class Tier2Result:
     undetermined: NDArray[np.bool_]
     solves: int
     implied: int
+    #: certified filter: cells examined, certificates reused (no solve), and the unresolved share
+    #: of the covers summed over undetermined classes
+    cells: int = 0
+    reused: int = 0
+    unresolved: float = 0.0
 
     @property
     def keep(self) -> NDArray[np.bool_]:
         return self.closed | self.undetermined
+
+
+@dataclass
+class ModeVerdict:
+    """The certified verdict of one mode class, with what supports it: for ``closed`` the
+    closing configuration (``config``: pose, generators, contacts, robots) and its re-checked
+    verdict; for ``not-closed`` the cover, as (cell, separating wrench) pairs; for
+    ``undetermined`` the unresolved share of the cover."""
+
+    status: Status
+    margin: float
+    reason: str
+    verdict: Verdict | None
+    config: dict | None
+    cells: int
+    solves: int
+    reused: int
+    certified: list
+    unresolved: float
+    largest_radius: float
+
+
+def _centroid2(P: FloatArray) -> FloatArray:
+    """Area centroid of a 2-D convex polygon (vertex mean when degenerate), as a (1, 2) array."""
+    if len(P) < 3:
+        return P.mean(axis=0, keepdims=True)
+    x, y = P[:, 0], P[:, 1]
+    xs, ys = np.roll(x, -1), np.roll(y, -1)
+    cr = x * ys - xs * y
+    A = cr.sum() / 2
+    if abs(A) < 1e-300:
+        return P.mean(axis=0, keepdims=True)
+    return np.array([[((x + xs) * cr).sum() / (6 * A), ((y + ys) * cr).sum() / (6 * A)]])
 
 
 class Tier2:
@@ -202,15 +252,18 @@ class Tier2:
         closed = np.zeros(mg.M.shape, bool)
         undet = np.zeros(mg.M.shape, bool)
         totals = [0, 0]
+        extra = [0.0, 0.0, 0.0]
         ecfs = [e for e in range(nE) if mg.M[e].any()]
         done = checkpoint.open() if checkpoint is not None else {}
 
         def merge(rec) -> None:
-            e, cl, un, ns, ni = rec
+            e, cl, un, ns, ni, st = rec
             closed[e, cl] = True
             undet[e, un] = True
             totals[0] += ns
             totals[1] += ni
+            for i in range(3):
+                extra[i] += st[i]
 
         todo = []
         for e in ecfs:
@@ -240,7 +293,8 @@ class Tier2:
             if checkpoint is not None:
                 checkpoint.close()
         undet &= ~closed
-        return Tier2Result(closed, undet, totals[0], totals[1])
+        return Tier2Result(closed, undet, totals[0], totals[1], int(extra[0]), int(extra[1]),
+                           float(extra[2]))
 
     def __getstate__(self) -> dict:
         """What a worker process needs and no more: the class mask, not the mode graph's edge
@@ -249,21 +303,30 @@ class Tier2:
         d = dict(self.__dict__)
         d["_robot_cache"] = {}
         K = self.st.samples  # sample s < K uses pose s % len: beyond K poses none is used
-        d["poses"] = [seq if len(seq) <= K else seq[:K] for seq in self.poses]
+        if self.st.filter == "sampled":
+            d["poses"] = [seq if len(seq) <= K else seq[:K] for seq in self.poses]
         d["mg"] = _Lite(M=self.mg.M)
         ms = self.ms
         d["ms"] = _Lite(sc=ms.sc, ctx=ms.ctx, ecf_list=ms.ecf_list, ecf_pcf=ms.ecf_pcf,
                         pcf_list=ms.pcf_list, robots=_Lite(classes=ms.robots.classes))
         return d
 
-    def _one(self, e: int) -> tuple[int, list[int], list[int], int, int]:
+    def _one(self, e: int) -> tuple[int, list[int], list[int], int, int, list[float]]:
         size = self.CV.sum(axis=1)
         cls = np.flatnonzero(self.mg.M[e])
         cls = cls[np.argsort(size[cls], kind="stable")]
         closed = np.zeros(self.mg.M.shape, bool)
         undet = np.zeros(self.mg.M.shape, bool)
         ns, ni = self._ecf(e, cls, closed, undet)
-        return (e, np.flatnonzero(closed[e]).tolist(), np.flatnonzero(undet[e]).tolist(), ns, ni)
+        stats = [0.0, 0.0, 0.0]
+        if self.st.filter == "certified":
+            undet[e] = False  # a sample's solver trouble says nothing about the mode
+            cert = self._certify_ecf(e, cls, closed, undet)
+            ns += cert["solves"]
+            ni += cert["implied"]
+            stats = [float(cert["cells"]), float(cert["reused"]), float(cert["unresolved"])]
+        return (e, np.flatnonzero(closed[e]).tolist(), np.flatnonzero(undet[e]).tolist(), ns, ni,
+                stats)
 
     def _ecf(self, e: int, cls: NDArray[np.int64], closed, undet) -> tuple[int, int]:
         solves = implied = 0
@@ -292,6 +355,373 @@ class Tier2:
             if closed[e, cls].all():
                 break
         return solves, implied
+
+    # -------------------------------------------------------------- the certified filter
+    def _robots_of(self, c: int) -> tuple[list, list]:
+        """The robots of class ``c`` as cover.RobotSlot, and the face frame of each."""
+        from .cover import FaceFrame, RobotSlot
+
+        sc = self.ms.sc
+        obj = sc.obj
+        key = ("robots", c)
+        got = self._robot_cache.get(key)
+        if got is not None:
+            return got
+        robots, frames = [], []
+        for slot, k in self.ms.robots.classes[c].counts:
+            rt = sc.robot_types[slot.type]
+            prim = obj.primitive(slot.prim)
+            for _ in range(k):
+                robots.append(RobotSlot(rt.model, float(rt.mu), tuple(rt.pad), slot.prim))
+                frames.append(FaceFrame(obj, next(iter(prim.faces))) if prim.kind == "face"
+                              else None)
+        self._robot_cache[key] = (robots, frames)
+        return robots, frames
+
+    def _cover_of(self, e: int):
+        """The root cells of ECF ``e``'s up-vector cover (cube faces not excluded by its
+        contacts), its outer model and its constraints, cached per ECF."""
+        from .cover import OuterModel, excluded, fixed_up, root_up_cells, up_constraints
+
+        key = ("cover", e)
+        got = self._robot_cache.get(key)
+        if got is None:
+            ms = self.ms
+            ecf = ms.ecf_list[e]
+            cons = up_constraints(ms.sc.obj, ms.sc.env, ecf.primitive())
+            fix = fixed_up(cons)
+            roots = ([fix] if fix is not None and excluded(fix, cons) is None
+                     else [c for c in root_up_cells(0) if excluded(c, cons) is None])
+            got = (roots, OuterModel(ms.sc.obj, ms.sc.env, ecf, self.L), cons)
+            self._robot_cache[key] = got
+        return got
+
+    def certify(self, e: int, c: int, pool: list | None = None) -> ModeVerdict:
+        """Decide mode class (ECF ``e``, RCF class ``c``) over its whole configuration set by
+        branch and bound over cells (module :mod:`gclosure.cover`): a cell whose outer generators
+        are separated by a re-checked wrench y holds no closed configuration; a cell whose outer
+        relaxation closes is searched for a closed configuration (the relaxation's multipliers
+        give the orientation, robot points and axes to try) and split otherwise.  ``pool`` holds
+        separating wrenches found before (of this ECF): each is tried on a cell before a solve."""
+        import heapq
+
+        from .closure import separates
+        from .cover import Cell, excluded
+
+        roots, model, cons = self._cover_of(e)
+        robots, frames = self._robots_of(c)
+        pool = [] if pool is None else pool
+        total = sum(r.weight for r in roots) or 1.0
+        heap: list = []
+        order = 0
+        for r in roots:
+            pts = tuple(fr.root() if fr is not None else None for fr in frames)
+            axs = tuple(AxisBox() if (rs.model == "actuator-line" and fr is not None) else None
+                        for rs, fr in zip(robots, frames))
+            heapq.heappush(heap, (0.0, order, Cell(r, pts, axs, r.weight / total)))
+            order += 1
+        cells = solves = reused = 0
+        certified: list = []
+        largest = 0.0
+        while heap:
+            if cells >= self.st.budget:
+                share = sum(item[2].weight for item in heap)
+                return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {self.st.budget} "
+                                   f"cells used up; {share:.1%} of the cover unresolved", None,
+                                   None, cells, solves, reused, certified, share, largest)
+            _, _, cell = heapq.heappop(heap)
+            cells += 1
+            g, parts = model.outer_generators(cell, robots, frames)
+            if pool:
+                ok = separates(g, np.array(pool))
+                if ok.any():
+                    reused += 1
+                    certified.append((cell, pool[int(np.argmax(ok))]))
+                    largest = max(largest, cell.up.radius())
+                    continue
+            v = closure(g, "socp")
+            solves += 1
+            if v.status == "not-closed" and v.certificate is not None:
+                pool.append(v.certificate)
+                certified.append((cell, v.certificate))
+                largest = max(largest, cell.up.radius())
+                continue
+            if v.status == "closed":
+                found = self._inner(e, cell, v, parts, robots, frames)
+                solves += found[1]
+                if found[0] is not None:
+                    fv, conf = found[0]
+                    return ModeVerdict(Status.CLOSED, fv.margin, "closed at a configuration found "
+                                       f"in a cell of the cover (margin {fv.margin:.3g})", fv, conf,
+                                       cells, solves, reused, [], 0.0, largest)
+            prio = -v.margin if v.status == "closed" else 0.0
+            for k in cell.split(frames):
+                if k.up is not cell.up and excluded(k.up, cons) is not None:
+                    continue
+                heapq.heappush(heap, (prio, order, k))
+                order += 1
+        return ModeVerdict(Status.NOT_CLOSED, 0.0, f"every one of {len(certified)} cells of the "
+                           f"cover is certified (largest orientation radius {largest:.3g} rad)",
+                           None, None, cells, solves, reused, certified, 0.0, largest)
+
+    def _inner(self, e: int, cell, v: Verdict, parts: dict, robots: list, frames: list):
+        """Try the configuration the outer relaxation's multipliers point at, then the cell's
+        centre.  Returns ((verdict, configuration) or None, solves)."""
+        lam = v.multipliers
+        g = v.generators
+        nc = len(g.cone_w) if g is not None else 0
+        tries = []
+        if lam is not None and g is not None:
+            r0, r1 = parts["gravity"]
+            U = cell.up.corners()
+            w = lam[3 * nc + r0: 3 * nc + r1]
+            u = w @ U
+            rob = []
+            for j, rs in enumerate(robots):
+                (c0, c1), (q0, q1) = parts[j]
+                pts, _, fr = self._outer_points(cell, j, robots, frames)
+                if rs.model == "actuator-line" and cell.axes[j] is not None:
+                    W = lam[3 * nc + q0: 3 * nc + q1].reshape(len(pts), 4)
+                    AB = cell.axes[j].corners()
+                    wp, wa = W.sum(axis=1), W.sum(axis=0)
+                    p = (wp @ pts) / max(wp.sum(), 1e-300)
+                    ab = (wa @ AB) / max(wa.sum(), 1e-300)
+                    rob.append((p, ab))
+                else:
+                    fn = lam[3 * c0: 3 * c1: 3]
+                    if rs.model == "six-axis" or len(fn) != len(pts):
+                        rob.append((pts.mean(axis=0), None))
+                    else:
+                        fn = fn.reshape(len(pts), -1).sum(axis=1)
+                        rob.append(((fn @ pts) / max(fn.sum(), 1e-300), None))
+            nu = float(np.linalg.norm(u))
+            tries.append((u / nu if nu > 0 else cell.up.centre(), rob))
+        rob_c = []
+        for j in range(len(robots)):
+            pts, _, fr = self._outer_points(cell, j, robots, frames)
+            ax = cell.axes[j]
+            p = pts.mean(axis=0) if fr is None else fr.to3(_centroid2(fr.clip(cell.points[j])))[0]
+            rob_c.append((p, ax.centre() if ax is not None else None))
+        tries.append((cell.up.centre(), rob_c))
+        solves = 0
+        for u, rob in tries:
+            pose = self.pose_with_up(e, u)
+            if pose is None:
+                continue
+            got, n = self._polish(e, pose, cell, robots, frames, rob)
+            solves += n
+            if got is not None:
+                return got, solves
+        return None, solves
+
+    def _polish(self, e: int, pose, cell, robots: list, frames: list, rob: list):
+        """Closure at ``pose`` with the robots at ``rob``, improved by block steps that are
+        exact convex programs: with the points fixed, an actuator's ray is freed to its friction
+        cone (the solved force gives the axis); with the axes fixed, its point is freed to the
+        vertices of its cell's polygon, shrunk towards the centroid (the weights give the
+        point).  Each candidate is then re-checked as an explicit configuration."""
+        rob = list(rob)
+        solves = 0
+        act = [j for j, rs in enumerate(robots)
+               if rs.model == "actuator-line" and frames[j] is not None]
+        for _ in range(3):
+            conf = self.configuration(e, pose, robots, frames, rob)
+            if conf is None:
+                return None, solves
+            gv = closure(conf["generators"], self.st.method, self.st.pyramid)
+            solves += 1
+            if gv.status == "closed":
+                return (gv, conf), solves
+            if not act:
+                return None, solves
+            # axes free: a friction cone at each actuator's point
+            conf = self.configuration(e, pose, robots, frames, rob, free="axis")
+            gv = closure(conf["generators"], "socp")
+            solves += 1
+            if gv.status == "closed" and gv.multipliers is not None:
+                lam = gv.multipliers
+                for j in act:
+                    k = conf["index"][j][0]
+                    fn, f1, f2 = lam[3 * k: 3 * k + 3]
+                    if fn > 0:
+                        rs = robots[j]
+                        # the cone's tangents are the face frame's (both wrenches.tangents of n)
+                        rob[j] = (rob[j][0], np.array([f1, f2]) / (rs.mu * fn))
+                conf = self.configuration(e, pose, robots, frames, rob)
+                gv = closure(conf["generators"], self.st.method, self.st.pyramid)
+                solves += 1
+                if gv.status == "closed":
+                    return (gv, conf), solves
+            # points free: rays at the shrunk polygon's vertices with the axis fixed
+            conf = self.configuration(e, pose, robots, frames, rob, free="point", cell=cell)
+            gv = closure(conf["generators"], "socp")
+            solves += 1
+            if gv.status != "closed" or gv.multipliers is None:
+                return None, solves
+            lam = gv.multipliers
+            nc = len(gv.generators.cone_w) if gv.generators is not None else 0
+            for j in act:
+                q0, q1 = conf["index"][j][1]
+                w = lam[3 * nc + q0: 3 * nc + q1]
+                V = conf["verts"][j]
+                if w.sum() > 0:
+                    rob[j] = ((w @ V) / w.sum(), rob[j][1])
+        return None, solves
+
+    def _outer_points(self, cell, j: int, robots: list, frames: list):
+        model = self._cover_of_model(cell)
+        return model.robot_points(robots[j], cell.points[j], frames[j])
+
+    def _cover_of_model(self, cell):
+        from .cover import OuterModel
+
+        m = self._robot_cache.get("pointmodel")
+        if m is None:
+            m = self._robot_cache["pointmodel"] = OuterModel(self.ms.sc.obj, self.ms.sc.env, CF(),
+                                                             self.L)
+        return m
+
+    def pose_with_up(self, e: int, u: FloatArray):
+        """A pose of ECF ``e``'s primitive CF whose up vector Rᵀe_z is (after projection onto
+        the CF's orientation constraints) near ``u``: the witness pose with the nearest up
+        vector, turned by the smallest rotation that takes its up vector to ``u``, settled onto
+        the contacts (:func:`gclosure.ecf.settle_pose`) and slid to centre the contacts."""
+        from scipy.spatial.transform import Rotation
+
+        from .ecf import settle_pose
+
+        ms = self.ms
+        pi = int(ms.ecf_pcf[e])
+        cf = ms.pcf_list[pi]
+        poses = self.poses[pi]
+        if not poses:
+            return None
+        ups = np.array([p.rotation[2] for p in poses])  # rows: Rᵀ e_z
+        order = np.argsort(-(ups @ u), kind="stable")[:3]
+        for i in order:
+            w = poses[int(i)]
+            uw = ups[int(i)]
+            ax = np.cross(u, uw)
+            s, c = np.linalg.norm(ax), float(np.clip(u @ uw, -1, 1))
+            Q = (Rotation.from_rotvec(ax / s * np.arctan2(s, c)).as_matrix() if s > 1e-15
+                 else np.eye(3))
+            R = w.rotation @ Q
+            pose = settle_pose(ms.ctx, cf, R, w.translation)
+            if pose is not None:
+                return _centred(ms, cf, pose) if cf else pose
+        return None
+
+    def configuration(self, e: int, pose, robots: list, frames: list, rob: list,
+                      free: str | None = None, cell=None) -> dict:
+        """The generators of ECF ``e`` at ``pose`` with robot j at point rob[j][0] (object frame,
+        from the centre of mass) and, for an actuator, axis parameters rob[j][1] (a, b) in units
+        of μ; None when the pose has no contacts to speak of."""
+        from .wrenches import env_contacts
+
+        ms = self.ms
+        pi = int(ms.ecf_pcf[e])
+        ecf = ms.ecf_list[e]
+        g = Generators()
+        contacts = []
+        if ecf:
+            order = ms.pcf_list[pi].sorted()
+            state = {pc.primitive(): pc.state for pc in ecf}
+            for pc, ct in zip(order, env_contacts(ms.ctx, ms.pcf_list[pi], pose, all_points=True)):
+                mu = ms.sc.env.feature(pc.other).mu
+                for p in ct.points:
+                    if state[pc] == "st":
+                        g.add_cone(p, ct.normal, mu, self.L)
+                    else:
+                        g.add_ray(p, ct.normal, self.L)
+                contacts.append((str(pc.with_state(state[pc])), ct.points, ct.normal))
+        R = pose.rotation
+        g.add_ray(np.zeros(3), R.T @ np.array([0.0, 0.0, -1.0]), self.L)
+        placed = []
+        index: dict = {}
+        verts: dict = {}
+        for j, rs in enumerate(robots):
+            p, ab = rob[j]
+            fr = frames[j]
+            index[j] = (len(g.cone_w), (len(g.rays), len(g.rays)))
+            if fr is not None:
+                n = fr.n
+            else:
+                prim = ms.sc.obj.primitive(rs.prim)
+                n = -ms.sc.obj.face_normals[sorted(prim.faces)].sum(axis=0)
+                n = n / np.linalg.norm(n)
+            t1, t2 = tangents(n)
+            axis = None
+            if rs.model == "six-axis":
+                for sa in (-1, 1):
+                    for sb in (-1, 1):
+                        g.add_cone(p + sa * rs.pad[0] / 2 * t1 + sb * rs.pad[1] / 2 * t2, n, rs.mu,
+                                   self.L)
+            elif rs.model == "universal-joint":
+                g.add_cone(p, n, rs.mu, self.L)
+            else:
+                a, b = (0.0, 0.0) if ab is None else (float(ab[0]), float(ab[1]))
+                r = float(np.hypot(a, b))
+                if r > 0.95:
+                    a, b = a * 0.95 / r, b * 0.95 / r
+                if fr is not None:
+                    t1, t2 = fr.t1, fr.t2
+                axis = n + rs.mu * (a * t1 + b * t2)
+                axis = axis / np.linalg.norm(axis)
+                if free == "axis" and fr is not None:
+                    g.add_cone(p, n, 0.95 * rs.mu, self.L)
+                elif free == "point" and fr is not None and cell is not None:
+                    P2 = fr.clip(cell.points[j])
+                    c2 = _centroid2(P2)
+                    V = fr.to3(c2 + 0.9 * (P2 - c2))
+                    q0 = len(g.rays)
+                    for v in V:
+                        g.add_ray(v, axis, self.L)
+                    index[j] = (len(g.cone_w), (q0, len(g.rays)))
+                    verts[j] = V
+                else:
+                    g.add_ray(p, axis, self.L)
+            placed.append((rs.prim, np.asarray(p, float), n, axis))
+        return {"pose": pose, "generators": g, "contacts": contacts, "robots": placed,
+                "index": index, "verts": verts}
+
+    def _certify_ecf(self, e: int, cls, closed, undet) -> dict:
+        """The certified verdict of every class of ECF ``e`` that the samples did not close:
+        largest classes first; a certified class certifies its sub-classes (fewer generators),
+        a closed class closes its super-classes (more generators)."""
+        CV = self.CV
+        size = CV.sum(axis=1)
+        todo = [int(c) for c in cls if not closed[e, c]]
+        todo.sort(key=lambda c: (size[c], c))
+        pruned: list[int] = []
+        pool: list = []
+        out = {"solves": 0, "implied": 0, "cells": 0, "reused": 0, "unresolved": 0.0}
+        for c in todo:
+            if pruned and (CV[pruned] >= CV[c]).all(axis=1).any():
+                out["implied"] += 1
+                continue
+            sub = np.flatnonzero(closed[e])
+            if len(sub) and (CV[sub] <= CV[c]).all(axis=1).any():
+                closed[e, c] = True
+                out["implied"] += 1
+                continue
+            v = self.certify(e, c, pool)
+            out["solves"] += v.solves
+            out["cells"] += v.cells
+            out["reused"] += v.reused
+            if v.status == "closed":
+                closed[e, c] = True
+            elif v.status == "not-closed":
+                pruned.append(c)
+            else:
+                undet[e, c] = True
+                out["unresolved"] += v.unresolved
+        # a class examined before one of its sub-classes closed is closed too (monotonicity)
+        sub = np.flatnonzero(closed[e])
+        for c in np.flatnonzero(undet[e]):
+            if len(sub) and (CV[sub] <= CV[c]).all(axis=1).any():
+                undet[e, c] = False
+                closed[e, c] = True
+        return out
 
     def check(self, e: int, c: int) -> tuple[Verdict, int]:
         """The verdict of one mode class: the first closed sample's, else the best reason."""

@@ -1,0 +1,496 @@
+"""Covers of a mode's configurations by cells, and the outer generators of a cell (method.md §6).
+
+A configuration of a mode is an object orientation R allowed by its ECF, a point for each robot
+inside its primitive and, for an ``actuator-line`` robot, an axis inside its friction cone.  In
+the object frame (centre of mass at the origin) the generators of the closure test depend on R
+only through the world-fixed directions seen from the object: gravity Rᵀ(0, 0, −1), the normals
+of the environment faces, the directions of environment edges.  Everything else is body-fixed.
+
+**The up vector.**  Gravity and vertical environment normals (floors, step tops) are functions of
+u = Rᵀ e_z alone, and so are the normals of the contacts whose normal is not body-fixed in the
+shipped scenes: an object face on anything has the face's normal; an object edge on a floor has
+normal u; an object edge on a wall (a horizontal normal n) has normal ±(d × u)/|d × u| (d the
+edge direction), because Rᵀn is perpendicular to both u and d.  The remaining contacts — a
+vertex on a wall, an edge on an inclined face, edge on edge — are bounded by the normal cone of
+the object feature, which holds for every orientation.  So a cell is a region of the sphere of
+up vectors, not of SO(3): a spherical quadrilateral, the image of a square of a cube face under
+normalisation (:class:`UpCell`).  It is geodesically convex and lies in the cone of its corners
+u_1..u_4, which gives the outer generators exactly:
+
+* gravity −u for u in the cell is a positive combination of the rays −u_k;
+* a friction cone of half-angle atan μ about a normal ranging over a geodesically convex set is
+  contained in the conic hull of the friction cones about that set's corners (the polar of the
+  hull is the set of y whose angle to −u_k exceeds π/2 − atan μ... for every k, a cap, hence
+  convex, hence it holds for the whole set);
+* a point ranging over a convex polygon: for a fixed force the wrench is linear in the point, so
+  the generators at the polygon's vertices generate those of every point inside;
+* an actuator axis ranging over a square of the cone's tangent plane at height 1: the rays at
+  the square's corners generate every axis in it.
+
+**Cells of robots.**  Each robot's point ranges over a box of its face's plane clipped to the face
+polygon, and each actuator axis over a square of tangent coordinates; both are split like the
+orientation, so a cell of a mode class is the product (up cell, point box, axis box per robot).
+
+**Which up vectors a contact formation allows.**  For a contact of object feature x with an
+environment face of outward normal n, Rᵀ(−n) lies in the outward normal cone K(x) of x, and its
+angle to u is the fixed angle between −n and e_z.  The angles from the cell centre to K(x) form an
+interval [d_min, d_max]; over the cell they move by at most the cell's radius ρ, so a cell whose
+widened interval misses the fixed angle holds no orientation of the contact formation and is
+dropped (:func:`excluded`).  An object face against an environment edge or vertex is handled the
+same way with the roles of the two sides exchanged.  Dropping is the only place where the cover
+uses the contact formation; keeping a cell is always sound.
+
+Everything here is numpy; the cells, their corners and the generators are public so that a cover
+can be written to a file and re-checked without this module (``gclosure verify``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import nnls
+
+from .closure import Generators
+from .contacts import CF
+from .wrenches import tangents
+
+__all__ = [
+    "AxisBox",
+    "Cell",
+    "PointBox",
+    "UpCell",
+    "FixedUp",
+    "angle_interval",
+    "excluded",
+    "fixed_up",
+    "outer_generators",
+    "root_up_cells",
+]
+
+FloatArray = NDArray[np.float64]
+
+_AXES = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
+
+
+@dataclass(frozen=True)
+class UpCell:
+    """A square [x0, x1] × [y0, y1] ⊂ [−1, 1]² of cube face ``face`` (axis ``face // 2``, sign
+    + for even faces), normalised onto the sphere of up vectors u = Rᵀ e_z (object frame)."""
+
+    face: int
+    x0: float
+    x1: float
+    y0: float
+    y1: float
+    depth: int = 0
+
+    def _point(self, x: float, y: float) -> FloatArray:
+        a, b, c = _AXES[self.face // 2]
+        v = np.zeros(3)
+        v[a] = 1.0 if self.face % 2 == 0 else -1.0
+        v[b], v[c] = x, y
+        return v / np.linalg.norm(v)
+
+    def corners(self) -> FloatArray:
+        """The four corners (4, 3), unit vectors, in order around the cell."""
+        return np.array([self._point(self.x0, self.y0), self._point(self.x1, self.y0),
+                         self._point(self.x1, self.y1), self._point(self.x0, self.y1)])
+
+    def centre(self) -> FloatArray:
+        return self._point((self.x0 + self.x1) / 2, (self.y0 + self.y1) / 2)
+
+    def radius(self) -> float:
+        """The largest angle from the centre to the cell (attained at a corner: the angle to a
+        fixed direction is quasi-convex on the cone over the square)."""
+        c = self.centre()
+        return float(np.arccos(np.clip(self.corners() @ c, -1, 1)).max())
+
+    def split(self) -> tuple[UpCell, ...]:
+        xm, ym = (self.x0 + self.x1) / 2, (self.y0 + self.y1) / 2
+        d = self.depth + 1
+        f = self.face
+        return (UpCell(f, self.x0, xm, self.y0, ym, d), UpCell(f, xm, self.x1, self.y0, ym, d),
+                UpCell(f, self.x0, xm, ym, self.y1, d), UpCell(f, xm, self.x1, ym, self.y1, d))
+
+    @property
+    def weight(self) -> float:
+        """Share of the whole sphere in parameter measure (each of the 6 faces counts 1/6)."""
+        return (self.x1 - self.x0) * (self.y1 - self.y0) / 24.0
+
+
+@dataclass(frozen=True)
+class FixedUp:
+    """The up vector of a contact formation that fixes it (an object face on a floor: u is
+    minus the face's outward normal): a cell of radius 0 that is never split."""
+
+    u: tuple[float, float, float]
+    depth: int = 0
+
+    def corners(self) -> FloatArray:
+        return np.tile(np.asarray(self.u, float), (4, 1))
+
+    def centre(self) -> FloatArray:
+        return np.asarray(self.u, float)
+
+    def radius(self) -> float:
+        return 0.0
+
+    def split(self) -> tuple[FixedUp, ...]:
+        return (self,)
+
+    @property
+    def weight(self) -> float:
+        return 1.0
+
+
+def fixed_up(cons: list[UpConstraint]) -> FixedUp | None:
+    """The up vector when a constraint fixes it: a face (a one-vector cone) on a horizontal
+    environment face (the angle between the face normal and u is 0 or π)."""
+    for k in cons:
+        if k.kind == "cone" and len(k.G) == 1 and (k.lo < 1e-12 or k.lo > math.pi - 1e-12):
+            u = k.G[0] if k.lo < 1e-12 else -k.G[0]
+            u = u / np.linalg.norm(u)
+            return FixedUp((float(u[0]), float(u[1]), float(u[2])))
+    return None
+
+
+def root_up_cells(split: int = 1) -> list[UpCell]:
+    """The six cube faces, each split ``split`` times into four (24 cells for 1)."""
+    cells = [UpCell(f, -1.0, 1.0, -1.0, 1.0) for f in range(6)]
+    for _ in range(split):
+        cells = [c for cell in cells for c in cell.split()]
+    return cells
+
+
+# ---------------------------------------------------------------------------- which cells
+
+
+def _angle_to_cone(c: FloatArray, G: FloatArray) -> float:
+    """The angle between unit vector ``c`` and the cone generated by the rows of ``G``."""
+    lam, _ = nnls(G.T, c)
+    p = G.T @ lam
+    n = float(np.linalg.norm(p))
+    if n > 1e-12:
+        return float(np.arccos(np.clip(c @ p / n, -1, 1)))
+    # c in the polar cone: the best direction of the cone is one of its generators
+    Gn = G / np.linalg.norm(G, axis=1, keepdims=True)
+    return float(np.arccos(np.clip((Gn @ c).max(), -1, 1)))
+
+
+def angle_interval(c: FloatArray, G: FloatArray) -> tuple[float, float]:
+    """[min, max] of the angle between unit ``c`` and unit vectors of the cone of ``G``'s rows."""
+    return _angle_to_cone(c, G), math.pi - _angle_to_cone(-c, G)
+
+
+@dataclass(frozen=True)
+class UpConstraint:
+    """An orientation constraint of one principal contact, as seen from the up vector:
+    ``kind == "cone"``: some unit v in the cone of ``G`` has angle ``theta`` to u;
+    ``kind == "vector"``: the angle between body-fixed ``v`` and u lies in [lo, hi]."""
+
+    kind: str
+    G: FloatArray
+    lo: float
+    hi: float
+    pc: str
+
+
+def up_constraints(obj, env, cf: CF) -> list[UpConstraint]:
+    """The constraints of primitive CF ``cf`` on the up vector (see the module docstring)."""
+    ez = np.array([0.0, 0.0, 1.0])
+    out = []
+    for pc in cf:
+        a = obj.primitive(pc.obj)
+        b = env.feature(pc.other)
+        S = env.solids[b.solid]
+        nb = np.array([S.A[k] for k in sorted(b.planes)])  # outward normals of the solid there
+        if b.kind == "face":
+            th = float(np.arccos(np.clip(-nb[0] @ ez, -1, 1)))
+            K = obj.face_normals[sorted(a.faces)]
+            out.append(UpConstraint("cone", K, th, th, str(pc)))
+        elif a.kind == "face":
+            # R n_f lies in the cone of −(the solid's normals at the feature)
+            lo, hi = angle_interval(ez, -nb)
+            out.append(UpConstraint("vector", obj.face_normals[next(iter(a.faces))][None], lo, hi,
+                                    str(pc)))
+    return out
+
+
+def excluded(cell: UpCell | FixedUp, cons: list[UpConstraint]) -> str | None:
+    """The label of a principal contact that no up vector of ``cell`` allows, or None."""
+    c, r = cell.centre(), cell.radius()
+    for k in cons:
+        if k.kind == "cone":
+            dmin, dmax = angle_interval(c, k.G)
+            if k.lo > dmax + r + 1e-12 or k.hi < dmin - r - 1e-12:
+                return k.pc
+        else:
+            a = float(np.arccos(np.clip(k.G[0] @ c, -1, 1)))
+            if a + r < k.lo - 1e-12 or a - r > k.hi + 1e-12:
+                return k.pc
+    return None
+
+
+# ---------------------------------------------------------------------------- robot cells
+
+
+@dataclass(frozen=True)
+class PointBox:
+    """A box [x0, x1] × [y0, y1] in the plane of a face (coordinates along the face's tangents
+    from its centroid), clipped to the face polygon."""
+
+    x0: float
+    x1: float
+    y0: float
+    y1: float
+
+    def split(self) -> tuple[PointBox, PointBox]:
+        if self.x1 - self.x0 >= self.y1 - self.y0:
+            m = (self.x0 + self.x1) / 2
+            return PointBox(self.x0, m, self.y0, self.y1), PointBox(m, self.x1, self.y0, self.y1)
+        m = (self.y0 + self.y1) / 2
+        return PointBox(self.x0, self.x1, self.y0, m), PointBox(self.x0, self.x1, m, self.y1)
+
+    def size(self) -> float:
+        return max(self.x1 - self.x0, self.y1 - self.y0)
+
+
+@dataclass(frozen=True)
+class AxisBox:
+    """Actuator axes n + μ (a t1 + b t2) for (a, b) in [a0, a1] × [b0, b1] ⊂ [−1, 1]² (the
+    friction cone is the unit disc)."""
+
+    a0: float = -1.0
+    a1: float = 1.0
+    b0: float = -1.0
+    b1: float = 1.0
+
+    def split(self) -> tuple[AxisBox, ...]:
+        if self.a1 - self.a0 >= self.b1 - self.b0:
+            m = (self.a0 + self.a1) / 2
+            kids = (AxisBox(self.a0, m, self.b0, self.b1), AxisBox(m, self.a1, self.b0, self.b1))
+        else:
+            m = (self.b0 + self.b1) / 2
+            kids = (AxisBox(self.a0, self.a1, self.b0, m), AxisBox(self.a0, self.a1, m, self.b1))
+        return tuple(k for k in kids if k.meets_disc())
+
+    def meets_disc(self) -> bool:
+        da = max(self.a0, 0.0, -self.a1)
+        db = max(self.b0, 0.0, -self.b1)
+        return da * da + db * db < 1.0
+
+    def corners(self) -> FloatArray:
+        return np.array([[self.a0, self.b0], [self.a1, self.b0], [self.a1, self.b1],
+                         [self.a0, self.b1]])
+
+    def centre(self) -> FloatArray:
+        c = np.array([(self.a0 + self.a1) / 2, (self.b0 + self.b1) / 2])
+        n = float(np.linalg.norm(c))
+        return c * (0.95 / n) if n > 0.95 else c
+
+    def size(self) -> float:
+        return max(self.a1 - self.a0, self.b1 - self.b0) / 2
+
+
+class FaceFrame:
+    """A face of the object: centroid, inward normal, tangents and its polygon in 2-D."""
+
+    def __init__(self, obj, face: int) -> None:
+        V = obj.vertices[list(obj.face_vertices[face])] - obj.center_of_mass
+        self.c = V.mean(axis=0)
+        self.n = -obj.face_normals[face]
+        self.t1, self.t2 = tangents(self.n)
+        self.poly = np.stack([(V - self.c) @ self.t1, (V - self.c) @ self.t2], 1)
+        self.extent = float(np.ptp(self.poly, axis=0).max())
+
+    def root(self) -> PointBox:
+        lo, hi = self.poly.min(axis=0), self.poly.max(axis=0)
+        return PointBox(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+
+    def clip(self, box: PointBox) -> FloatArray:
+        """The face polygon ∩ box (2-D vertices; empty when they do not meet)."""
+        P = self.poly
+        for a, b in (((1, 0), box.x1), ((-1, 0), -box.x0), ((0, 1), box.y1), ((0, -1), -box.y0)):
+            P = _clip2(P, np.array(a, float), b)
+            if len(P) == 0:
+                break
+        return P
+
+    def to3(self, P: FloatArray) -> FloatArray:
+        return self.c + P[:, :1] * self.t1 + P[:, 1:2] * self.t2
+
+
+def _clip2(P: FloatArray, a: FloatArray, b: float) -> FloatArray:
+    """The convex polygon P ∩ {x: a·x <= b} (Sutherland–Hodgman on one line)."""
+    if len(P) == 0:
+        return P
+    s = P @ a - b
+    out = []
+    for i in range(len(P)):
+        j = (i + 1) % len(P)
+        if s[i] <= 0:
+            out.append(P[i])
+        if (s[i] < 0 < s[j]) or (s[j] < 0 < s[i]):
+            w = s[i] / (s[i] - s[j])
+            out.append(P[i] + w * (P[j] - P[i]))
+    return np.array(out).reshape(-1, 2)
+
+
+# ---------------------------------------------------------------------------- cells of a class
+
+
+@dataclass(frozen=True)
+class RobotSlot:
+    """One robot of a mode class: its model, friction, pad, primitive (object label)."""
+
+    model: str
+    mu: float
+    pad: tuple[float, float]
+    prim: str
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A cell of a mode class's configurations: an up cell and, per robot, a point box (faces;
+    None for edges and vertices) and an axis box (``actuator-line`` on a face; else None)."""
+
+    up: UpCell | FixedUp
+    points: tuple[PointBox | None, ...]
+    axes: tuple[AxisBox | None, ...]
+    weight: float = 1.0
+
+    def split(self, frames: list[FaceFrame | None]) -> tuple[Cell, ...]:
+        """Split the largest component (sizes relative to their roots: the up cell's radius
+        against 45°, a point box against its face, an axis box against the cone)."""
+        best, which = self.up.radius() / (math.pi / 4), ("up", -1)
+        for j, (p, a) in enumerate(zip(self.points, self.axes)):
+            fr = frames[j]
+            if p is not None and fr is not None and p.size() / fr.extent > best:
+                best, which = p.size() / fr.extent, ("point", j)
+            if a is not None and a.size() > best:
+                best, which = a.size(), ("axis", j)
+        kind, j = which
+        if kind == "up" or best == 0.0:
+            kids = self.up.split()
+            if len(kids) == 1:  # nothing left to split: the cell is a configuration
+                return ()
+            return tuple(Cell(k, self.points, self.axes, self.weight / len(kids)) for k in kids)
+        if kind == "point":
+            pk = self.points[j].split()  # type: ignore[union-attr]
+            return tuple(Cell(self.up, self.points[:j] + (k,) + self.points[j + 1:], self.axes,
+                              self.weight / 2) for k in pk)
+        ak = self.axes[j].split()  # type: ignore[union-attr]
+        return tuple(Cell(self.up, self.points, self.axes[:j] + (k,) + self.axes[j + 1:],
+                          self.weight / 2) for k in ak)
+
+
+class OuterModel:
+    """The outer generators of every cell of one ECF (its contacts, gravity) with a list of robots.
+
+    ``outer_generators(cell)`` returns Generators containing the generators of every
+    configuration of the cell, and the index ranges of each part (for reading multipliers)."""
+
+    def __init__(self, obj, env, ecf: CF, L: float) -> None:
+        self.obj, self.env, self.L = obj, env, L
+        self.com = obj.center_of_mass
+        self.pcs = []
+        for pc in ecf.sorted():
+            a = obj.primitive(pc.obj)
+            b = env.feature(pc.other)
+            S = env.solids[b.solid]
+            if a.kind == "face":
+                f = next(iter(a.faces))
+                pts = obj.vertices[list(obj.face_vertices[f])] - self.com
+            else:
+                pts = obj.vertices[sorted(a.vertices)] - self.com
+            nb = S.A[next(iter(b.planes))] if b.kind == "face" else None
+            K = obj.face_normals[sorted(a.faces)]
+            d = None
+            if a.kind == "edge":
+                V = obj.vertices[sorted(a.vertices)]
+                d = (V[1] - V[0]) / np.linalg.norm(V[1] - V[0])
+            self.pcs.append((a.kind, b.kind, pts, nb, K, d, float(b.mu), pc.state == "st"))
+
+    def env_normals(self, kind_a: str, kind_b: str, nb, K, d, up: UpCell | FixedUp
+                    ) -> FloatArray:
+        """Unit normals (into the object, object frame) whose cone contains the contact normal at
+        every orientation of the cell."""
+        if kind_a == "face":
+            return -K[:1]
+        if kind_b == "face":
+            U = up.corners()
+            if abs(nb[2]) > 1 - 1e-12:  # a floor (or ceiling): the normal is ±u
+                return U * np.sign(nb[2])
+            if kind_a == "edge" and abs(nb[2]) < 1e-12:  # a wall: ±(d × u)/|d × u|
+                C = np.cross(d, U)
+                n = np.linalg.norm(C, axis=1)
+                if (n > 1e-6).all():
+                    C = C / n[:, None]
+                    s = np.sign(C @ (-K.sum(axis=0)))
+                    if (s == s[0]).all() and s[0] != 0:
+                        return C * s[0]
+        return -K  # the normal cone of the object feature: holds at every orientation
+
+    def outer_generators(self, cell: Cell, robots: list[RobotSlot],
+                         frames: list[FaceFrame | None]) -> tuple[Generators, dict]:
+        g = Generators()
+        parts: dict = {}
+        for ka, kb, pts, nb, K, d, mu, static in self.pcs:
+            N = self.env_normals(ka, kb, nb, K, d, cell.up)
+            for p in pts:
+                for n in N:
+                    if static:
+                        g.add_cone(p, n, mu, self.L)
+                    else:
+                        g.add_ray(p, n, self.L)
+        # gravity: rays −u_k at the centre of mass
+        r0 = len(g.rays)
+        for u in cell.up.corners():
+            g.add_ray(np.zeros(3), -u, self.L)
+        parts["gravity"] = (r0, len(g.rays))
+        for j, rs in enumerate(robots):
+            c0, q0 = len(g.cone_w), len(g.rays)
+            pts, N, fr = self.robot_points(rs, cell.points[j], frames[j])
+            ax = cell.axes[j]
+            if rs.model == "actuator-line" and ax is not None and fr is not None:
+                dirs = [fr.n + rs.mu * (a * fr.t1 + b * fr.t2) for a, b in ax.corners()]
+                for p in pts:
+                    for u in dirs:
+                        g.add_ray(p, u, self.L)
+            else:
+                if rs.model == "six-axis":
+                    pts = self.pad_region(pts, rs, fr)
+                for p in pts:
+                    for n in N:
+                        g.add_cone(p, n, rs.mu, self.L)
+            parts[j] = ((c0, len(g.cone_w)), (q0, len(g.rays)))
+        return g, parts
+
+    def robot_points(self, rs: RobotSlot, box: PointBox | None, fr: FaceFrame | None
+                     ) -> tuple[FloatArray, FloatArray, FaceFrame | None]:
+        p = self.obj.primitive(rs.prim)
+        if p.kind == "face" and fr is not None and box is not None:
+            return fr.to3(fr.clip(box)), fr.n[None], fr
+        V = self.obj.vertices[sorted(p.vertices)] - self.com
+        return V, -self.obj.face_normals[sorted(p.faces)], None
+
+    @staticmethod
+    def pad_region(pts: FloatArray, rs: RobotSlot, fr: FaceFrame | None) -> FloatArray:
+        """Points whose hull contains every pad corner of a pad centred in the hull of ``pts``:
+        the hull grown by the pad's half-diagonal (a box of that half-size around each point,
+        in the face plane for a face, in space otherwise)."""
+        r = 0.5 * math.hypot(*rs.pad)
+        if fr is not None:
+            offs = [s1 * r * fr.t1 + s2 * r * fr.t2 for s1 in (-1, 1) for s2 in (-1, 1)]
+        else:
+            offs = [r * np.array([a, b, c]) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)]
+        return np.array([p + o for p in pts for o in offs])
+
+
+def outer_generators(model: OuterModel, cell: Cell, robots: list[RobotSlot],
+                     frames: list[FaceFrame | None]) -> Generators:
+    """Generators that contain those of every configuration of ``cell`` (module docstring)."""
+    return model.outer_generators(cell, robots, frames)[0]

@@ -1,0 +1,176 @@
+"""The certified tier 2 (tier2.Tier2.certify, cover.py): verdicts about the whole mode.
+
+Oracles: hand-built generators of explicit configurations sampled inside certified cells (not
+cover.py's outer generators), the independent dense sampler of tests/oracle_closure.py (its own
+geometry and LP), and closure() re-run on the configurations the search reports.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+from gclosure import load_scenario
+from gclosure.closure import SOLVER_STATUS, Status, closure
+from gclosure.contacts import Mode, parse_cf
+from gclosure.ecf import pose_cf
+from gclosure.modegraph import ModeGraph
+from gclosure.tier1 import ModeSpace
+from gclosure.tier2 import Tier2, Tier2Settings
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+from oracle_closure import find_closing  # noqa: E402
+
+FRICTIONLESS = """
+name = "frictionless"
+description = "A box on a frictionless floor against a frictionless wall, one pusher."
+
+[object]
+box = [0.6, 0.4, 0.8]
+mass = 20.0
+
+[[environment.solid]]
+name = "floor"
+faces = [{{ label = "F1", normal = [0, 0, 1], point = [0, 0, 0], mu = 0.0 }}]
+
+[[environment.solid]]
+name = "wall"
+faces = [{{ label = "F2", normal = [0, 1, 0], point = [0, 0, 0], mu = 0.0 }}]
+
+[[robots]]
+name = "pusher"
+role = "active"
+model = "actuator-line"
+count = 1
+primitives = ["{face}"]
+max_per_primitive = 1
+mu = 0.5
+"""
+
+
+def _tier2(sc, **kw) -> tuple[Tier2, ModeGraph]:
+    mg = ModeGraph(ModeSpace(sc))
+    return Tier2(mg, Tier2Settings(filter="certified", **kw)), mg
+
+
+def _frictionless(tmp_path, face: str):
+    p = tmp_path / f"frictionless-{face}.toml"
+    p.write_text(FRICTIONLESS.format(face=face))
+    return load_scenario(str(p))
+
+
+def _hand_generators(sc, u_up, point, axis):
+    """Explicit generators of the frictionless box (f2 on the floor, f1 on the wall) with its
+    up vector ``u_up`` — fixed to (0,0,1) by the floor — and one pusher ray: written out here
+    from the box's corners, not from cover.py or tier2.py."""
+    hx, hy, hz = 0.3, 0.2, 0.4
+    L = sc.obj.scale
+    cols = []
+
+    def ray(p, f):
+        f = np.asarray(f, float) / np.linalg.norm(f)
+        cols.append(np.concatenate([f, np.cross(p, f) / L]))
+
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            ray(np.array([sx * hx, sy * hy, -hz]), [0, 0, 1])   # floor under f2
+        for sz in (-1, 1):
+            ray(np.array([sx * hx, -hy, sz * hz]), [0, 1, 0])   # wall against f1
+    ray(np.zeros(3), -np.asarray(u_up))                          # gravity
+    ray(np.asarray(point), axis)                                 # the pusher
+    return np.array(cols)
+
+
+@pytest.mark.parametrize("face, splits", [("f5", True), ("f3", False)])
+def test_frictionless_floor_and_wall_with_one_pusher_is_certified(tmp_path, face, splits):
+    """Nothing resists a push along x but the pusher itself: not closed anywhere.  The hull over
+    the pusher's whole axis cone balances (the root cell is not certified); after splitting the
+    axis cells every cell is, and each cell's wrench separates every configuration sampled in
+    it; the independent sampler finds no closing configuration either.  A pusher on f3 pushes
+    along −x, which nothing can oppose: the root cell is certified at once."""
+    sc = _frictionless(tmp_path, face)
+    t2, mg = _tier2(sc)
+    e, c = mg.locate(Mode(parse_cf("(f2,F1)dn, (f1,F2)dn"), parse_cf(f"({face},r1)ac")))
+    v = t2.certify(e, c)
+    assert v.status == Status.NOT_CLOSED
+    assert (v.cells > 1 and len(v.certified) >= 2) == splits
+    robots, frames = t2._robots_of(c)
+    fr = frames[0]
+    rng = np.random.default_rng(0)
+    for cell, y in v.certified:
+        box, ab = cell.points[0], cell.axes[0]
+        for _ in range(200):
+            # a point of the face inside the cell's box, an axis inside the cell's square ∩ cone
+            P2 = fr.clip(box)
+            w = rng.dirichlet(np.ones(len(P2)))
+            p = fr.to3((w @ P2)[None])[0]
+            while True:
+                a, b = rng.uniform(ab.a0, ab.a1), rng.uniform(ab.b0, ab.b1)
+                if a * a + b * b < 1:
+                    break
+            axis = fr.n + 0.5 * (a * fr.t1 + b * fr.t2)
+            G = _hand_generators(sc, cell.up.centre(), p, axis)
+            assert (G @ (y / np.linalg.norm(y)) <= 1e-7).all()
+    assert find_closing(sc, "{(f2,F1)dn, (f1,F2)dn}", f"{{({face},r1)ac}}", n=300) is None
+
+
+def test_a_pusher_on_f1_holds_the_box_tilted_on_e5():
+    """docs used to say this mode never closes; it does for tilts of about 30–45° (the
+    independent sampler agrees), and the configuration found re-checks."""
+    sc = load_scenario("floor-box")
+    t2, mg = _tier2(sc)
+    e, c = mg.locate(Mode(parse_cf("(e5,F1)st"), parse_cf("(f1,r1)ac")))
+    v = t2.certify(e, c)
+    assert v.status == Status.CLOSED and v.margin > 1e-6
+    pose = v.config["pose"]
+    assert pose_cf((sc.obj, sc.env), pose) == parse_cf("(e5,F1)")
+    again = closure(v.config["generators"])
+    assert again.status == "closed"
+    tilt = np.degrees(np.arccos(np.clip(pose.rotation[2, 2], -1, 1)))
+    assert 0 < tilt < 90
+    assert find_closing(sc, "{(e5,F1)st}", "{(f1,r1)ac}", n=2000) is not None
+
+
+def test_floor_box_every_tier1_mode_is_closed():
+    """On floor-box every tier-1 mode closes (the independent sampler finds each one closed);
+    the certified filter must find all of them, with none undetermined and none pruned."""
+    sc = load_scenario("floor-box")
+    t2, mg = _tier2(sc)
+    res = t2.run()
+    assert (res.closed == mg.M).all()
+    assert not res.undetermined.any()
+    assert int((mg.ms.mult * mg.M).sum()) == 690
+
+
+def test_every_solver_status_has_a_verdict_and_only_two_can_decide():
+    import clarabel  # noqa: F401
+
+    assert {k for k, v in SOLVER_STATUS.items() if v is None} == {"Solved", "PrimalInfeasible"}
+    assert all(v in (None, Status.UNDETERMINED) for v in SOLVER_STATUS.values())
+
+
+def test_check_says_which_verdict(capsys):
+    from gclosure.cli import main
+
+    assert main(["check", "floor-box", "--ecf", "(e5,F1)st", "--rcf", "(f1,r1)ac",
+                 "--tier2", "certified"]) == 0
+    out = capsys.readouterr().out
+    assert "tier 2 (certified): gravity-closed at a configuration found" in out
+    assert main(["check", "floor-box", "--ecf", "(e5,F1)st", "--rcf", "(f1,r1)ac",
+                 "--tier2", "certified", "--budget", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["gclosure: --budget must be >= 1, got 0"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("face", ["f5", "f3", "f4"])
+def test_certified_prunes_survive_ten_thousand_samples(tmp_path, face):
+    sc = _frictionless(tmp_path, face)
+    t2, mg = _tier2(sc)
+    e, c = mg.locate(Mode(parse_cf("(f2,F1)dn, (f1,F2)dn"), parse_cf(f"({face},r1)ac")))
+    assert t2.certify(e, c).status == Status.NOT_CLOSED
+    assert find_closing(sc, "{(f2,F1)dn, (f1,F2)dn}", f"{{({face},r1)ac}}", n=10_000) is None
