@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from .tolerances import TOL
-from .wrenches import RANK_TOL, tangents, wrench
+from .wrenches import RANK_TOL, cross, tangents, wrench
 
 __all__ = ["SOLVER_STATUS", "Generators", "Status", "Verdict", "closure", "closure_cvxpy",
            "separates", "support"]
@@ -109,6 +109,30 @@ class Generators:
 
     def add_ray(self, p: FloatArray, u: FloatArray, L: float) -> None:
         self.rays.append(wrench(p, u / np.linalg.norm(u), L))
+
+    def add_cones(self, P: FloatArray, N: FloatArray, mu: float, L: float) -> None:
+        """A friction cone of ``mu`` at every pair (point of ``P``, normal of ``N``), points
+        major — the same generators as add_cone in a loop, built at once."""
+        P, N = np.asarray(P, float).reshape(-1, 3), np.asarray(N, float).reshape(-1, 3)
+        if mu <= 0:
+            self.add_rays(P, N, L)
+            return
+        N = N / np.linalg.norm(N, axis=1, keepdims=True)
+        t1, t2 = tangents(N)
+        pp = np.repeat(P, len(N), axis=0)
+        F = np.stack([np.tile(N, (len(P), 1)), np.tile(t1, (len(P), 1)), np.tile(t2, (len(P), 1))], 2)
+        W = np.concatenate([F, cross(pp[:, :, None].transpose(0, 2, 1), F.transpose(0, 2, 1))
+                            .transpose(0, 2, 1) / L], axis=1)        # (k,6,3)
+        self.cone_w.extend(W)
+        self.cone_mu.extend([float(mu)] * len(W))
+
+    def add_rays(self, P: FloatArray, U: FloatArray, L: float) -> None:
+        """A ray at every pair (point of ``P``, direction of ``U``), points major."""
+        P, U = np.asarray(P, float).reshape(-1, 3), np.asarray(U, float).reshape(-1, 3)
+        U = U / np.linalg.norm(U, axis=1, keepdims=True)
+        pp = np.repeat(P, len(U), axis=0)
+        uu = np.tile(U, (len(P), 1))
+        self.rays.extend(wrench(pp, uu, L))
 
     def extend(self, other: Generators) -> Generators:
         return Generators(self.cone_w + other.cone_w, self.cone_mu + other.cone_mu,

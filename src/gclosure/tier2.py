@@ -47,6 +47,8 @@ class Tier2Settings:
     pyramid: int = 8
     filter: str = "sampled"
     budget: int = 400
+    pool: int = 32
+    inner: int = 40
 
     def __post_init__(self) -> None:
         from .errors import GClosureError
@@ -102,6 +104,12 @@ class ModeVerdict:
     certified: list
     unresolved: float
     largest_radius: float
+
+
+def _disc(rng: np.random.Generator) -> FloatArray:
+    """A point uniform in the disc of radius 0.95 (actuator axes in units of μ)."""
+    r, a = 0.95 * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+    return np.array([r * np.cos(a), r * np.sin(a)])
 
 
 def _centroid2(P: FloatArray) -> FloatArray:
@@ -381,7 +389,7 @@ class Tier2:
     def _cover_of(self, e: int):
         """The root cells of ECF ``e``'s up-vector cover (cube faces not excluded by its
         contacts), its outer model and its constraints, cached per ECF."""
-        from .cover import OuterModel, excluded, fixed_up, root_up_cells, up_constraints
+        from .cover import OuterModel, up_constraints, up_roots
 
         key = ("cover", e)
         got = self._robot_cache.get(key)
@@ -389,9 +397,7 @@ class Tier2:
             ms = self.ms
             ecf = ms.ecf_list[e]
             cons = up_constraints(ms.sc.obj, ms.sc.env, ecf.primitive())
-            fix = fixed_up(cons)
-            roots = ([fix] if fix is not None and excluded(fix, cons) is None
-                     else [c for c in root_up_cells(0) if excluded(c, cons) is None])
+            roots = up_roots(cons, ms.sc.obj, ms.sc.env, ecf.primitive())
             got = (roots, OuterModel(ms.sc.obj, ms.sc.env, ecf, self.L), cons)
             self._robot_cache[key] = got
         return got
@@ -411,6 +417,7 @@ class Tier2:
         roots, model, cons = self._cover_of(e)
         robots, frames = self._robots_of(c)
         pool = [] if pool is None else pool
+        rng = np.random.default_rng([self.st.seed, 12, e, c])
         total = sum(r.weight for r in roots) or 1.0
         heap: list = []
         order = 0
@@ -420,7 +427,7 @@ class Tier2:
                         for rs, fr in zip(robots, frames))
             heapq.heappush(heap, (0.0, order, Cell(r, pts, axs, r.weight / total)))
             order += 1
-        cells = solves = reused = 0
+        cells = solves = reused = inner = 0
         certified: list = []
         largest = 0.0
         while heap:
@@ -446,8 +453,9 @@ class Tier2:
                 certified.append((cell, v.certificate))
                 largest = max(largest, cell.up.radius())
                 continue
-            if v.status == "closed":
-                found = self._inner(e, cell, v, parts, robots, frames)
+            if v.status == "closed" and inner < self.st.inner:
+                inner += 1
+                found = self._inner(e, cell, v, parts, robots, frames, rng)
                 solves += found[1]
                 if found[0] is not None:
                     fv, conf = found[0]
@@ -464,7 +472,7 @@ class Tier2:
                            f"cover is certified (largest orientation radius {largest:.3g} rad)",
                            None, None, cells, solves, reused, certified, 0.0, largest)
 
-    def _inner(self, e: int, cell, v: Verdict, parts: dict, robots: list, frames: list):
+    def _inner(self, e: int, cell, v: Verdict, parts: dict, robots: list, frames: list, rng):
         """Try the configuration the outer relaxation's multipliers point at, then the cell's
         centre.  Returns ((verdict, configuration) or None, solves)."""
         lam = v.multipliers
@@ -504,15 +512,93 @@ class Tier2:
             rob_c.append((p, ax.centre() if ax is not None else None))
         tries.append((cell.up.centre(), rob_c))
         solves = 0
+        walls = self._has_walls(e)
         for u, rob in tries:
-            pose = self.pose_with_up(e, u)
-            if pose is None:
-                continue
-            got, n = self._polish(e, pose, cell, robots, frames, rob)
+            yaws = [0.0] + (list(rng.uniform(0, 2 * np.pi, 2)) if walls else [])
+            for yaw in yaws:
+                pose = self.pose_with_up(e, u, yaw)
+                if pose is None:
+                    continue
+                got, n = self._polish(e, pose, cell, robots, frames, rob)
+                solves += n
+                if got is not None:
+                    return got, solves
+        return None, solves
+
+    def pose_pool(self, e: int) -> list:
+        """Object poses drawn continuously over ECF ``e``'s configuration set, cached: each a
+        witness (its own or a GCR neighbour's) turned about the vertical by a random yaw and by a
+        random rotation of up to ~30°, then settled onto the contacts and re-checked."""
+        from scipy.spatial.transform import Rotation
+
+        from .ecf import settle_pose
+
+        key = ("pool", e)
+        got = self._robot_cache.get(key)
+        if got is not None:
+            return got
+        ms = self.ms
+        pi = int(ms.ecf_pcf[e])
+        cf = ms.pcf_list[pi]
+        base = self.poses[pi]
+        rng = np.random.default_rng([self.st.seed, 13, e])
+        # a free object (∅) keeps the witnesses' heights: random turns would only be refused
+        out = []
+        walls = self._has_walls(e)
+        tries = 0
+        while base and len(out) < self.st.pool and tries < 12 * self.st.pool:
+            w = base[tries % len(base)]
+            tries += 1
+            yaw = rng.uniform(0, 2 * np.pi) if walls else 0.0
+            Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
+            if tries % 2:  # near a witness, or anywhere (then mostly rejected for small CFs)
+                D = w.rotation @ Rotation.from_rotvec(rng.normal(size=3) * 0.5).as_matrix()
+            else:
+                D = Rotation.random(random_state=rng).as_matrix()
+            pose = settle_pose(ms.ctx, cf, Z @ D, Z @ w.translation)
+            if pose is not None:
+                out.append(_centred(ms, cf, pose) if cf else pose)
+        self._robot_cache[key] = out
+        return out
+
+    def random_search(self, e: int, c: int):
+        """Closure at random configurations: each pose of the ECF's pool with robot points drawn
+        uniformly in their faces and actuator axes uniformly in their friction cones, then
+        improved by the exact block steps of :meth:`_polish`.  Returns ((verdict, configuration)
+        or None, solves)."""
+        robots, frames = self._robots_of(c)
+        rng = np.random.default_rng([self.st.seed, 14, e, c])
+        solves = 0
+        for pose in self.pose_pool(e):
+            rob = []
+            for j, rs in enumerate(robots):
+                fr = frames[j]
+                if fr is None:
+                    prim = self.ms.sc.obj.primitive(rs.prim)
+                    V = self.ms.sc.obj.vertices[sorted(prim.vertices)] - self.ms.sc.obj.center_of_mass
+                    rob.append((rng.dirichlet(np.ones(len(V))) @ V, None))
+                    continue
+                P2 = fr.poly
+                rob.append((fr.to3((rng.dirichlet(np.ones(len(P2))) @ P2)[None])[0],
+                            _disc(rng) if rs.model == "actuator-line" else None))
+            got, n = self._polish(e, pose, None, robots, frames, rob)
             solves += n
             if got is not None:
                 return got, solves
         return None, solves
+
+    def _has_walls(self, e: int) -> bool:
+        """Whether ECF ``e`` touches an environment face that is not horizontal (then the yaw
+        changes the generators; otherwise only the up vector does)."""
+        env = self.ms.sc.env
+        for pc in self.ms.ecf_list[e]:
+            b = env.feature(pc.other)
+            if b.kind != "face":
+                return True
+            n = env.solids[b.solid].A[next(iter(b.planes))]
+            if abs(n[2]) < 1 - 1e-12:
+                return True
+        return False
 
     def _polish(self, e: int, pose, cell, robots: list, frames: list, rob: list):
         """Closure at ``pose`` with the robots at ``rob``, improved by block steps that are
@@ -581,11 +667,13 @@ class Tier2:
                                                              self.L)
         return m
 
-    def pose_with_up(self, e: int, u: FloatArray):
+    def pose_with_up(self, e: int, u: FloatArray, yaw: float = 0.0):
         """A pose of ECF ``e``'s primitive CF whose up vector Rᵀe_z is (after projection onto
         the CF's orientation constraints) near ``u``: the witness pose with the nearest up
         vector, turned by the smallest rotation that takes its up vector to ``u``, settled onto
-        the contacts (:func:`gclosure.ecf.settle_pose`) and slid to centre the contacts."""
+        the contacts (:func:`gclosure.ecf.settle_pose`) and slid to centre the contacts.
+        ``yaw`` turns it about the vertical first (the up vector does not change; the normals of
+        walls seen from the object do)."""
         from scipy.spatial.transform import Rotation
 
         from .ecf import settle_pose
@@ -597,7 +685,7 @@ class Tier2:
         if not poses:
             return None
         ups = np.array([p.rotation[2] for p in poses])  # rows: Rᵀ e_z
-        order = np.argsort(-(ups @ u), kind="stable")[:3]
+        order = np.argsort(-(ups @ u), kind="stable")[:2]
         for i in order:
             w = poses[int(i)]
             uw = ups[int(i)]
@@ -605,8 +693,9 @@ class Tier2:
             s, c = np.linalg.norm(ax), float(np.clip(u @ uw, -1, 1))
             Q = (Rotation.from_rotvec(ax / s * np.arctan2(s, c)).as_matrix() if s > 1e-15
                  else np.eye(3))
-            R = w.rotation @ Q
-            pose = settle_pose(ms.ctx, cf, R, w.translation)
+            Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
+            R = Z @ w.rotation @ Q
+            pose = settle_pose(ms.ctx, cf, R, Z @ w.translation)
             if pose is not None:
                 return _centred(ms, cf, pose) if cf else pose
         return None
@@ -669,8 +758,8 @@ class Tier2:
                 axis = axis / np.linalg.norm(axis)
                 if free == "axis" and fr is not None:
                     g.add_cone(p, n, 0.95 * rs.mu, self.L)
-                elif free == "point" and fr is not None and cell is not None:
-                    P2 = fr.clip(cell.points[j])
+                elif free == "point" and fr is not None:
+                    P2 = fr.clip(cell.points[j]) if cell is not None else fr.poly
                     c2 = _centroid2(P2)
                     V = fr.to3(c2 + 0.9 * (P2 - c2))
                     q0 = len(g.rays)
@@ -703,6 +792,11 @@ class Tier2:
             if len(sub) and (CV[sub] <= CV[c]).all(axis=1).any():
                 closed[e, c] = True
                 out["implied"] += 1
+                continue
+            found, n = self.random_search(e, c)
+            out["solves"] += n
+            if found is not None:
+                closed[e, c] = True
                 continue
             v = self.certify(e, c, pool)
             out["solves"] += v.solves

@@ -21,6 +21,7 @@ __all__ = [
     "EnvContact",
     "env_contacts",
     "point_bases",
+    "cross",
     "rank",
     "robot_bases",
     "wrench",
@@ -34,16 +35,29 @@ FloatArray = NDArray[np.float64]
 RANK_TOL = 1e-8
 
 
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a × b over the last axis (length 3), broadcast: numpy.cross without its per-call axis
+    bookkeeping, which dominates for the small arrays of the hot paths."""
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    out = np.empty(a.shape)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def wrench(p: FloatArray, f: FloatArray, L: float) -> FloatArray:
     """Eq. 1: the wrench (f, p × f / L) of force(s) ``f`` at point(s) ``p`` (..., 3) → (..., 6)."""
-    return np.concatenate([f, np.cross(p, f) / L], axis=-1)
+    p, f = np.broadcast_arrays(np.asarray(p, float), np.asarray(f, float))
+    return np.concatenate([f, cross(p, f) / L], axis=-1)
 
 
 def tangents(n: FloatArray) -> tuple[FloatArray, FloatArray]:
+    n = np.asarray(n, float)
     a = np.where(np.abs(n[..., :1]) < 0.9, [1.0, 0, 0], [0, 1.0, 0])
-    t1 = np.cross(n, a)
+    t1 = cross(n, a)
     t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
-    return t1, np.cross(n, t1)
+    return t1, cross(n, t1)
 
 
 def point_bases(p: FloatArray, n: FloatArray, static: bool, L: float) -> FloatArray:
