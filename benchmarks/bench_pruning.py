@@ -1,11 +1,12 @@
-"""Tier-2 pruning: rank only (tier 1) against rank + LP (pyramids) against rank + SOCP (exact
-cones) — modes, transitions, least cost, number of least-cost paths, time — on corner, step and
-step-manipulators; the pruned fraction against the number of samples K as a PNG; and the
-per-solve time of the direct Clarabel path against cvxpy on the same problems.
+"""Tier-2 pruning, in one run per scenario: rank only (tier 1), the sampled filter at K = 6
+and K = 64 (exact cones; also LP pyramids at K = 6), and the certified filter — modes,
+transitions, least cost, number of least-cost paths, solves, reused certificates, wall time,
+and the ratio of each filter's time to sampled K = 6's; the pruned fraction against K as a PNG;
+and the per-solve time of the direct Clarabel path against cvxpy on the same problems.
 
-    python benchmarks/bench_pruning.py [--scenarios corner step step-manipulators]
+    python benchmarks/bench_pruning.py [--scenarios floor-box corner-small]
                                        [--ks 1 2 4 6 8 12] [--k-scenario corner-small]
-                                       [--workers 2] [--png pruning.png]
+                                       [--workers 2] [--budget 400] [--png pruning.png]
 """
 
 from __future__ import annotations
@@ -27,32 +28,38 @@ def labelled(mask: np.ndarray, mult: np.ndarray) -> int:
     return sum(int(a) * int(b) for a, b in zip(mask.sum(axis=0).tolist(), mult.tolist()))
 
 
-def row(name: str, what: str, modes: int, trans: int, r, secs: float) -> None:
+def row(name: str, what: str, modes: int, trans: int, r, secs: float, extra: str = "") -> None:
     lc = "-" if r is None or r.least_cost is None else f"{r.least_cost} ({r.steps})"
     n = "-" if r is None else f"{r.least_cost_paths:,}"
-    print(f"{name:<18} {what:<12} {modes:>14,} {trans:>16,} {lc:>10} {n:>12} {secs:>9.1f}")
+    print(f"{name:<14} {what:<14} {modes:>14,} {trans:>16,} {lc:>10} {n:>12} {secs:>9.1f}  {extra}")
 
 
-def compare(name: str, K: int, workers: int) -> None:
+def compare(name: str, workers: int, budget: int) -> None:
     sc = load_scenario(name)
     t = time.perf_counter()
     ms = ModeSpace(sc)
     mg1 = ModeGraph(ms)
     n1 = mg1.transitions()
-    r1 = search(mg1, sc.initial, sc.goal, k=0)
+    r1 = search(mg1, sc.initial, sc.goal, k=0) if sc.initial and sc.goal else None
     row(name, "rank only", labelled(mg1.M, ms.mult), n1, r1, time.perf_counter() - t)
-    for method in ("lp", "socp"):
+    base = None
+    for what, st in (("sampled K=6", Tier2Settings(samples=6)),
+                     ("lp K=6", Tier2Settings(samples=6, method="lp")),
+                     ("sampled K=64", Tier2Settings(samples=64)),
+                     ("certified", Tier2Settings(filter="certified", budget=budget))):
         t = time.perf_counter()
-        res = Tier2(mg1, Tier2Settings(samples=K, method=method)).run(workers=workers)
+        res = Tier2(mg1, st).run(workers=workers)
+        secs = time.perf_counter() - t
+        base = secs if base is None else base
         mg2 = ModeGraph(ms, mg1.gcr, keep=res.keep)
         n2 = mg2.transitions()
         r2 = None
-        if mg2._loc(sc.initial) is not None and mg2._loc(sc.goal) is not None:
+        if (sc.initial and sc.goal and mg2._loc(sc.initial) is not None
+                and mg2._loc(sc.goal) is not None):
             r2 = search(mg2, sc.initial, sc.goal, k=0)
-        row(name, f"rank+{method}", labelled(res.keep, ms.mult), n2, r2,
-            time.perf_counter() - t)
-        print(f"{'':<18} {'':<12} undetermined {labelled(res.undetermined, ms.mult):,} labelled "
-              f"modes; {res.solves:,} solves, {res.implied:,} implied")
+        row(name, what, labelled(res.keep, ms.mult), n2, r2, secs,
+            f"undetermined {labelled(res.undetermined, ms.mult):,}; {res.solves:,} solves, "
+            f"{res.implied:,} implied, {res.reused:,} reused; x{secs / base:.2f} of sampled K=6")
 
 
 def sweep(name: str, ks: list[int], workers: int, png: str) -> None:
@@ -114,18 +121,18 @@ def solve_times(name: str, n: int = 200) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scenarios", nargs="*", default=["corner", "step", "step-manipulators"])
+    ap.add_argument("--scenarios", nargs="*", default=["floor-box", "corner-small"])
     ap.add_argument("--ks", nargs="*", type=int, default=[1, 2, 4, 6, 8, 12])
     ap.add_argument("--k-scenario", default="corner-small")
-    ap.add_argument("--samples", type=int, default=6)
+    ap.add_argument("--budget", type=int, default=400)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--png", default="pruning.png")
     args = ap.parse_args()
     solve_times(args.k_scenario)
-    print(f"{'scenario':<18} {'filter':<12} {'modes':>14} {'transitions':>16} {'least cost':>10} "
+    print(f"{'scenario':<14} {'filter':<14} {'modes':>14} {'transitions':>16} {'least cost':>10} "
           f"{'paths':>12} {'time s':>9}")
     for name in args.scenarios:
-        compare(name, args.samples, args.workers)
+        compare(name, args.workers, args.budget)
     sweep(args.k_scenario, args.ks, args.workers, args.png)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak resident memory of this process: {rss:.0f} MB")

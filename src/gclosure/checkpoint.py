@@ -83,7 +83,8 @@ def tier2_key(t2: Any) -> str:
 
     put("code", code_fingerprint())
     st = t2.st
-    put("settings", (st.samples, st.seed, st.method, st.pyramid, st.filter, st.budget))
+    put("settings", (st.samples, st.seed, st.method, st.pyramid, st.filter, st.budget, st.pool,
+                     st.inner, st.strong))
     o = sc.obj
     put("vertices", np.asarray(o.vertices, float))
     put("mass", (float(o.mass), tuple(np.asarray(o.center_of_mass, float).tolist())))

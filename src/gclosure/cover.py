@@ -194,7 +194,7 @@ def up_roots(cons: list[UpConstraint], obj, env, cf: CF) -> list:
     """The root cells of a primitive CF's up vectors, as tight as its contacts allow: a single
     point for a face on a floor, an arc for an edge on a floor or a face on a wall (four
     quarter circles), else the six cube faces.  Cells no orientation reaches are dropped."""
-    fix = fixed_up(cons)
+    fix = fixed_up(cons) or _triad_up(obj, env, cf)
     if fix is not None:
         return [fix] if excluded(fix, cons) is None else []
     roots: list = []
@@ -224,6 +224,34 @@ def up_roots(cons: list[UpConstraint], obj, env, cf: CF) -> list:
     if not roots:
         roots = root_up_cells(0)
     return [r for r in roots if excluded(r, cons) is None]
+
+
+def _triad_up(obj, env, cf: CF) -> FixedUp | None:
+    """Two object faces flat on environment faces with non-parallel normals fix the whole
+    orientation: R maps −n_f to n_F for both (Kabsch on the two pairs), so u = Rᵀ e_z."""
+    pairs = []
+    for pc in sorted(cf, key=lambda p: str(p)):
+        a = obj.primitive(pc.obj)
+        b = env.feature(pc.other)
+        if a.kind == "face" and b.kind == "face":
+            nf = obj.face_normals[next(iter(a.faces))]
+            nF = env.solids[b.solid].A[next(iter(b.planes))]
+            pairs.append((-nf, nF))
+    for i in range(len(pairs)):
+        for j in range(i + 1, len(pairs)):
+            (a1, b1), (a2, b2) = pairs[i], pairs[j]
+            if np.linalg.norm(np.cross(a1, a2)) < 1e-6:
+                continue
+            A = np.array([a1, a2, np.cross(a1, a2)])
+            B = np.array([b1, b2, np.cross(b1, b2)])
+            U, _, Vt = np.linalg.svd(B.T @ A)  # R ≈ argmin Σ |R a − b|², a rotation
+            D = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(U @ Vt)))])
+            R = U @ D @ Vt
+            if max(np.linalg.norm(R @ a1 - b1), np.linalg.norm(R @ a2 - b2)) > 1e-6:
+                return None  # the two pairs are inconsistent: leave it to the cube cells
+            u = R.T @ np.array([0.0, 0.0, 1.0])
+            return FixedUp(_tup(u / np.linalg.norm(u)))
+    return None
 
 
 def fixed_up(cons: list[UpConstraint]) -> FixedUp | None:
@@ -434,17 +462,43 @@ class RobotSlot:
 
 @dataclass(frozen=True)
 class Cell:
-    """A cell of a mode class's configurations: an up cell and, per robot, a point box (faces;
-    None for edges and vertices) and an axis box (``actuator-line`` on a face; else None)."""
+    """A cell of a mode class's configurations: an up cell; per robot a point box (faces; None
+    for edges and vertices) and an axis box (``actuator-line`` on a face; else None); and per
+    contact of an object vertex with a wall a cell of the sphere for its normal seen from the
+    object (which turns with the yaw: the up vector alone does not fix it)."""
 
     up: UpCell | FixedUp | ArcUp
     points: tuple[PointBox | None, ...]
     axes: tuple[AxisBox | None, ...]
     weight: float = 1.0
+    normals: tuple[UpCell, ...] = ()
+
+    def split_options(self, frames: list[FaceFrame | None]) -> list[tuple[Cell, ...]]:
+        """Every way to split one component in two (or four): the candidates of strong
+        branching.  Empty when nothing is left to split."""
+        out: list[tuple[Cell, ...]] = []
+        if self.up.radius() > 0:
+            kids = self.up.split()
+            out.append(tuple(Cell(k, self.points, self.axes, self.weight / len(kids),
+                                  self.normals) for k in kids))
+        for j, nc in enumerate(self.normals):
+            nk = nc.split()
+            out.append(tuple(Cell(self.up, self.points, self.axes, self.weight / len(nk),
+                                  self.normals[:j] + (k,) + self.normals[j + 1:]) for k in nk))
+        for j, (p, a) in enumerate(zip(self.points, self.axes)):
+            if p is not None and frames[j] is not None and p.size() > 1e-9:
+                out.append(tuple(Cell(self.up, self.points[:j] + (k,) + self.points[j + 1:],
+                                      self.axes, self.weight / 2, self.normals) for k in p.split()))
+            if a is not None and a.size() > 1e-9:
+                ak = a.split()
+                out.append(tuple(Cell(self.up, self.points, self.axes[:j] + (k,) + self.axes[j + 1:],
+                                      self.weight / 2, self.normals) for k in ak))
+        return out
 
     def split(self, frames: list[FaceFrame | None]) -> tuple[Cell, ...]:
-        """Split the largest component (sizes relative to their roots: the up cell's radius
-        against 45°, a point box against its face, an axis box against the cone)."""
+        """Split the largest component (sizes relative to their roots: the up cell's and the
+        normal cells' radii against 45°, a point box against its face, an axis box against the
+        cone).  Returns () when nothing is left to split (the cell is one configuration)."""
         best, which = self.up.radius() / (math.pi / 4), ("up", -1)
         for j, (p, a) in enumerate(zip(self.points, self.axes)):
             fr = frames[j]
@@ -452,19 +506,83 @@ class Cell:
                 best, which = p.size() / fr.extent, ("point", j)
             if a is not None and a.size() > best:
                 best, which = a.size(), ("axis", j)
+        for j, nc in enumerate(self.normals):
+            if nc.radius() / (math.pi / 4) > best:
+                best, which = nc.radius() / (math.pi / 4), ("normal", j)
+        if best == 0.0:
+            return ()
         kind, j = which
-        if kind == "up" or best == 0.0:
+        if kind == "up":
             kids = self.up.split()
-            if len(kids) == 1:  # nothing left to split: the cell is a configuration
-                return ()
-            return tuple(Cell(k, self.points, self.axes, self.weight / len(kids)) for k in kids)
+            return tuple(Cell(k, self.points, self.axes, self.weight / len(kids), self.normals)
+                         for k in kids)
+        if kind == "normal":
+            nk = self.normals[j].split()
+            return tuple(Cell(self.up, self.points, self.axes, self.weight / len(nk),
+                              self.normals[:j] + (k,) + self.normals[j + 1:]) for k in nk)
         if kind == "point":
             pk = self.points[j].split()  # type: ignore[union-attr]
             return tuple(Cell(self.up, self.points[:j] + (k,) + self.points[j + 1:], self.axes,
-                              self.weight / 2) for k in pk)
+                              self.weight / 2, self.normals) for k in pk)
         ak = self.axes[j].split()  # type: ignore[union-attr]
         return tuple(Cell(self.up, self.points, self.axes[:j] + (k,) + self.axes[j + 1:],
-                          self.weight / 2) for k in ak)
+                          self.weight / 2, self.normals) for k in ak)
+
+
+def _cone_planes(C: FloatArray, inside: FloatArray) -> list[FloatArray]:
+    """Planes h (h·x >= 0 inside) of the cone over the spherical polygon with corners C (in
+    order), oriented by a direction ``inside`` it."""
+    H = []
+    for i in range(len(C)):
+        h = np.cross(C[i], C[(i + 1) % len(C)])
+        if np.linalg.norm(h) < 1e-15:
+            continue
+        H.append(h if h @ inside >= 0 else -h)
+    return H
+
+
+def _generator_planes(G: FloatArray) -> list[FloatArray]:
+    """Planes of the cone generated by the rows of G (pairs whose plane has every generator on
+    one side); for two generators also the plane they span (both signs) and their bounds."""
+    Gn = G / np.linalg.norm(G, axis=1, keepdims=True)
+    H: list[FloatArray] = []
+    if len(Gn) == 1:
+        t1, t2 = tangents(Gn[0])
+        return [t1, -t1, t2, -t2]
+    if len(Gn) == 2:
+        d = np.cross(Gn[0], Gn[1])
+        d /= np.linalg.norm(d)
+        a = np.cross(d, Gn[0])
+        b = np.cross(d, Gn[1])
+        return [d, -d, a * np.sign(a @ Gn[1]), b * np.sign(b @ Gn[0])]
+    for i in range(len(Gn)):
+        for j in range(i + 1, len(Gn)):
+            h = np.cross(Gn[i], Gn[j])
+            sgn = Gn @ h
+            if (sgn >= -1e-12).all():
+                H.append(h)
+            elif (sgn <= 1e-12).all():
+                H.append(-h)
+    return H
+
+
+def normal_roots(G: FloatArray) -> list[UpCell]:
+    """Cube-face cells of the sphere that meet the cone of G's rows (the normals a contact can
+    have); the cone's directions all lie in them."""
+    out = []
+    for c in root_up_cells(1):
+        if _angle_to_cone(c.centre(), G) <= c.radius() + 1e-12:
+            out.append(c)
+    return out
+
+
+def normal_excluded(nc: UpCell, G: FloatArray, up) -> bool:
+    """No normal of the cell lies in the cone of G perpendicular to an up vector of ``up``."""
+    c, r = nc.centre(), nc.radius()
+    if _angle_to_cone(c, G) > r + 1e-12:
+        return True
+    a = float(np.arccos(np.clip(c @ up.centre(), -1, 1)))
+    return abs(a - math.pi / 2) > r + up.radius() + 1e-12
 
 
 class OuterModel:
@@ -492,7 +610,11 @@ class OuterModel:
             if a.kind == "edge":
                 V = obj.vertices[sorted(a.vertices)]
                 d = (V[1] - V[0]) / np.linalg.norm(V[1] - V[0])
-            self.pcs.append((a.kind, b.kind, pts, nb, K, d, float(b.mu), pc.state == "st"))
+            free = (a.kind == "vertex" and b.kind == "face" and nb is not None
+                    and abs(nb[2]) < 1e-12)
+            self.pcs.append((a.kind, b.kind, pts, nb, K, d, float(b.mu), pc.state == "st", free))
+        #: the cones (rows: inward normals) of the contacts that get a normal cell
+        self.free = [-K for ka, kb, pts, nb, K, d, mu, st, fr in self.pcs if fr]
 
     def env_normals(self, kind_a: str, kind_b: str, nb, K, d, up: UpCell | FixedUp | ArcUp
                     ) -> FloatArray:
@@ -518,12 +640,33 @@ class OuterModel:
                     return band
         return -K  # the normal cone of the object feature: holds at every orientation
 
+    @staticmethod
+    def free_normals(G: FloatArray, up, nc: UpCell) -> FloatArray:
+        """Rays of the cone that holds the normal of a vertex on a wall over the cell: the
+        vertex's cone ∩ the band perpendicular to the up cell ∩ the cone over the normal cell."""
+        Gn = G / np.linalg.norm(G, axis=1, keepdims=True)
+        m = Gn.sum(axis=0)
+        m /= np.linalg.norm(m)
+        cb = float((Gn @ m).min())
+        H = _generator_planes(G) + _cone_planes(nc.corners(), nc.centre())
+        if cb > 0.2 and up.radius() < math.pi / 2:
+            k = math.sin(up.radius()) / cb
+            uc = up.centre()
+            H += [k * m - uc, k * m + uc]
+        R = cone_rays(np.array(H))
+        return R if len(R) else nc.corners()
+
     def outer_generators(self, cell: Cell, robots: list[RobotSlot],
                          frames: list[FaceFrame | None]) -> tuple[Generators, dict]:
         g = Generators()
         parts: dict = {}
-        for ka, kb, pts, nb, K, d, mu, static in self.pcs:
-            N = self.env_normals(ka, kb, nb, K, d, cell.up)
+        fi = 0
+        for ka, kb, pts, nb, K, d, mu, static, free in self.pcs:
+            if free and fi < len(cell.normals):
+                N = self.free_normals(-K, cell.up, cell.normals[fi])
+                fi += 1
+            else:
+                N = self.env_normals(ka, kb, nb, K, d, cell.up)
             if static:
                 g.add_cones(pts, N, mu, self.L)
             else:

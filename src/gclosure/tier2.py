@@ -49,6 +49,7 @@ class Tier2Settings:
     budget: int = 400
     pool: int = 32
     inner: int = 40
+    strong: bool = False
 
     def __post_init__(self) -> None:
         from .errors import GClosureError
@@ -412,7 +413,7 @@ class Tier2:
         import heapq
 
         from .closure import separates
-        from .cover import Cell, excluded
+        from .cover import Cell, normal_excluded, normal_roots
 
         roots, model, cons = self._cover_of(e)
         robots, frames = self._robots_of(c)
@@ -421,18 +422,26 @@ class Tier2:
         total = sum(r.weight for r in roots) or 1.0
         heap: list = []
         order = 0
+        nroots = [normal_roots(G) for G in model.free]
+        import itertools
+
         for r in roots:
             pts = tuple(fr.root() if fr is not None else None for fr in frames)
             axs = tuple(AxisBox() if (rs.model == "actuator-line" and fr is not None) else None
                         for rs, fr in zip(robots, frames))
-            heapq.heappush(heap, (0.0, order, Cell(r, pts, axs, r.weight / total)))
-            order += 1
+            combos = [cmb for cmb in itertools.product(*nroots)
+                      if not any(normal_excluded(n, G, r) for n, G in zip(cmb, model.free))]
+            for cmb in combos:
+                heapq.heappush(heap, (0.0, order, Cell(r, pts, axs, r.weight / total / len(combos),
+                                                       tuple(cmb))))
+                order += 1
+        stuck = 0.0
         cells = solves = reused = inner = 0
         certified: list = []
         largest = 0.0
         while heap:
             if cells >= self.st.budget:
-                share = sum(item[2].weight for item in heap)
+                share = min(1.0, sum(item[2].weight for item in heap) + stuck)
                 return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {self.st.budget} "
                                    f"cells used up; {share:.1%} of the cover unresolved", None,
                                    None, cells, solves, reused, certified, share, largest)
@@ -463,14 +472,51 @@ class Tier2:
                                        f"in a cell of the cover (margin {fv.margin:.3g})", fv, conf,
                                        cells, solves, reused, [], 0.0, largest)
             prio = -v.margin if v.status == "closed" else 0.0
-            for k in cell.split(frames):
-                if k.up is not cell.up and excluded(k.up, cons) is not None:
-                    continue
+            raw = cell.split_options(frames) if self.st.strong else [cell.split(frames)]
+            if not raw or not raw[0]:  # one configuration, neither certified nor closed
+                stuck += cell.weight
+                continue
+            options = [tuple(k for k in kids if self._feasible(k, cell, cons, model, frames))
+                       for kids in raw]
+            if len(options) > 1:
+                # strong branching: the split whose children's outer relaxations close least
+                best = None
+                for kids in options:
+                    score = []
+                    for k in kids:
+                        gk, _ = model.outer_generators(k, robots, frames)
+                        vk = closure(gk, "socp")
+                        solves += 1
+                        score.append(vk.margin if vk.status == "closed" else
+                                     (-1.0 if vk.status == "not-closed" else 0.0))
+                    key = (max(score, default=-1.0), sum(score))
+                    if best is None or key < best[0]:
+                        best = (key, kids)
+                chosen = best[1]
+            else:
+                chosen = options[0]
+            for k in chosen:
                 heapq.heappush(heap, (prio, order, k))
                 order += 1
+        if stuck > 0:
+            return ModeVerdict(Status.UNDETERMINED, 0.0, f"{stuck:.1%} of the cover is single "
+                               "configurations neither certified nor closed", None, None, cells,
+                               solves, reused, certified, stuck, largest)
         return ModeVerdict(Status.NOT_CLOSED, 0.0, f"every one of {len(certified)} cells of the "
                            f"cover is certified (largest orientation radius {largest:.3g} rad)",
                            None, None, cells, solves, reused, certified, 0.0, largest)
+
+    @staticmethod
+    def _feasible(k, parent, cons, model, frames) -> bool:
+        """Whether child cell ``k`` may hold a configuration (else it is dropped, soundly)."""
+        from .cover import excluded, normal_excluded
+
+        if k.up is not parent.up and excluded(k.up, cons) is not None:
+            return False
+        if any(normal_excluded(n, G, k.up) for n, G in zip(k.normals, model.free)):
+            return False
+        return not any(fr is not None and p is not None and len(fr.clip(p)) < 3
+                       for fr, p in zip(frames, k.points))
 
     def _inner(self, e: int, cell, v: Verdict, parts: dict, robots: list, frames: list, rng):
         """Try the configuration the outer relaxation's multipliers point at, then the cell's
@@ -691,8 +737,13 @@ class Tier2:
             uw = ups[int(i)]
             ax = np.cross(u, uw)
             s, c = np.linalg.norm(ax), float(np.clip(u @ uw, -1, 1))
-            Q = (Rotation.from_rotvec(ax / s * np.arctan2(s, c)).as_matrix() if s > 1e-15
-                 else np.eye(3))
+            if s > 1e-12:
+                Q = Rotation.from_rotvec(ax / s * np.arctan2(s, c)).as_matrix()
+            elif c > 0:
+                Q = np.eye(3)
+            else:  # antipodal: a half turn about any axis perpendicular to u
+                perp = tangents(u)[0]
+                Q = Rotation.from_rotvec(np.pi * perp).as_matrix()
             Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
             R = Z @ w.rotation @ Q
             pose = settle_pose(ms.ctx, cf, R, Z @ w.translation)
