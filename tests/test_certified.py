@@ -124,8 +124,9 @@ def test_a_pusher_on_f1_holds_the_box_tilted_on_e5():
     sc = load_scenario("floor-box")
     t2, mg = _tier2(sc)
     e, c = mg.locate(Mode(parse_cf("(e5,F1)st"), parse_cf("(f1,r1)ac")))
-    v = t2.certify(e, c)
+    v = t2.decide(e, c)
     assert v.status == Status.CLOSED and v.margin > 1e-6
+    assert t2.check(e, c)[0].status == "not-closed"  # the 6 structured samples miss it
     pose = v.config["pose"]
     assert pose_cf((sc.obj, sc.env), pose) == parse_cf("(e5,F1)")
     again = closure(v.config["generators"])
@@ -135,15 +136,27 @@ def test_a_pusher_on_f1_holds_the_box_tilted_on_e5():
     assert find_closing(sc, "{(e5,F1)st}", "{(f1,r1)ac}", n=2000) is not None
 
 
-def test_floor_box_every_tier1_mode_is_closed():
+def test_floor_box_every_tier1_mode_is_closed(tmp_path):
     """On floor-box every tier-1 mode closes (the independent sampler finds each one closed);
-    the certified filter must find all of them, with none undetermined and none pruned."""
-    sc = load_scenario("floor-box")
-    t2, mg = _tier2(sc)
-    res = t2.run()
-    assert (res.closed == mg.M).all()
-    assert not res.undetermined.any()
-    assert int((mg.ms.mult * mg.M).sum()) == 690
+    the certified filter must find all of them, none undetermined and none pruned — so the
+    search answers as on the tier-1 modes (``gclosure count``)."""
+    import json
+
+    from gclosure.cli import main
+
+    out, ref = tmp_path / "run.json", tmp_path / "count.json"
+    assert main(["run", "floor-box", "--tier2", "certified", "--no-checkpoint", "--quiet",
+                 "--json", str(out)]) == 0
+    assert main(["count", "floor-box", "--quiet", "--json", str(ref)]) == 0
+    rep, cnt = json.loads(out.read_text()), json.loads(ref.read_text())
+    t2 = rep["tier2"]
+    assert t2["filter"] == "certified" and rep["settings"]["tier2"]["filter"] == "certified"
+    assert t2["closed"] == rep["counts"]["modes_tier1"] == 690
+    assert t2["pruned"] == 0 and t2["undetermined"] == 0 and t2["classes_closed"] == 348
+    assert rep["counts"]["modes_tier2"] == 690
+    assert rep["counts"]["transitions_tier2"] == rep["counts"]["transitions_tier1"]
+    assert rep["search"]["least_cost"] == cnt["search"]["least_cost"]
+    assert rep["search"]["least_cost_paths"] == cnt["search"]["least_cost_paths"]
 
 
 def test_every_solver_status_has_a_verdict_and_only_two_can_decide():
@@ -159,7 +172,7 @@ def test_check_says_which_verdict(capsys):
     assert main(["check", "floor-box", "--ecf", "(e5,F1)st", "--rcf", "(f1,r1)ac",
                  "--tier2", "certified"]) == 0
     out = capsys.readouterr().out
-    assert "tier 2 (certified): gravity-closed at a configuration found" in out
+    assert "tier 2 (certified): gravity-closed — closed at a configuration" in out
     assert main(["check", "floor-box", "--ecf", "(e5,F1)st", "--rcf", "(f1,r1)ac",
                  "--tier2", "certified", "--budget", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -174,3 +187,26 @@ def test_certified_prunes_survive_ten_thousand_samples(tmp_path, face):
     e, c = mg.locate(Mode(parse_cf("(f2,F1)dn, (f1,F2)dn"), parse_cf(f"({face},r1)ac")))
     assert t2.certify(e, c).status == Status.NOT_CLOSED
     assert find_closing(sc, "{(f2,F1)dn, (f1,F2)dn}", f"{{({face},r1)ac}}", n=10_000) is None
+
+
+def _labelled_rcf(ms, c):
+    return next(iter(ms.robots.expand(ms.robots.classes[c])))
+
+
+@pytest.mark.slow
+def test_corner_small_certified_prunes_survive_the_oracle_and_sampled_closures_are_kept():
+    """corner-small, the whole certified run: (a) for certified-pruned classes (up to 40, drawn
+    at random) the independent sampler finds no closing configuration in 10⁴ configurations;
+    (b) every class the sampled filter closes at K = 128 is kept."""
+    sc = load_scenario("corner-small")
+    t2, mg = _tier2(sc)
+    res = t2.run(workers=2)
+    ms = mg.ms
+    pruned = np.argwhere(mg.M & ~res.keep)
+    rng = np.random.default_rng(0)
+    for e, c in pruned[rng.permutation(len(pruned))[:40]]:
+        rcf = _labelled_rcf(ms, int(c))
+        assert find_closing(sc, str(ms.ecf_list[int(e)]), str(rcf), n=10_000) is None, (e, c)
+    sampled = Tier2(mg, Tier2Settings(samples=128)).run(workers=2)
+    assert not (sampled.closed & ~res.keep).any()
+    assert res.undetermined.sum() < 0.01 * mg.M.sum()

@@ -284,23 +284,19 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
         e, c = mg.locate(Mode(ecf, rcf))
         t2s = Tier2(mg, Tier2Settings(samples=samples, seed=seed, method=method,
                                       filter=tier2_filter, budget=budget))
-        v, used = t2s.check(e, c)
-        t2 = {"status": str(v.status), "margin": round(v.margin, 9), "samples": used,
-              "method": method, "why": v.reason}
-        if tier2_filter == "certified" and v.status != "closed":
-            mv = t2s.certify(e, c)
+        if tier2_filter == "certified":
+            mv = t2s.decide(e, c)
             t2 = {"filter": "certified", "status": str(mv.status), "margin": round(mv.margin, 9),
                   "method": method, "why": mv.reason, "cells": mv.cells, "solves": mv.solves,
-                  "reused_certificates": mv.reused,
-                  "certified_cells": len(mv.certified),
+                  "reused_certificates": mv.reused, "certified_cells": len(mv.certified),
                   "largest_radius_rad": round(mv.largest_radius, 6),
                   "unresolved_share": round(mv.unresolved, 6)}
             if mv.config is not None:
-                pose = mv.config["pose"]
                 t2["configuration"] = _config_json(mv.config)
-                del pose
-        elif tier2_filter == "certified":
-            t2 = {"filter": "certified", **t2}
+        else:
+            v, used = t2s.check(e, c)
+            t2 = {"status": str(v.status), "margin": round(v.margin, 9), "samples": used,
+                  "method": method, "why": v.reason}
     if not acc:
         blocked = sorted({pc.obj for pc in ecf
                           if (sc.obj.primitive(pc.obj).kind, sc.env.feature(pc.other).kind)
@@ -311,8 +307,7 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
         why = f"a mode: dim W^ps + dim W^ac = {dps} + {dac} = {dps + dac} >= 7"
         if t2 is not None:
             if t2.get("filter") == "certified" and "cells" in t2:
-                why += {"closed": "; tier 2 (certified): gravity-closed at a configuration found "
-                                  f"in {t2['cells']} cells",
+                why += {"closed": f"; tier 2 (certified): gravity-closed — {t2['why']}",
                         "not-closed": f"; tier 2 (certified): pruned, every one of the "
                                       f"{t2['certified_cells']} cells of its cover is certified "
                                       "not closed (largest orientation radius "
@@ -361,7 +356,15 @@ def format_counts(report: dict[str, Any]) -> str:
     lines = [f"scenario {report['scenario']}"]
     lines += [f"  {k:<{w}}  {v if v is not None else '-':>12}" for k, v in rows]
     t2 = report.get("tier2")
-    if t2:
+    if t2 and t2.get("filter") == "certified":
+        lines.append(f"  tier 2 (certified, budget {t2['budget']} cells): closed {t2['closed']}, "
+                     f"pruned {t2['pruned']}, undetermined {t2['undetermined']} labelled modes "
+                     f"(classes {t2['classes_closed']} / {t2['classes_pruned']} / "
+                     f"{t2['classes_undetermined']} of {t2['classes']}); {t2['cells']} cells, "
+                     f"{t2['solves']} solves, {t2['reused_certificates']} reused certificates, "
+                     f"{t2['implied']} implied; unresolved share of undetermined covers "
+                     f"{t2['unresolved_share']:.3f}")
+    elif t2:
         lines.append(f"  tier 2: {t2['samples']} samples per class ({t2['method']}); pruned "
                      f"{t2['pruned']} labelled modes ({t2['classes_pruned']} of {t2['classes']} "
                      f"classes), {t2['undetermined']} undetermined (kept); {t2['solves']} solves, "

@@ -39,7 +39,9 @@ class Tier2Settings:
     configurations per class, for comparison); ``samples`` K (the certified filter also starts
     from these configurations), the seed, the cone model (``socp``: exact cones; ``lp``: inner
     and outer pyramids of ``pyramid`` facets), and ``budget``: the largest number of cells the
-    certified filter examines for one mode class before calling it undetermined."""
+    certified filter examines for one mode class before calling it undetermined; ``pool`` the
+    object poses of each ECF's random search, ``inner`` the searches inside cells per class,
+    ``strong`` strong branching (split where the children's relaxations close least)."""
 
     samples: int = 6
     seed: int = 0
@@ -56,8 +58,11 @@ class Tier2Settings:
 
         if self.filter not in ("certified", "sampled"):
             raise GClosureError(f"tier 2: filter must be certified or sampled, got {self.filter!r}")
-        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
-            raise GClosureError(f"tier 2: budget must be an integer >= 1, got {self.budget!r}")
+        for name in ("budget", "pool", "inner"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "budget" else 0):
+                raise GClosureError(f"tier 2: {name} must be an integer >= "
+                                    f"{1 if name == 'budget' else 0}, got {v!r}")
 
         if self.samples < 1:
             raise GClosureError(f"tier 2: samples must be >= 1, got {self.samples}")
@@ -402,6 +407,22 @@ class Tier2:
             got = (roots, OuterModel(ms.sc.obj, ms.sc.env, ecf, self.L), cons)
             self._robot_cache[key] = got
         return got
+
+    def decide(self, e: int, c: int) -> ModeVerdict:
+        """The certified verdict of one mode class as the run reaches it: the structured
+        samples, then the random search, then branch and bound (:meth:`certify`)."""
+        v, used = self.check(e, c)
+        if v.status == "closed":
+            return ModeVerdict(Status.CLOSED, v.margin, f"closed at structured sample {used}", v,
+                               None, 0, used, 0, [], 0.0, 0.0)
+        found, n = self.random_search(e, c)
+        if found is not None:
+            fv, conf = found
+            return ModeVerdict(Status.CLOSED, fv.margin, "closed at a configuration of the random "
+                               f"search (margin {fv.margin:.3g})", fv, conf, 0, n, 0, [], 0.0, 0.0)
+        mv = self.certify(e, c)
+        mv.solves += n + used
+        return mv
 
     def certify(self, e: int, c: int, pool: list | None = None) -> ModeVerdict:
         """Decide mode class (ECF ``e``, RCF class ``c``) over its whole configuration set by
