@@ -17,7 +17,6 @@ from gclosure.cover import (
     ArcUp,
     FixedUp,
     OuterModel,
-    UpCell,
     cone_rays,
     root_up_cells,
     up_constraints,
