@@ -743,21 +743,7 @@ def wall_band(G: FloatArray, uc: FloatArray, rho: float) -> FloatArray | None:
     if cb < math.cos(math.radians(80)):
         return None
     k = math.sin(rho) / cb
-    H = [k * m - uc, k * m + uc]
-    if len(Gn) == 2:  # an edge: the plane of its two normals
-        d = np.cross(Gn[0], Gn[1])
-        d /= np.linalg.norm(d)
-        H += [d, -d, np.cross(d, Gn[0]) * np.sign(np.cross(d, Gn[0]) @ Gn[1]),
-              np.cross(d, Gn[1]) * np.sign(np.cross(d, Gn[1]) @ Gn[0])]
-    else:
-        for i in range(len(Gn)):
-            for j in range(i + 1, len(Gn)):
-                h = np.cross(Gn[i], Gn[j])
-                sgn = Gn @ h
-                if (sgn >= -1e-12).all():
-                    H.append(h)
-                elif (sgn <= 1e-12).all():
-                    H.append(-h)
+    H = [k * m - uc, k * m + uc] + _generator_planes(Gn)
     R = cone_rays(np.array(H))
     return R if len(R) else None
 

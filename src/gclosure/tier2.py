@@ -181,29 +181,37 @@ class Tier2:
 
     # -------------------------------------------------------------- configuration pieces
     def env_generators(self, e: int, s: int) -> Generators | None:
-        from .wrenches import env_contacts
 
         ms = self.ms
         pi = int(ms.ecf_pcf[e])
         poses = self.poses[pi]
         if not poses:
             return None
-        pose = poses[s % len(poses)]
+        return self.env_at(e, poses[s % len(poses)])[0]
+
+    def env_at(self, e: int, pose) -> tuple[Generators, list]:
+        """The generators of ECF ``e``'s contacts at ``pose`` (friction cones at every corner of
+        each contact polygon or segment end for static contacts, normal rays for dynamic ones)
+        and gravity; and the contacts as (PC, points, normal), object frame."""
+        from .wrenches import env_contacts
+
+        ms = self.ms
+        pi = int(ms.ecf_pcf[e])
         ecf = ms.ecf_list[e]
         g = Generators()
+        contacts = []
         if ecf:
             order = ms.pcf_list[pi].sorted()
             state = {pc.primitive(): pc.state for pc in ecf}
             for pc, ct in zip(order, env_contacts(ms.ctx, ms.pcf_list[pi], pose, all_points=True)):
                 mu = ms.sc.env.feature(pc.other).mu
-                for p in ct.points:
-                    if state[pc] == "st":
-                        g.add_cone(p, ct.normal, mu, self.L)
-                    else:
-                        g.add_ray(p, ct.normal, self.L)
-        R = pose.rotation
-        g.add_ray(np.zeros(3), R.T @ np.array([0.0, 0.0, -1.0]), self.L)
-        return g
+                if state[pc] == "st":
+                    g.add_cones(ct.points, ct.normal, mu, self.L)
+                else:
+                    g.add_rays(ct.points, ct.normal, self.L)
+                contacts.append((str(pc.with_state(state[pc])), ct.points, ct.normal))
+        g.add_ray(np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]), self.L)
+        return g, contacts
 
     def robot_generators(self, c: int, s: int) -> Generators:
         g = Generators()
@@ -777,26 +785,8 @@ class Tier2:
         """The generators of ECF ``e`` at ``pose`` with robot j at point rob[j][0] (object frame,
         from the centre of mass) and, for an actuator, axis parameters rob[j][1] (a, b) in units
         of μ; None when the pose has no contacts to speak of."""
-        from .wrenches import env_contacts
-
         ms = self.ms
-        pi = int(ms.ecf_pcf[e])
-        ecf = ms.ecf_list[e]
-        g = Generators()
-        contacts = []
-        if ecf:
-            order = ms.pcf_list[pi].sorted()
-            state = {pc.primitive(): pc.state for pc in ecf}
-            for pc, ct in zip(order, env_contacts(ms.ctx, ms.pcf_list[pi], pose, all_points=True)):
-                mu = ms.sc.env.feature(pc.other).mu
-                for p in ct.points:
-                    if state[pc] == "st":
-                        g.add_cone(p, ct.normal, mu, self.L)
-                    else:
-                        g.add_ray(p, ct.normal, self.L)
-                contacts.append((str(pc.with_state(state[pc])), ct.points, ct.normal))
-        R = pose.rotation
-        g.add_ray(np.zeros(3), R.T @ np.array([0.0, 0.0, -1.0]), self.L)
+        g, contacts = self.env_at(e, pose)
         placed = []
         index: dict = {}
         verts: dict = {}
