@@ -601,9 +601,10 @@ class Tier2:
         return None, solves
 
     def pose_pool(self, e: int) -> list:
-        """Object poses drawn continuously over ECF ``e``'s configuration set, cached: each a
-        witness (its own or a GCR neighbour's) turned about the vertical by a random yaw and by a
-        random rotation of up to ~30°, then settled onto the contacts and re-checked."""
+        """Object poses drawn continuously over ECF ``e``'s configuration set, cached: turned
+        about the vertical by a random yaw where walls matter, then alternately a witness (its own
+        or a GCR neighbour's) turned by a random rotation (normal, 0.5 rad per axis) or a
+        uniformly random orientation; settled onto the contacts and re-checked by pose_cf."""
         from scipy.spatial.transform import Rotation
 
         from .ecf import settle_pose
