@@ -20,7 +20,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .closure import MARGIN_TOL, Generators, Status, Verdict, closure, closure_cvxpy
-from .contacts import CF
 from .cover import AxisBox
 from .wrenches import tangents
 
@@ -493,7 +492,7 @@ class Tier2:
                 continue
             if v.status == "closed" and inner < self.st.inner:
                 inner += 1
-                found = self._inner(e, cell, v, parts, robots, frames, rng)
+                found = self._inner(e, cell, v, parts, model, robots, frames, rng)
                 solves += found[1]
                 if found[0] is not None:
                     fv, conf = found[0]
@@ -547,7 +546,8 @@ class Tier2:
         return not any(fr is not None and p is not None and len(fr.clip(p)) < 3
                        for fr, p in zip(frames, k.points))
 
-    def _inner(self, e: int, cell, v: Verdict, parts: dict, robots: list, frames: list, rng):
+    def _inner(self, e: int, cell, v: Verdict, parts: dict, model, robots: list, frames: list,
+               rng):
         """Try the configuration the outer relaxation's multipliers point at, then the cell's
         centre.  Returns ((verdict, configuration) or None, solves)."""
         lam = v.multipliers
@@ -562,7 +562,7 @@ class Tier2:
             rob = []
             for j, rs in enumerate(robots):
                 (c0, c1), (q0, q1) = parts[j]
-                pts, _, fr = self._outer_points(cell, j, robots, frames)
+                pts, _, fr = model.robot_points(robots[j], cell.points[j], frames[j])
                 if rs.model == "actuator-line" and cell.axes[j] is not None:
                     W = lam[3 * nc + q0: 3 * nc + q1].reshape(len(pts), 4)
                     AB = cell.axes[j].corners()
@@ -581,7 +581,7 @@ class Tier2:
             tries.append((u / nu if nu > 0 else cell.up.centre(), rob))
         rob_c = []
         for j in range(len(robots)):
-            pts, _, fr = self._outer_points(cell, j, robots, frames)
+            pts, _, fr = model.robot_points(robots[j], cell.points[j], frames[j])
             ax = cell.axes[j]
             p = pts.mean(axis=0) if fr is None else fr.to3(_centroid2(fr.clip(cell.points[j])))[0]
             rob_c.append((p, ax.centre() if ax is not None else None))
@@ -729,19 +729,6 @@ class Tier2:
                 if w.sum() > 0:
                     rob[j] = ((w @ V) / w.sum(), rob[j][1])
         return None, solves
-
-    def _outer_points(self, cell, j: int, robots: list, frames: list):
-        model = self._cover_of_model(cell)
-        return model.robot_points(robots[j], cell.points[j], frames[j])
-
-    def _cover_of_model(self, cell):
-        from .cover import OuterModel
-
-        m = self._robot_cache.get("pointmodel")
-        if m is None:
-            m = self._robot_cache["pointmodel"] = OuterModel(self.ms.sc.obj, self.ms.sc.env, CF(),
-                                                             self.L)
-        return m
 
     def pose_with_up(self, e: int, u: FloatArray, yaw: float = 0.0):
         """A pose of ECF ``e``'s primitive CF whose up vector Rᵀe_z is (after projection onto
