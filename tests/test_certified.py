@@ -95,7 +95,10 @@ def test_frictionless_floor_and_wall_with_one_pusher_is_certified(tmp_path, face
     sc = _frictionless(tmp_path, face)
     t2, mg = _tier2(sc)
     e, c = mg.locate(Mode(parse_cf("(f2,F1)dn, (f1,F2)dn"), parse_cf(f"({face},r1)ac")))
-    v = t2.certify(e, c)
+    # the counting certificate (three rays outside the floor's subspace) decides it at once
+    quick = t2.certify(e, c)
+    assert quick.status == Status.NOT_CLOSED and quick.cells == 1 and quick.certified[0][1] is None
+    v = t2.certify(e, c, analytic=False)  # the branch and bound alone
     assert v.status == Status.NOT_CLOSED
     assert (v.cells > 1 and len(v.certified) >= 2) == splits
     robots, frames = t2._robots_of(c)
@@ -224,3 +227,56 @@ def test_corner_small_certified_prunes_survive_the_oracle_and_sampled_closures_a
 def test_corner_small_undetermined_under_one_percent(corner_small_certified):
     _, mg, res = corner_small_certified
     assert res.undetermined.sum() < 0.01 * mg.M.sum()
+
+
+TURNING = """
+name = "turning"
+description = "A box on a frictionless floor, a vertical edge on a frictionless wall, two pushers."
+
+[object]
+box = [0.6, 0.4, 0.8]
+mass = 20.0
+
+[[environment.solid]]
+name = "floor"
+faces = [{ label = "F1", normal = [0, 0, 1], point = [0, 0, 0], mu = 0.0 }]
+
+[[environment.solid]]
+name = "wall"
+faces = [{ label = "F2", normal = [0, 1, 0], point = [0, 0, 0], mu = 0.0 }]
+
+[[robots]]
+name = "pusher"
+role = "active"
+model = "actuator-line"
+count = 2
+primitives = ["f1", "f6", "f3"]
+max_per_primitive = 1
+mu = 0.5
+"""
+
+
+@pytest.mark.parametrize("rcf", ["(f1,r1)ac, (f6,r2)ac", "(f3,r1)ac, (f6,r2)ac"])
+def test_a_vertical_edge_on_a_wall_with_two_pushers_is_certified_by_counting(tmp_path, rcf):
+    """f2 flat on a frictionless floor, the vertical edge e8 on a frictionless wall at any yaw,
+    two pushers: outside the subspace of vertical forces and horizontal moments only the wall
+    (its two contact rays differ by a vertical moment) and the two pushers are left — three rays
+    cannot positively span the three remaining dimensions.  One analytic cell certifies the whole
+    mode; the independent sampler finds no closing configuration, and neither does the branch
+    and bound's own search (it is left undetermined or certified, never closed)."""
+    p = tmp_path / "turning.toml"
+    p.write_text(TURNING)
+    sc = load_scenario(str(p))
+    t2, mg = _tier2(sc, budget=60)
+    e, c = mg.locate(Mode(parse_cf("(f2,F1)dn, (e8,F2)dn"), parse_cf(rcf)))
+    v = t2.certify(e, c)
+    assert v.status == Status.NOT_CLOSED and v.cells == 1 and v.certified[0][1] is None
+    assert "every one of 1 cells" in v.reason
+    slow = t2.certify(e, c, analytic=False)
+    assert slow.status != Status.CLOSED
+    assert find_closing(sc, "{(f2,F1)dn, (e8,F2)dn}", "{" + rcf + "}", n=1500) is None
+    # a third pusher would be a fourth ray: then the count decides nothing
+    _, model, _ = t2._cover_of(e)
+    robots, _ = t2._robots_of(c)
+    assert model.quotient_rays(t2._cover_of(e)[0][0], robots) == 3
+    assert model.quotient_rays(t2._cover_of(e)[0][0], robots + robots[:1]) == 4

@@ -156,3 +156,54 @@ def test_every_witness_pose_lies_in_a_root_cell_of_its_cf(name):
             assert any(member(r, u) for r in roots), (str(cf), u, roots)
             n += 1
     assert n > 50
+
+
+def _descend(roots, v, depth):
+    """The cell of ``roots`` holding ``v`` split ``depth`` times, always keeping v's child."""
+    cell = next((r for r in roots if member(r, v)), None)
+    for _ in range(depth):
+        if cell is None or cell.radius() == 0:
+            break
+        cell = next((k for k in cell.split() if member(k, v)), None)
+    return cell
+
+
+@pytest.mark.parametrize("depth", [0, 2, 4])
+def test_every_wall_normal_lies_in_its_outer_cone_at_every_witness(depth):
+    """The shared yaw (OuterModel.wall_normals): at every witness pose of every corner-small
+    contact formation touching a wall, each wall's true normal seen from the object, Rᵀn, lies
+    in the cone the outer model gives that contact for a cell (up cell, and the reference
+    wall's normal cell where there is one) holding the pose — whether the reference is a face,
+    an edge or a normal cell, and for the walls turned from it."""
+    from gclosure.cover import Cell, normal_roots
+
+    sc = load_scenario("corner-small")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    kinds = set()
+    n = 0
+    for cf, poses in res.witnesses.items():
+        if not cf:
+            continue
+        roots = up_roots(up_constraints(sc.obj, sc.env, cf), sc.obj, sc.env, cf)
+        om = OuterModel(sc.obj, sc.env, cf, sc.obj.scale, roots)
+        if om.yaw is None:
+            continue
+        kinds.add(om.yaw)
+        for p in poses:
+            R = p.rotation
+            up = _descend(roots, R[2], depth)
+            assert up is not None
+            normals: tuple = ()
+            if om.yaw == "cell":
+                w = R.T @ om.pcs[om.ref][3]
+                nc = _descend(normal_roots(om.free[0]), w, depth)
+                assert nc is not None
+                normals = (nc,)
+            got = om.wall_normals(Cell(up, (), (), 1.0, normals))
+            for i, pc in enumerate(om.pcs):
+                if not pc[8]:
+                    continue
+                assert in_cone(R.T @ pc[3], got[i], 1e-10), (str(cf), i, om.yaw)
+                n += 1
+    assert kinds == {"face", "edge", "cell"}
+    assert n > 1000

@@ -32,7 +32,7 @@ from .errors import CheckpointError
 __all__ = ["Checkpoint", "Record", "code_fingerprint", "default_dir", "tier2_key"]
 
 FORMAT = "gclosure-tier2-checkpoint"
-VERSION = 2
+VERSION = 3
 
 # (ECF index, closed class indices, undetermined class indices, solves, implied,
 #  [cells, reused certificates, unresolved share summed over classes])

@@ -27,6 +27,30 @@ u_1..u_4, which gives the outer generators exactly:
 * an actuator axis ranging over a square of the cone's tangent plane at height 1: the rays at
   the square's corners generate every axis in it.
 
+**The yaw.**  The up vector leaves one turn about the vertical free, and walls see it.  All wall
+normals are horizontal, so one of them fixes the others: if w = Rᵀh is the normal of a reference
+wall (world normal h) seen from the object, a wall of world normal n = cos α h + sin α (e_z × h) is
+seen as Rᵀn = cos α w + sin α (u × w).  The reference is a face on a wall when there is one (w is
+then body-fixed), else an edge on a wall that is never vertical (w = ±(d × u)/|d × u|, a
+function of u), else a contact whose w gets a cell of its own on the sphere, split like the
+others (:attr:`Cell.normals`).  Over a cell, with u = Σ a_j u_j / s (Σ a_j = 1, s between
+cos ρ and 1) and w in the cone of rays w_i, Rᵀn lies in the cone of the vectors
+cos α w_i + t sin α (u_j × w_i) for t = 1 and t = 1/cos ρ — the expression is affine in 1/s
+(:meth:`OuterModel.wall_normals`).  An edge that may stand vertical (d = ±u) has no normal as a
+function of u; the shared yaw covers it, as it couples several vertices on walls that would
+otherwise get independent cells.
+
+**Counting in a quotient.**  Gravity and every frictionless or sliding contact with a floor
+give wrenches (λu, m) with m ⊥ u: a 3-dimensional subspace V.  A configuration closes only if
+the generators' projection onto the complement S = {(f, m): f ⊥ u, m ∥ u} positively spans S,
+which takes at least four rays.  A frictionless contact on a wall projects to one ray per
+configuration for a vertex or a vertical edge (its ends differ by a multiple of u), to a cone
+of two rays for any other edge or a face; an actuator-line robot is one ray.  When these add
+up to three or fewer, no configuration of the cell closes, whatever the yaw, the points and the
+axes (:meth:`OuterModel.quotient_rays`): a box flat on a frictionless floor with a vertical edge
+on a frictionless wall and two pushers is decided by one such cell, where the branch and bound
+over nine free parameters would not finish.
+
 **Cells of robots.**  Each robot's point ranges over a box of its face's plane clipped to the face
 polygon, and each actuator axis over a square of tangent coordinates; both are split like the
 orientation, so a cell of a mode class is the product (up cell, point box, axis box per robot).
@@ -463,9 +487,10 @@ class RobotSlot:
 @dataclass(frozen=True)
 class Cell:
     """A cell of a mode class's configurations: an up cell; per robot a point box (faces; None
-    for edges and vertices) and an axis box (``actuator-line`` on a face; else None); and per
-    contact of an object vertex with a wall a cell of the sphere for its normal seen from the
-    object (which turns with the yaw: the up vector alone does not fix it)."""
+    for edges and vertices) and an axis box (``actuator-line`` on a face; else None); and, when
+    the yaw reference is neither a face nor a never-vertical edge on a wall, one cell of the
+    sphere for the reference wall's normal seen from the object (which turns with the yaw: the
+    up vector alone does not fix it)."""
 
     up: UpCell | FixedUp | ArcUp
     points: tuple[PointBox | None, ...]
@@ -591,7 +616,7 @@ class OuterModel:
     ``outer_generators(cell)`` returns Generators containing the generators of every
     configuration of the cell, and the index ranges of each part (for reading multipliers)."""
 
-    def __init__(self, obj, env, ecf: CF, L: float) -> None:
+    def __init__(self, obj, env, ecf: CF, L: float, roots: list | None = None) -> None:
         self.obj, self.env, self.L = obj, env, L
         self.com = obj.center_of_mass
         self.pcs = []
@@ -610,11 +635,28 @@ class OuterModel:
             if a.kind == "edge":
                 V = obj.vertices[sorted(a.vertices)]
                 d = (V[1] - V[0]) / np.linalg.norm(V[1] - V[0])
-            free = (a.kind == "vertex" and b.kind == "face" and nb is not None
-                    and abs(nb[2]) < 1e-12)
-            self.pcs.append((a.kind, b.kind, pts, nb, K, d, float(b.mu), pc.state == "st", free))
-        #: the cones (rows: inward normals) of the contacts that get a normal cell
-        self.free = [-K for ka, kb, pts, nb, K, d, mu, st, fr in self.pcs if fr]
+            wall = b.kind == "face" and nb is not None and abs(nb[2]) < 1e-12
+            self.pcs.append((a.kind, b.kind, pts, nb, K, d, float(b.mu), pc.state == "st", wall))
+        if roots is None:
+            cons = up_constraints(obj, env, ecf.primitive())
+            roots = up_roots(cons, obj, env, ecf.primitive())
+        # The yaw reference: one wall contact whose normal seen from the object, w = Rᵀh (h its
+        # world normal), every other wall normal is a turn of: Rᵀn = cos α w + sin α (u × w).
+        walls = [i for i, p in enumerate(self.pcs) if p[8]]
+        faces = [i for i in walls if self.pcs[i][0] == "face"]
+        edges = [i for i in walls if self.pcs[i][0] == "edge"
+                 and not _may_be_up(self.pcs[i][5], roots)]
+        #: how w is known: "face" (body-fixed), "edge" (±d × u), "cell" (a normal cell), or None
+        self.yaw: str | None = None
+        self.ref = -1
+        if faces:
+            self.yaw, self.ref = "face", faces[0]
+        elif edges:
+            self.yaw, self.ref = "edge", edges[0]
+        elif walls:
+            self.yaw, self.ref = "cell", walls[0]
+        #: the cones (rows: inward normals) of the contacts that get a normal cell (at most one)
+        self.free = [-self.pcs[self.ref][4]] if self.yaw == "cell" else []
 
     def env_normals(self, kind_a: str, kind_b: str, nb, K, d, up: UpCell | FixedUp | ArcUp
                     ) -> FloatArray:
@@ -640,6 +682,105 @@ class OuterModel:
                     return band
         return -K  # the normal cone of the object feature: holds at every orientation
 
+    def quotient_rays(self, up, robots: list[RobotSlot]) -> int | None:
+        """An upper bound on the rays that generate, at every configuration with its up vector
+        u in the cell ``up``, the generators' projection onto S = {(f, m): f ⊥ u, m ∥ u},
+        the complement of the subspace V = {(λu, m): m ⊥ u} that holds gravity and every
+        frictionless or sliding floor contact; None when some source spans a cone there (a
+        sticking contact with friction, a robot with a friction cone, an inclined face, a
+        contact with an environment edge or vertex).
+
+        Positive spanning of R⁶ needs positive spanning of S (dimension 3), hence at least four
+        rays: a bound of 3 or less proves that no configuration with this up vector is closed
+        (docs/tier2.md, "Counting in a quotient").  Per source: a frictionless or sliding
+        contact on a wall gives rays (n, p × n) with n ⊥ u, whose projections differ only in
+        (p × n)·u — one ray for a vertex or for an edge along u (its ends differ by a multiple
+        of u, known only when ``up`` is a :class:`FixedUp`), two for any other edge or a face;
+        an actuator-line robot is one ray."""
+        u = up.corners()[0] if isinstance(up, FixedUp) else None
+        count = 0
+        for ka, kb, pts, nb, K, d, mu, static, wall in self.pcs:
+            if kb != "face" or nb is None:
+                return None
+            if static and mu > 0:
+                return None
+            if abs(nb[2]) > 1 - 1e-12:
+                continue
+            if not wall:
+                return None
+            if ka == "vertex" or (ka == "edge" and u is not None and abs(float(d @ u)) > 1 - 1e-9):
+                count += 1
+            else:
+                count += 2
+        for rs in robots:
+            if rs.model != "actuator-line":
+                return None
+            count += 1
+        return count
+
+    @staticmethod
+    def edge_normals(d: FloatArray, K: FloatArray, U: FloatArray) -> FloatArray | None:
+        """Rays of the cone holding the normal ±(d × u)/|d × u| of an edge (direction d) on a
+        wall for every u in the cone of the rows of U, when the sign is the same at every
+        corner (then it is the same at every u: d × u is linear in u); else None."""
+        C = np.cross(d, U)
+        n = np.linalg.norm(C, axis=1)
+        if not (n > 1e-6).all():
+            return None
+        C = C / n[:, None]
+        s = np.sign(C @ (-K.sum(axis=0)))
+        if (s == s[0]).all() and s[0] != 0:
+            return C * s[0]
+        return None
+
+    def wall_normals(self, cell: Cell) -> dict[int, FloatArray]:
+        """Per wall contact (index into the contacts), rays of a cone that holds its normal
+        (into the object, object frame) at every orientation of ``cell``: the reference's from
+        its face, its edge or the cell's normal cell; every other wall's turned from it about u
+        (module docstring, "The yaw")."""
+        out: dict[int, FloatArray] = {}
+        if self.yaw is None:
+            return out
+        up = cell.up
+        U = up.corners()
+        ka, kb, pts, h, K0, d0, mu, st, _ = self.pcs[self.ref]
+        W: FloatArray | None
+        if self.yaw == "face":
+            W = -K0[:1]
+        else:
+            W = self.edge_normals(d0, K0, U) if ka == "edge" else None
+            if W is None and self.yaw == "cell" and cell.normals:
+                W = self.free_normals(-K0, up, cell.normals[0])
+            if W is None:
+                W = wall_band(-K0, up.centre(), up.radius())
+        out[self.ref] = W if W is not None else -K0
+        rad = up.radius()
+        for i, (ka, kb, pts, nb, K, d, mu, st, wall) in enumerate(self.pcs):
+            if not wall or i == self.ref:
+                continue
+            if ka == "face":
+                out[i] = -K[:1]
+                continue
+            if ka == "edge":
+                C = self.edge_normals(d, K, U)
+                if C is not None:
+                    out[i] = C
+                    continue
+            if W is None:
+                out[i] = self.env_normals(ka, kb, nb, K, d, up)
+                continue
+            ca, sa = float(h @ nb), float(np.cross(h, nb)[2])
+            rows = [ca * W]
+            if abs(sa) > 1e-12:
+                X = np.cross(U[None, :, :], W[:, None, :]).reshape(-1, 3)
+                Wr = np.repeat(W, len(U), axis=0)
+                ts = (1.0, 1.0 / math.cos(rad)) if rad > 0 else (1.0,)
+                rows = [ca * Wr + t * sa * X for t in ts]
+            G = np.concatenate(rows)
+            n = np.linalg.norm(G, axis=1)
+            out[i] = G[n > 1e-12] / n[n > 1e-12, None]
+        return out
+
     @staticmethod
     def free_normals(G: FloatArray, up, nc: UpCell) -> FloatArray:
         """Rays of the cone that holds the normal of a vertex on a wall over the cell: the
@@ -660,12 +801,10 @@ class OuterModel:
                          frames: list[FaceFrame | None]) -> tuple[Generators, dict]:
         g = Generators()
         parts: dict = {}
-        fi = 0
-        for ka, kb, pts, nb, K, d, mu, static, free in self.pcs:
-            if free and fi < len(cell.normals):
-                N = self.free_normals(-K, cell.up, cell.normals[fi])
-                fi += 1
-            else:
+        walls = self.wall_normals(cell)
+        for i, (ka, kb, pts, nb, K, d, mu, static, _) in enumerate(self.pcs):
+            N = walls.get(i)
+            if N is None:
                 N = self.env_normals(ka, kb, nb, K, d, cell.up)
             if static:
                 g.add_cones(pts, N, mu, self.L)
@@ -709,6 +848,15 @@ class OuterModel:
         else:
             offs = [r * np.array([a, b, c]) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)]
         return np.array([p + o for p in pts for o in offs])
+
+
+def _may_be_up(d: FloatArray, roots: list) -> bool:
+    """Whether ±d (a body-fixed direction) may be the up vector in one of the root cells."""
+    for r in roots:
+        c, rad = r.centre(), r.radius()
+        if float(np.arccos(np.clip(abs(c @ d), -1, 1))) <= rad + 1e-9:
+            return True
+    return False
 
 
 def cone_rays(H: FloatArray) -> FloatArray:

@@ -411,7 +411,7 @@ class Tier2:
             ecf = ms.ecf_list[e]
             cons = up_constraints(ms.sc.obj, ms.sc.env, ecf.primitive())
             roots = up_roots(cons, ms.sc.obj, ms.sc.env, ecf.primitive())
-            got = (roots, OuterModel(ms.sc.obj, ms.sc.env, ecf, self.L), cons)
+            got = (roots, OuterModel(ms.sc.obj, ms.sc.env, ecf, self.L, roots), cons)
             self._robot_cache[key] = got
         return got
 
@@ -429,15 +429,26 @@ class Tier2:
                                f"search (margin {fv.margin:.3g})", fv, conf, 0, n, 0, [], 0.0, 0.0)
         mv = self.certify(e, c)
         mv.solves += n + used
+        if mv.status == "undetermined":
+            found, n = self.random_search(e, c, self.st.pool, 4 * self.st.pool)
+            mv.solves += n
+            if found is not None:
+                fv, conf = found
+                return ModeVerdict(Status.CLOSED, fv.margin, "closed at a configuration of the "
+                                   f"longer random search (margin {fv.margin:.3g})", fv, conf,
+                                   mv.cells, mv.solves, mv.reused, [], 0.0, mv.largest_radius)
         return mv
 
-    def certify(self, e: int, c: int, pool: list | None = None) -> ModeVerdict:
+    def certify(self, e: int, c: int, pool: list | None = None, analytic: bool = True
+                ) -> ModeVerdict:
         """Decide mode class (ECF ``e``, RCF class ``c``) over its whole configuration set by
         branch and bound over cells (module :mod:`gclosure.cover`): a cell whose outer generators
         are separated by a re-checked wrench y holds no closed configuration; a cell whose outer
         relaxation closes is searched for a closed configuration (the relaxation's multipliers
         give the orientation, robot points and axes to try) and split otherwise.  ``pool`` holds
-        separating wrenches found before (of this ECF): each is tried on a cell before a solve."""
+        separating wrenches found before (of this ECF): each is tried on a cell before a solve.
+        ``analytic``: first try the counting certificate of
+        :meth:`gclosure.cover.OuterModel.quotient_rays` on each root cell."""
         import heapq
 
         from .closure import separates
@@ -453,7 +464,18 @@ class Tier2:
         nroots = [normal_roots(G) for G in model.free]
         import itertools
 
+        stuck = 0.0
+        cells = solves = reused = inner = 0
+        certified: list = []
+        largest = 0.0
         for r in roots:
+            q = model.quotient_rays(r, robots) if analytic else None
+            if q is not None and q <= 3:
+                # too few rays outside gravity's and the floor's subspace: no configuration of
+                # this root closes (an analytic certificate; OuterModel.quotient_rays)
+                certified.append((Cell(r, (), (), r.weight / total), None))
+                cells += 1
+                continue
             pts = tuple(fr.root() if fr is not None else None for fr in frames)
             axs = tuple(AxisBox() if (rs.model == "actuator-line" and fr is not None) else None
                         for rs, fr in zip(robots, frames))
@@ -463,10 +485,6 @@ class Tier2:
                 heapq.heappush(heap, (0.0, order, Cell(r, pts, axs, r.weight / total / len(combos),
                                                        tuple(cmb))))
                 order += 1
-        stuck = 0.0
-        cells = solves = reused = inner = 0
-        certified: list = []
-        largest = 0.0
         while heap:
             if cells >= self.st.budget:
                 share = min(1.0, sum(item[2].weight for item in heap) + stuck)
@@ -590,8 +608,11 @@ class Tier2:
         walls = self._has_walls(e)
         for u, rob in tries:
             yaws = [0.0] + (list(rng.uniform(0, 2 * np.pi, 2)) if walls else [])
+            if cell.normals:  # the yaw the cell's normal cell stands for first
+                yaws = [None] + yaws
             for yaw in yaws:
-                pose = self.pose_with_up(e, u, yaw)
+                pose = (self.pose_with_up(e, u, yaw) if yaw is not None
+                        else self.pose_with_frame(e, u, cell.normals[0].centre()))
                 if pose is None:
                     continue
                 got, n = self._polish(e, pose, cell, robots, frames, rob)
@@ -600,52 +621,53 @@ class Tier2:
                     return got, solves
         return None, solves
 
-    def pose_pool(self, e: int) -> list:
-        """Object poses drawn continuously over ECF ``e``'s configuration set, cached: turned
-        about the vertical by a random yaw where walls matter, then alternately a witness (its own
-        or a GCR neighbour's) turned by a random rotation (normal, 0.5 rad per axis) or a
-        uniformly random orientation; settled onto the contacts and re-checked by pose_cf."""
+    def pose_pool(self, e: int, n: int | None = None) -> list:
+        """The first ``n`` (default: the ``pool`` setting) object poses drawn continuously over
+        ECF ``e``'s configuration set, cached and grown on demand (the draws are one stream, so
+        the first poses do not depend on how far the pool has grown): turned about the vertical
+        by a random yaw where walls matter, then alternately a witness (its own or a GCR
+        neighbour's) turned by a random rotation (normal, 0.5 rad per axis) or a uniformly
+        random orientation; settled onto the contacts and re-checked by pose_cf.  Fewer when
+        twelve draws per pose do not give them."""
         from scipy.spatial.transform import Rotation
 
         from .ecf import settle_pose
 
+        n = self.st.pool if n is None else n
         key = ("pool", e)
-        got = self._robot_cache.get(key)
-        if got is not None:
-            return got
         ms = self.ms
         pi = int(ms.ecf_pcf[e])
         cf = ms.pcf_list[pi]
         base = self.poses[pi]
-        rng = np.random.default_rng([self.st.seed, 13, e])
-        # a free object (∅) keeps the witnesses' heights: random turns would only be refused
-        out = []
+        got = self._robot_cache.get(key)
+        if got is None:
+            got = {"out": [], "tries": 0, "rng": np.random.default_rng([self.st.seed, 13, e])}
+            self._robot_cache[key] = got
+        out, rng = got["out"], got["rng"]
         walls = self._has_walls(e)
-        tries = 0
-        while base and len(out) < self.st.pool and tries < 12 * self.st.pool:
-            w = base[tries % len(base)]
-            tries += 1
+        while base and len(out) < n and got["tries"] < 12 * n:
+            w = base[got["tries"] % len(base)]
+            got["tries"] += 1
             yaw = rng.uniform(0, 2 * np.pi) if walls else 0.0
             Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
-            if tries % 2:  # near a witness, or anywhere (then mostly rejected for small CFs)
+            if got["tries"] % 2:  # near a witness, or anywhere (then mostly rejected for small CFs)
                 D = w.rotation @ Rotation.from_rotvec(rng.normal(size=3) * 0.5).as_matrix()
             else:
                 D = Rotation.random(random_state=rng).as_matrix()
             pose = settle_pose(ms.ctx, cf, Z @ D, Z @ w.translation)
             if pose is not None:
                 out.append(_centred(ms, cf, pose) if cf else pose)
-        self._robot_cache[key] = out
-        return out
+        return out[:n]
 
-    def random_search(self, e: int, c: int):
-        """Closure at random configurations: each pose of the ECF's pool with robot points drawn
-        uniformly in their faces and actuator axes uniformly in their friction cones, then
-        improved by the exact block steps of :meth:`_polish`.  Returns ((verdict, configuration)
-        or None, solves)."""
+    def random_search(self, e: int, c: int, start: int = 0, stop: int | None = None):
+        """Closure at random configurations: poses ``start:stop`` of the ECF's pool (default:
+        the first ``pool``) with robot points drawn uniformly in their faces and actuator axes
+        uniformly in their friction cones, then improved by the exact block steps of
+        :meth:`_polish`.  Returns ((verdict, configuration) or None, solves)."""
         robots, frames = self._robots_of(c)
-        rng = np.random.default_rng([self.st.seed, 14, e, c])
+        rng = np.random.default_rng([self.st.seed, 14, e, c, start])
         solves = 0
-        for pose in self.pose_pool(e):
+        for pose in self.pose_pool(e, stop)[start:]:
             rob = []
             for j, rs in enumerate(robots):
                 fr = frames[j]
@@ -768,6 +790,39 @@ class Tier2:
                 return _centred(ms, cf, pose) if cf else pose
         return None
 
+    def pose_with_frame(self, e: int, u: FloatArray, w: FloatArray):
+        """A pose of ECF ``e``'s primitive CF whose up vector is near ``u`` and whose yaw
+        reference (the outer model's wall, seen from the object) is near ``w``: the rotation
+        taking (u, w', u × w') to (e_z, h, e_z × h), with w' the part of w perpendicular to u and
+        h the reference wall's world normal, settled onto the contacts.  None when no pose is
+        found or there is no yaw reference."""
+        from .ecf import settle_pose
+
+        _, model, _ = self._cover_of(e)
+        if model.yaw is None:
+            return None
+        h = np.asarray(model.pcs[model.ref][3], float)
+        u = np.asarray(u, float) / np.linalg.norm(u)
+        w = np.asarray(w, float) - (np.asarray(w, float) @ u) * u
+        if np.linalg.norm(w) < 1e-9:
+            return None
+        w /= np.linalg.norm(w)
+        B_obj = np.column_stack([u, w, np.cross(u, w)])
+        B_world = np.column_stack([[0.0, 0.0, 1.0], h, np.cross([0.0, 0.0, 1.0], h)])
+        R = B_world @ B_obj.T
+        ms = self.ms
+        pi = int(ms.ecf_pcf[e])
+        cf = ms.pcf_list[pi]
+        poses = self.poses[pi]
+        if not poses:
+            return None
+        ups = np.array([p.rotation[2] for p in poses])
+        for i in np.argsort(-(ups @ u), kind="stable")[:2]:
+            pose = settle_pose(ms.ctx, cf, R, poses[int(i)].translation)
+            if pose is not None:
+                return _centred(ms, cf, pose) if cf else pose
+        return None
+
     def configuration(self, e: int, pose, robots: list, frames: list, rob: list,
                       free: str | None = None, cell=None) -> dict:
         """The generators of ECF ``e`` at ``pose`` with robot j at point rob[j][0] (object frame,
@@ -852,6 +907,13 @@ class Tier2:
             out["solves"] += v.solves
             out["cells"] += v.cells
             out["reused"] += v.reused
+            if v.status == "undetermined":
+                # the cover is not resolved: look further, among more poses of the ECF
+                found, n = self.random_search(e, c, self.st.pool, 4 * self.st.pool)
+                out["solves"] += n
+                if found is not None:
+                    closed[e, c] = True
+                    continue
             if v.status == "closed":
                 closed[e, c] = True
             elif v.status == "not-closed":
