@@ -104,7 +104,7 @@ def test_frictionless_floor_and_wall_with_one_pusher_is_certified(tmp_path, face
     robots, frames = t2._robots_of(c)
     fr = frames[0]
     rng = np.random.default_rng(0)
-    for cell, y in v.certified:
+    for cell, y, _ in v.certified:
         box, ab = cell.points[0], cell.axes[0]
         for _ in range(200):
             # a point of the face inside the cell's box, an axis inside the cell's square ∩ cone

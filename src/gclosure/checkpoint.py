@@ -35,8 +35,8 @@ FORMAT = "gclosure-tier2-checkpoint"
 VERSION = 3
 
 # (ECF index, closed class indices, undetermined class indices, solves, implied,
-#  [cells, reused certificates, unresolved share summed over classes])
-Record = tuple[int, list[int], list[int], int, int, list[float]]
+#  [cells, reused certificates, unresolved share summed over classes][, certificate entries])
+Record = tuple  # of the six fields above, and a seventh (a list) when certificates are kept
 
 
 def default_dir() -> Path:
@@ -84,7 +84,7 @@ def tier2_key(t2: Any) -> str:
     put("code", code_fingerprint())
     st = t2.st
     put("settings", (st.samples, st.seed, st.method, st.pyramid, st.filter, st.budget, st.pool,
-                     st.inner, st.strong))
+                     st.inner, st.strong, st.certificates))
     o = sc.obj
     put("vertices", np.asarray(o.vertices, float))
     put("mass", (float(o.mass), tuple(np.asarray(o.center_of_mass, float).tolist())))
@@ -173,9 +173,14 @@ class Checkpoint:
         """Write finished ECFs.  Each write is flushed to the operating system at once (a killed
         process loses nothing written); ``sync`` also forces it to the disk."""
         assert self._fh is not None
-        lines = [json.dumps({"e": e, "closed": cl, "undetermined": un, "solves": ns,
-                             "implied": ni, "stats": st}, separators=(",", ":")) + "\n"
-                 for e, cl, un, ns, ni, st in records]
+        lines = []
+        for rec in records:
+            e, cl, un, ns, ni, st = rec[:6]
+            d = {"e": e, "closed": cl, "undetermined": un, "solves": ns, "implied": ni,
+                 "stats": st}
+            if len(rec) > 6:
+                d["certificates"] = rec[6]
+            lines.append(json.dumps(d, separators=(",", ":")) + "\n")
         if lines:
             self._fh.write("".join(lines))
             self._fh.flush()
@@ -221,4 +226,11 @@ def _record(d: Any, nE: int, nC: int) -> Record | None:
 
     if not (idx(e, nE) and ids(cl) and ids(un) and count(ns) and count(ni) and stats(st)):
         return None
-    return (int(e), list(cl), list(un), int(ns), int(ni), [float(x) for x in st])
+    rec = (int(e), list(cl), list(un), int(ns), int(ni), [float(x) for x in st])
+    if "certificates" in d:
+        # their contents are re-checked by gclosure verify, never trusted
+        cs = d["certificates"]
+        if not (isinstance(cs, list) and all(isinstance(x, dict) for x in cs)):
+            return None
+        rec = rec + (cs,)
+    return rec

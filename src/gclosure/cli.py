@@ -98,6 +98,11 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--budget", type=int, default=400, metavar="CELLS",
                    help="certified tier 2: cells examined before undetermined (default 400)")
     k.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
+    v = sub.add_parser("verify", help="re-check the tier-2 certificates a certified run wrote "
+                       "(exit 0: all hold, 1: one does not, 2: unreadable)")
+    v.add_argument("directory", help="the --out directory of a certified run, or its "
+                   "certificates.json")
+    v.add_argument("--scenario", default=None, help="the scenario, if it moved since the run")
     return p
 
 
@@ -161,7 +166,8 @@ def _run(args: argparse.Namespace) -> int:
         run = run_pipeline(sc, seed=args.seed, samples=args.samples, paths=args.paths,
                            tier2=not args.no_tier2, method=args.method, workers=args.workers,
                            progress=_progress(args), scheduler=args.scheduler, checkpoint=ck,
-                           tier2_filter=args.tier2_filter, budget=args.budget)
+                           tier2_filter=args.tier2_filter, budget=args.budget,
+                           certificates=bool(args.out))
         if args.out:
             from .output import write_out
             from .progress import reporting
@@ -170,6 +176,13 @@ def _run(args: argparse.Namespace) -> int:
                 write_out(run, args.out, figures=not args.no_figures)
         _emit(run.report, args.json, dumps, format_counts)
         return 0
+    if args.command == "verify":
+        from .certificates import verify_dir
+
+        code, msg = verify_dir(args.directory, args.scenario)
+        (sys.stdout if code == 0 else sys.stderr).write(
+            (msg if code == 0 else f"gclosure: {msg}") + "\n")
+        return code
     if args.command == "check":
         from .contacts import parse_cf
         from .report import check_report, dumps, format_check

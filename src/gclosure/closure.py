@@ -43,7 +43,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import clarabel
 import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
@@ -168,6 +167,8 @@ class _Shape:
     """One Clarabel solver for ``nc`` cones and ``nr`` rays; only matrix values change."""
 
     def __init__(self, nc: int, nr: int, method: str, k: int) -> None:
+        import clarabel  # here, not at import: gclosure.verify re-checks without the solver
+
         self.nc, self.nr, self.method, self.k = nc, nr, method, k
         nv = 3 * nc + nr + 1
         self.nv = nv
@@ -241,7 +242,7 @@ class _Shape:
         self.q = np.zeros(nv)
         self.q[t] = -1.0
         self.cones = cones
-        self.solver: clarabel.DefaultSolver | None = None
+        self.solver: Any = None
 
     def solve(self, gens: Generators, mu_scale: float) -> tuple[Any, FloatArray]:
         vals = self.vals.copy()
@@ -252,6 +253,8 @@ class _Shape:
                 vals[p] = -mu * mu_scale
         data = vals[self.perm]
         if self.solver is None:
+            import clarabel
+
             A = self.A.copy()
             A.data = data
             st = clarabel.DefaultSettings()
@@ -302,6 +305,16 @@ def _closure(gens: Generators, method: str, pyramid: int) -> Verdict:
     if 3 * len(gens.cone_w) + len(gens.rays) < 6 or _rank(gens) < 6:
         return Verdict(Status.NOT_CLOSED, 0.0, "the generators span fewer than 6 dimensions",
                        certificate=_null_wrench(gens))
+    v = _closed_verdict(gens, method, pyramid)
+    if v.status == Status.CLOSED:
+        smin = float(np.linalg.svd(gens.matrix(), compute_uv=False)[5])
+        if smin <= TOL.closure_rank:
+            return Verdict(Status.UNDETERMINED, 0.0, "a strictly interior balance, but the "
+                           f"generators are nearly rank-deficient (σ₆ = {smin:.2g})")
+    return v
+
+
+def _closed_verdict(gens: Generators, method: str, pyramid: int) -> Verdict:
     if method == "socp":
         return _solve(gens, "socp", pyramid, 1.0, "exact cones")
     if method != "lp":

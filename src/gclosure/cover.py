@@ -79,7 +79,7 @@ from scipy.optimize import nnls
 
 from .closure import Generators
 from .contacts import CF
-from .wrenches import tangents
+from .wrenches import cross, tangents
 
 __all__ = [
     "AxisBox",
@@ -89,8 +89,11 @@ __all__ = [
     "ArcUp",
     "FixedUp",
     "angle_interval",
+    "SPLIT_KINDS",
     "cone_rays",
     "excluded",
+    "may_hold",
+    "root_cells",
     "fixed_up",
     "outer_generators",
     "root_up_cells",
@@ -240,9 +243,9 @@ def up_roots(cons: list[UpConstraint], obj, env, cf: CF) -> list:
             break
         if a.kind == "face" and abs(n[2]) < 1e-12:  # a face on a wall: u ⊥ the face normal
             f = obj.face_normals[next(iter(a.faces))]
-            e1 = np.cross(f, [1.0, 0, 0] if abs(f[0]) < 0.9 else [0, 1.0, 0])
+            e1 = cross(f, [1.0, 0, 0] if abs(f[0]) < 0.9 else [0, 1.0, 0])
             e1 /= np.linalg.norm(e1)
-            e2 = np.cross(f, e1)
+            e2 = cross(f, e1)
             roots = [ArcUp(_tup(e1), _tup(e2), i * math.pi / 2, (i + 1) * math.pi / 2, 0,
                            2 * math.pi) for i in range(4)]
     if not roots:
@@ -264,10 +267,10 @@ def _triad_up(obj, env, cf: CF) -> FixedUp | None:
     for i in range(len(pairs)):
         for j in range(i + 1, len(pairs)):
             (a1, b1), (a2, b2) = pairs[i], pairs[j]
-            if np.linalg.norm(np.cross(a1, a2)) < 1e-6:
+            if np.linalg.norm(cross(a1, a2)) < 1e-6:
                 continue
-            A = np.array([a1, a2, np.cross(a1, a2)])
-            B = np.array([b1, b2, np.cross(b1, b2)])
+            A = np.array([a1, a2, cross(a1, a2)])
+            B = np.array([b1, b2, cross(b1, b2)])
             U, _, Vt = np.linalg.svd(B.T @ A)  # R ≈ argmin Σ |R a − b|², a rotation
             D = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(U @ Vt)))])
             R = U @ D @ Vt
@@ -498,45 +501,23 @@ class Cell:
     weight: float = 1.0
     normals: tuple[UpCell, ...] = ()
 
-    def split_options(self, frames: list[FaceFrame | None]) -> list[tuple[Cell, ...]]:
-        """Every way to split one component in two (or four): the candidates of strong
-        branching.  Empty when nothing is left to split."""
-        out: list[tuple[Cell, ...]] = []
+    def components(self, frames: list[FaceFrame | None]) -> list[tuple[str, int]]:
+        """The components that can still be split, as (kind, index): ``("up", -1)``,
+        ``("normal", j)``, ``("point", j)``, ``("axis", j)``."""
+        out: list[tuple[str, int]] = []
         if self.up.radius() > 0:
-            kids = self.up.split()
-            out.append(tuple(Cell(k, self.points, self.axes, self.weight / len(kids),
-                                  self.normals) for k in kids))
-        for j, nc in enumerate(self.normals):
-            nk = nc.split()
-            out.append(tuple(Cell(self.up, self.points, self.axes, self.weight / len(nk),
-                                  self.normals[:j] + (k,) + self.normals[j + 1:]) for k in nk))
+            out.append(("up", -1))
+        out += [("normal", j) for j in range(len(self.normals))]
         for j, (p, a) in enumerate(zip(self.points, self.axes)):
             if p is not None and frames[j] is not None and p.size() > 1e-9:
-                out.append(tuple(Cell(self.up, self.points[:j] + (k,) + self.points[j + 1:],
-                                      self.axes, self.weight / 2, self.normals) for k in p.split()))
+                out.append(("point", j))
             if a is not None and a.size() > 1e-9:
-                ak = a.split()
-                out.append(tuple(Cell(self.up, self.points, self.axes[:j] + (k,) + self.axes[j + 1:],
-                                      self.weight / 2, self.normals) for k in ak))
+                out.append(("axis", j))
         return out
 
-    def split(self, frames: list[FaceFrame | None]) -> tuple[Cell, ...]:
-        """Split the largest component (sizes relative to their roots: the up cell's and the
-        normal cells' radii against 45°, a point box against its face, an axis box against the
-        cone).  Returns () when nothing is left to split (the cell is one configuration)."""
-        best, which = self.up.radius() / (math.pi / 4), ("up", -1)
-        for j, (p, a) in enumerate(zip(self.points, self.axes)):
-            fr = frames[j]
-            if p is not None and fr is not None and p.size() / fr.extent > best:
-                best, which = p.size() / fr.extent, ("point", j)
-            if a is not None and a.size() > best:
-                best, which = a.size(), ("axis", j)
-        for j, nc in enumerate(self.normals):
-            if nc.radius() / (math.pi / 4) > best:
-                best, which = nc.radius() / (math.pi / 4), ("normal", j)
-        if best == 0.0:
-            return ()
-        kind, j = which
+    def split_along(self, kind: str, j: int) -> tuple[Cell, ...]:
+        """The children of splitting component (``kind``, ``j``): the up cell or a normal cell
+        into four (an arc into two), a point box or an axis box in two (axis: four)."""
         if kind == "up":
             kids = self.up.split()
             return tuple(Cell(k, self.points, self.axes, self.weight / len(kids), self.normals)
@@ -548,10 +529,84 @@ class Cell:
         if kind == "point":
             pk = self.points[j].split()  # type: ignore[union-attr]
             return tuple(Cell(self.up, self.points[:j] + (k,) + self.points[j + 1:], self.axes,
-                              self.weight / 2, self.normals) for k in pk)
-        ak = self.axes[j].split()  # type: ignore[union-attr]
-        return tuple(Cell(self.up, self.points, self.axes[:j] + (k,) + self.axes[j + 1:],
-                          self.weight / 2, self.normals) for k in ak)
+                              self.weight / len(pk), self.normals) for k in pk)
+        if kind == "axis":
+            ak = self.axes[j].split()  # type: ignore[union-attr]
+            return tuple(Cell(self.up, self.points, self.axes[:j] + (k,) + self.axes[j + 1:],
+                              self.weight / len(ak), self.normals) for k in ak)
+        raise ValueError(f"unknown cell component {kind!r}")
+
+    def split_options(self, frames: list[FaceFrame | None]) -> list[tuple[str, int]]:
+        """Every component that can be split: the candidates of strong branching."""
+        return self.components(frames)
+
+    def split_choice(self, frames: list[FaceFrame | None]) -> tuple[str, int] | None:
+        """The largest component, sizes relative to their roots (the up cell's and the normal
+        cells' radii against 45°, a point box against its face, an axis box against the cone);
+        None when nothing is left to split (the cell is one configuration)."""
+        best, which = self.up.radius() / (math.pi / 4), ("up", -1)
+        for j, (p, a) in enumerate(zip(self.points, self.axes)):
+            fr = frames[j]
+            if p is not None and fr is not None and p.size() / fr.extent > best:
+                best, which = p.size() / fr.extent, ("point", j)
+            if a is not None and a.size() > best:
+                best, which = a.size(), ("axis", j)
+        for j, nc in enumerate(self.normals):
+            if nc.radius() / (math.pi / 4) > best:
+                best, which = nc.radius() / (math.pi / 4), ("normal", j)
+        return None if best == 0.0 else which
+
+    def split(self, frames: list[FaceFrame | None]) -> tuple[Cell, ...]:
+        """Split the largest component (:meth:`split_choice`); () when nothing is left."""
+        which = self.split_choice(frames)
+        return () if which is None else self.split_along(*which)
+
+
+#: Component kinds as they are numbered in a certificate file's cell paths.
+SPLIT_KINDS = ("up", "normal", "point", "axis")
+
+
+def may_hold(kid: Cell, parent: Cell, cons: list[UpConstraint], model: OuterModel,
+             frames: list[FaceFrame | None]) -> bool:
+    """Whether child cell ``kid`` of ``parent`` may hold a configuration; False only when
+    it provably holds none (an up cell the contacts exclude, a normal cell off its band or
+    cone, a point box off the face), so dropping it is sound."""
+    if kid.up is not parent.up and excluded(kid.up, cons) is not None:
+        return False
+    if any(normal_excluded(n, G, kid.up) for n, G in zip(kid.normals, model.free)):
+        return False
+    return not any(fr is not None and p is not None and len(fr.clip(p)) < 3
+                   for fr, p in zip(frames, kid.points))
+
+
+def root_cells(roots: list, model: OuterModel, robots: list[RobotSlot],
+               frames: list[FaceFrame | None], counting: bool = True
+               ) -> list[tuple[int, int, Cell | None]]:
+    """The roots of a mode class's cover, as (up root index, normal combination index,
+    cell): per up root (in the order of :func:`up_roots`) ``(r, -1, None)`` when the
+    counting certificate (:meth:`OuterModel.quotient_rays` ≤ 3) decides it, else one cell
+    per combination of the normal cells' roots (``itertools.product`` order) that is not
+    excluded, with the robots' whole point boxes and axis boxes.  Weights sum to 1."""
+    import itertools
+
+    total = sum(r.weight for r in roots) or 1.0
+    nroots = [normal_roots(G) for G in model.free]
+    out: list[tuple[int, int, Cell | None]] = []
+    for i, r in enumerate(roots):
+        q = model.quotient_rays(r, robots) if counting else None
+        if q is not None and q <= 3:
+            out.append((i, -1, None))
+            continue
+        pts = tuple(fr.root() if fr is not None else None for fr in frames)
+        axs = tuple(AxisBox() if (rs.model == "actuator-line" and fr is not None) else None
+                    for rs, fr in zip(robots, frames))
+        combos = list(itertools.product(*nroots))
+        kept = [k for k, cmb in enumerate(combos)
+                if not any(normal_excluded(n, G, r) for n, G in zip(cmb, model.free))]
+        for k in kept:
+            out.append((i, k, Cell(r, pts, axs, r.weight / total / len(kept),
+                                   tuple(combos[k]))))
+    return out
 
 
 def _cone_planes(C: FloatArray, inside: FloatArray) -> list[FloatArray]:
@@ -559,7 +614,7 @@ def _cone_planes(C: FloatArray, inside: FloatArray) -> list[FloatArray]:
     order), oriented by a direction ``inside`` it."""
     H = []
     for i in range(len(C)):
-        h = np.cross(C[i], C[(i + 1) % len(C)])
+        h = cross(C[i], C[(i + 1) % len(C)])
         if np.linalg.norm(h) < 1e-15:
             continue
         H.append(h if h @ inside >= 0 else -h)
@@ -575,14 +630,14 @@ def _generator_planes(G: FloatArray) -> list[FloatArray]:
         t1, t2 = tangents(Gn[0])
         return [t1, -t1, t2, -t2]
     if len(Gn) == 2:
-        d = np.cross(Gn[0], Gn[1])
+        d = cross(Gn[0], Gn[1])
         d /= np.linalg.norm(d)
-        a = np.cross(d, Gn[0])
-        b = np.cross(d, Gn[1])
+        a = cross(d, Gn[0])
+        b = cross(d, Gn[1])
         return [d, -d, a * np.sign(a @ Gn[1]), b * np.sign(b @ Gn[0])]
     for i in range(len(Gn)):
         for j in range(i + 1, len(Gn)):
-            h = np.cross(Gn[i], Gn[j])
+            h = cross(Gn[i], Gn[j])
             sgn = Gn @ h
             if (sgn >= -1e-12).all():
                 H.append(h)
@@ -669,7 +724,7 @@ class OuterModel:
             if abs(nb[2]) > 1 - 1e-12:  # a floor (or ceiling): the normal is ±u
                 return U * np.sign(nb[2])
             if kind_a == "edge" and abs(nb[2]) < 1e-12:  # a wall: ±(d × u)/|d × u|
-                C = np.cross(d, U)
+                C = cross(d, U)
                 n = np.linalg.norm(C, axis=1)
                 if (n > 1e-6).all():
                     C = C / n[:, None]
@@ -723,7 +778,7 @@ class OuterModel:
         """Rays of the cone holding the normal ±(d × u)/|d × u| of an edge (direction d) on a
         wall for every u in the cone of the rows of U, when the sign is the same at every
         corner (then it is the same at every u: d × u is linear in u); else None."""
-        C = np.cross(d, U)
+        C = cross(d, U)
         n = np.linalg.norm(C, axis=1)
         if not (n > 1e-6).all():
             return None
@@ -769,10 +824,10 @@ class OuterModel:
             if W is None:
                 out[i] = self.env_normals(ka, kb, nb, K, d, up)
                 continue
-            ca, sa = float(h @ nb), float(np.cross(h, nb)[2])
+            ca, sa = float(h @ nb), float(cross(h, nb)[2])
             rows = [ca * W]
             if abs(sa) > 1e-12:
-                X = np.cross(U[None, :, :], W[:, None, :]).reshape(-1, 3)
+                X = cross(U[None, :, :], W[:, None, :]).reshape(-1, 3)
                 Wr = np.repeat(W, len(U), axis=0)
                 ts = (1.0, 1.0 / math.cos(rad)) if rad > 0 else (1.0,)
                 rows = [ca * Wr + t * sa * X for t in ts]
@@ -862,18 +917,18 @@ def _may_be_up(d: FloatArray, roots: list) -> bool:
 def cone_rays(H: FloatArray) -> FloatArray:
     """The extreme rays (unit rows) of the cone {ν : h·ν >= 0 for every row h of H} in R³,
     assumed pointed: the cross products of pairs of bounding planes that satisfy every
-    constraint."""
-    H = np.asarray(H, float)
+    constraint (in the order of the pairs (i, j), i < j, + before −; duplicates dropped)."""
+    H = np.asarray(H, float).reshape(-1, 3)
+    ii, jj = np.triu_indices(len(H), 1)
+    C = cross(H[ii], H[jj])
+    n = np.linalg.norm(C, axis=1)
+    C = C[n >= 1e-12] / n[n >= 1e-12, None]
+    V = np.stack([C, -C], axis=1).reshape(-1, 3)
+    V = V[(V @ H.T >= -1e-12).all(axis=1)]
     out: list[FloatArray] = []
-    for i in range(len(H)):
-        for j in range(i + 1, len(H)):
-            c = np.cross(H[i], H[j])
-            n = float(np.linalg.norm(c))
-            if n < 1e-12:
-                continue
-            for v in (c / n, -c / n):
-                if (H @ v >= -1e-12).all() and not any(float(v @ w) > 1 - 1e-12 for w in out):
-                    out.append(v)
+    for v in V:
+        if not any(float(v @ w) > 1 - 1e-12 for w in out):
+            out.append(v)
     return np.array(out).reshape(-1, 3)
 
 

@@ -213,6 +213,30 @@ def _unique_dirs(D: FloatArray, tol: float = 1e-9) -> FloatArray:
 # ============================================================================ orientations
 
 
+def _cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a × b over the last axis, broadcast (numpy.cross without its axis bookkeeping)."""
+    a, b = np.broadcast_arrays(a, b)
+    out = np.empty(a.shape)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _rotvec_matrix(v: FloatArray) -> FloatArray:
+    """Rotation matrices (N,3,3) of rotation vectors (N,3) by Rodrigues' formula (the small-angle
+    series below 1e-6 rad)."""
+    th = np.linalg.norm(v, axis=1)
+    small = th < 1e-6
+    ths = np.where(small, 1.0, th)
+    a = np.where(small, 1.0 - th ** 2 / 6.0, np.sin(ths) / ths)
+    b = np.where(small, 0.5 - th ** 2 / 24.0, (1.0 - np.cos(ths)) / ths ** 2)
+    K = np.zeros((len(v), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+
+
 def _project(R: FloatArray, W: FloatArray, D: FloatArray, iters: int = 40
              ) -> tuple[FloatArray, FloatArray]:
     """Gauss–Newton projection of rotations ``R`` (N,3,3) onto ``w_i·(R d_i) = 0`` for the
@@ -226,12 +250,12 @@ def _project(R: FloatArray, W: FloatArray, D: FloatArray, iters: int = 40
         if not active.any():
             break
         RtW = np.einsum("nji,nkj->nki", R, W)
-        J = np.cross(D, RtW)  # (N,k,3)
+        J = _cross3(D, RtW)  # (N,k,3)
         Ja, ga = J[active], g[active]
         step = -np.einsum("nij,nj->ni", np.linalg.pinv(Ja, rcond=1e-10), ga)
         nrm = np.linalg.norm(step, axis=1, keepdims=True)
         step = np.where(nrm > 0.5, step * 0.5 / np.maximum(nrm, 1e-300), step)
-        R[active] = R[active] @ Rotation.from_rotvec(step).as_matrix()
+        R[active] = R[active] @ _rotvec_matrix(step)
     RD = np.einsum("nij,nkj->nki", R, D)
     g = np.einsum("nki,nki->nk", W, RD)
     return R, np.abs(g).max(axis=1)

@@ -33,6 +33,13 @@ def write_out(run: Run, directory: str | Path, figures: bool = True) -> list[Pat
     notes: dict[str, str] = {}
     files = [_write(out / "report.json", dumps(rep))]
     files.append(write_classes(run.mg1, out / "classes.npz", run.verdicts, rep["scenario"]))
+    certs = getattr(run.verdicts, "certificates", None)
+    if certs is not None:
+        from .certificates import write_certificates
+
+        with stage("certificates"):
+            files.append(write_certificates(out / "certificates.json", run.mg1.ms.sc,
+                                            rep["settings"], certs))
     mg = run.mg if run.mg is not None else run.mg1
     n = mg.count_modes()
     if n <= GRAPHML_LIMIT:

@@ -152,10 +152,13 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                  tier2: bool = True, method: str = "socp", workers: int = 1,
                  progress: bool = False, costs: Costs | None = None,
                  scheduler: str | None = None, checkpoint: str | None = None,
-                 tier2_filter: str = "sampled", budget: int = 400) -> Run:
+                 tier2_filter: str = "sampled", budget: int = 400,
+                 certificates: bool = False) -> Run:
     """:func:`count_report`, then tier 2 over every tier-1 mode class, the mode graph and the
     search on the tier-2 mode set.  ``tier2_filter`` is ``sampled`` or ``certified``
-    (:class:`~gclosure.tier2.Tier2Settings`), ``budget`` the certified filter's cells per class.
+    (:class:`~gclosure.tier2.Tier2Settings`), ``budget`` the certified filter's cells per class;
+    ``certificates`` keeps the certified filter's certificates (``run.verdicts.certificates``,
+    written by ``--out`` and re-checked by ``gclosure verify``).
 
     ``workers``/``scheduler`` say where tier 2 runs (:mod:`gclosure.parallel`); ``checkpoint``
     is a directory for resumable tier-2 results (:mod:`gclosure.checkpoint`), ``None`` for
@@ -176,7 +179,8 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
     ms, gcr = mg1.ms, mg1.gcr
     with timer.stage("tier2"):
         t2 = Tier2(mg1, Tier2Settings(samples=samples, seed=seed, method=method,
-                                      filter=tier2_filter, budget=budget))
+                                      filter=tier2_filter, budget=budget,
+                                      certificates=certificates and tier2_filter == "certified"))
         ck = None
         if checkpoint is not None:
             from .checkpoint import Checkpoint, tier2_key

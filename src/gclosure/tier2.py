@@ -32,6 +32,7 @@ FloatArray = NDArray[np.float64]
 # ---------------------------------------------------------------------------- the filter
 
 
+
 @dataclass(frozen=True)
 class Tier2Settings:
     """``filter``: ``certified`` (verdicts about the whole mode) or ``sampled`` (K structured
@@ -40,7 +41,8 @@ class Tier2Settings:
     and outer pyramids of ``pyramid`` facets), and ``budget``: the largest number of cells the
     certified filter examines for one mode class before calling it undetermined; ``pool`` the
     object poses of each ECF's random search, ``inner`` the searches inside cells per class,
-    ``strong`` strong branching (split where the children's relaxations close least)."""
+    ``strong`` strong branching (split where the children's relaxations close least),
+    ``certificates``: keep every class's certificate (:mod:`gclosure.certificates`)."""
 
     samples: int = 6
     seed: int = 0
@@ -51,6 +53,7 @@ class Tier2Settings:
     pool: int = 32
     inner: int = 40
     strong: bool = False
+    certificates: bool = False
 
     def __post_init__(self) -> None:
         from .errors import GClosureError
@@ -85,6 +88,8 @@ class Tier2Result:
     cells: int = 0
     reused: int = 0
     unresolved: float = 0.0
+    #: with ``certificates``: per ECF index, its classes' certificate entries
+    certificates: dict | None = None
 
     @property
     def keep(self) -> NDArray[np.bool_]:
@@ -191,7 +196,8 @@ class Tier2:
     def env_at(self, e: int, pose) -> tuple[Generators, list]:
         """The generators of ECF ``e``'s contacts at ``pose`` (friction cones at every corner of
         each contact polygon or segment end for static contacts, normal rays for dynamic ones)
-        and gravity; and the contacts as (PC, points, normal), object frame."""
+        and gravity; and the contacts as (PC, points, normal, μ, "cone" or "ray"), object
+        frame (points from the centre of mass)."""
         from .wrenches import env_contacts
 
         ms = self.ms
@@ -204,11 +210,13 @@ class Tier2:
             state = {pc.primitive(): pc.state for pc in ecf}
             for pc, ct in zip(order, env_contacts(ms.ctx, ms.pcf_list[pi], pose, all_points=True)):
                 mu = ms.sc.env.feature(pc.other).mu
-                if state[pc] == "st":
+                cone = state[pc] == "st" and mu > 0
+                if cone:
                     g.add_cones(ct.points, ct.normal, mu, self.L)
                 else:
                     g.add_rays(ct.points, ct.normal, self.L)
-                contacts.append((str(pc.with_state(state[pc])), ct.points, ct.normal))
+                contacts.append((str(pc.with_state(state[pc])), ct.points, ct.normal,
+                                 float(mu), "cone" if cone else "ray"))
         g.add_ray(np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]), self.L)
         return g, contacts
 
@@ -224,6 +232,19 @@ class Tier2:
         got = self._robot_cache.get(key)
         if got is not None:
             return got
+        g = Generators()
+        for p, d, mu, kind in self.robot_sources(slot, j, s):
+            if kind == "cone":
+                g.add_cone(p, d, mu, self.L)
+            else:
+                g.add_ray(p, d, self.L)
+        self._robot_cache[key] = g
+        return g
+
+    def robot_sources(self, slot, j: int, s: int) -> list[tuple[FloatArray, FloatArray, float, str]]:
+        """Robot ``j`` of ``slot`` at structured sample ``s``: its generators' sources as
+        (point from the centre of mass, normal or ray direction, μ, "cone" or "ray"), object
+        frame, in the order the generators are built."""
         sc = self.ms.sc
         rt = sc.robot_types[slot.type]
         obj = sc.obj
@@ -231,28 +252,41 @@ class Tier2:
                                      sum(ord(ch) for ch in slot.prim) * 31 + len(slot.prim)])
         pt, n = _robot_point(obj, slot.prim, j, s, rng)
         pt = pt - obj.center_of_mass
-        g = Generators()
+        kind = "cone" if rt.mu > 0 else "ray"
         if rt.model == "six-axis":
             t1, t2 = tangents(n)
             a = 0.0 if s == 0 else rng.uniform(0, np.pi / 2)
             e1 = np.cos(a) * t1 + np.sin(a) * t2
             e2 = np.cross(n, e1)
-            for sa in (-1, 1):
-                for sb in (-1, 1):
-                    g.add_cone(pt + sa * rt.pad[0] / 2 * e1 + sb * rt.pad[1] / 2 * e2, n, rt.mu,
-                               self.L)
-        elif rt.model == "universal-joint":
-            g.add_cone(pt, n, rt.mu, self.L)
-        else:  # actuator-line: one ray along an axis inside the friction cone
-            u = n
-            if s > 0 and rt.mu > 0:
-                t1, t2 = tangents(n)
-                a = rng.uniform(0, 2 * np.pi)
-                r = (0.9 * rt.mu) if s == 1 else rng.uniform(0, 0.9 * rt.mu)
-                u = n + r * (np.cos(a) * t1 + np.sin(a) * t2)
-            g.add_ray(pt, u, self.L)
-        self._robot_cache[key] = g
-        return g
+            return [(pt + sa * rt.pad[0] / 2 * e1 + sb * rt.pad[1] / 2 * e2, n, float(rt.mu), kind)
+                    for sa in (-1, 1) for sb in (-1, 1)]
+        if rt.model == "universal-joint":
+            return [(pt, n, float(rt.mu), kind)]
+        # actuator-line: one ray along an axis inside the friction cone
+        u = n
+        if s > 0 and rt.mu > 0:
+            t1, t2 = tangents(n)
+            a = rng.uniform(0, 2 * np.pi)
+            r = (0.9 * rt.mu) if s == 1 else rng.uniform(0, 0.9 * rt.mu)
+            u = n + r * (np.cos(a) * t1 + np.sin(a) * t2)
+        return [(pt, u / np.linalg.norm(u), float(rt.mu), "ray")]
+
+    def sample_configuration(self, e: int, c: int, s: int) -> dict | None:
+        """Structured sample ``s`` of class (``e``, ``c``) as a configuration: the pose, its
+        generators (exactly those the sampled test solves) and every generator's source."""
+        ms = self.ms
+        poses = self.poses[int(ms.ecf_pcf[e])]
+        if not poses:
+            return None
+        pose = poses[s % len(poses)]
+        g, contacts = self.env_at(e, pose)
+        sources = _env_sources(contacts, pose)
+        for slot, k in ms.robots.classes[c].counts:
+            for j in range(k):
+                src = self.robot_sources(slot, j, s)
+                g = g.extend(self._robot(slot, j, s))
+                sources += [(f"robot {slot.prim}", p, d, mu, kind) for p, d, mu, kind in src]
+        return {"pose": pose, "generators": g, "contacts": contacts, "sources": sources}
 
     # -------------------------------------------------------------- the filter
     def run(self, progress=None, workers: int = 1, scheduler: str | None = None,
@@ -277,8 +311,13 @@ class Tier2:
         ecfs = [e for e in range(nE) if mg.M[e].any()]
         done = checkpoint.open() if checkpoint is not None else {}
 
+        certs: dict | None = {} if (self.st.certificates and self.st.filter == "certified") \
+            else None
+
         def merge(rec) -> None:
-            e, cl, un, ns, ni, st = rec
+            e, cl, un, ns, ni, st = rec[:6]
+            if certs is not None:
+                certs[e] = rec[6] if len(rec) > 6 else None
             closed[e, cl] = True
             undet[e, un] = True
             totals[0] += ns
@@ -315,7 +354,7 @@ class Tier2:
                 checkpoint.close()
         undet &= ~closed
         return Tier2Result(closed, undet, totals[0], totals[1], int(extra[0]), int(extra[1]),
-                           float(extra[2]))
+                           float(extra[2]), certs)
 
     def __getstate__(self) -> dict:
         """What a worker process needs and no more: the class mask, not the mode graph's edge
@@ -338,18 +377,28 @@ class Tier2:
         cls = cls[np.argsort(size[cls], kind="stable")]
         closed = np.zeros(self.mg.M.shape, bool)
         undet = np.zeros(self.mg.M.shape, bool)
-        ns, ni = self._ecf(e, cls, closed, undet)
+        how: dict = {}
+        ns, ni = self._ecf(e, cls, closed, undet, how)
         stats = [0.0, 0.0, 0.0]
         if self.st.filter == "certified":
             undet[e] = False  # a sample's solver trouble says nothing about the mode
-            cert = self._certify_ecf(e, cls, closed, undet)
+            cert = self._certify_ecf(e, cls, closed, undet, how)
             ns += cert["solves"]
             ni += cert["implied"]
             stats = [float(cert["cells"]), float(cert["reused"]), float(cert["unresolved"])]
-        return (e, np.flatnonzero(closed[e]).tolist(), np.flatnonzero(undet[e]).tolist(), ns, ni,
-                stats)
+        rec = (e, np.flatnonzero(closed[e]).tolist(), np.flatnonzero(undet[e]).tolist(), ns, ni,
+               stats)
+        if self.st.filter == "certified" and self.st.certificates:
+            from .certificates import ecf_entries
 
-    def _ecf(self, e: int, cls: NDArray[np.int64], closed, undet) -> tuple[int, int]:
+            rec = rec + (ecf_entries(self, e, how, closed[e]),)
+        return rec
+
+    def _ecf(self, e: int, cls: NDArray[np.int64], closed, undet, how: dict | None = None
+             ) -> tuple[int, int]:
+        """The structured samples of ECF ``e``'s classes.  ``how`` (if given) records, per
+        closed class, ("sample", s) or ("by", a closed sub-class)."""
+        how = {} if how is None else how
         solves = implied = 0
         for s in range(self.st.samples):
             env = self.env_generators(e, s)
@@ -360,16 +409,20 @@ class Tier2:
             for c in cls:
                 if closed[e, c]:
                     continue
-                if here and (self.CV[here] <= self.CV[c]).all(axis=1).any():
-                    closed[e, c] = True
-                    here.append(int(c))
-                    implied += 1
-                    continue
+                if here:
+                    sub = (self.CV[here] <= self.CV[c]).all(axis=1)
+                    if sub.any():
+                        closed[e, c] = True
+                        how[int(c)] = ("by", here[int(np.argmax(sub))])
+                        here.append(int(c))
+                        implied += 1
+                        continue
                 v = closure(env.extend(self.robot_generators(int(c), s)), self.st.method,
                             self.st.pyramid)
                 solves += 1
                 if v.status == "closed":
                     closed[e, c] = True
+                    how[int(c)] = ("sample", s)
                     here.append(int(c))
                 elif v.status == "undetermined":
                     undet[e, c] = True
@@ -439,8 +492,8 @@ class Tier2:
                                    mv.cells, mv.solves, mv.reused, [], 0.0, mv.largest_radius)
         return mv
 
-    def certify(self, e: int, c: int, pool: list | None = None, analytic: bool = True
-                ) -> ModeVerdict:
+    def certify(self, e: int, c: int, pool: list | None = None, analytic: bool = True,
+                budget: int | None = None, inner_budget: int | None = None) -> ModeVerdict:
         """Decide mode class (ECF ``e``, RCF class ``c``) over its whole configuration set by
         branch and bound over cells (module :mod:`gclosure.cover`): a cell whose outer generators
         are separated by a re-checked wrench y holds no closed configuration; a cell whose outer
@@ -448,67 +501,57 @@ class Tier2:
         give the orientation, robot points and axes to try) and split otherwise.  ``pool`` holds
         separating wrenches found before (of this ECF): each is tried on a cell before a solve.
         ``analytic``: first try the counting certificate of
-        :meth:`gclosure.cover.OuterModel.quotient_rays` on each root cell."""
+        :meth:`gclosure.cover.OuterModel.quotient_rays` on each root cell.  ``budget`` and
+        ``inner_budget`` override the settings' ``budget`` and ``inner``."""
+        budget = self.st.budget if budget is None else budget
+        inner_budget = self.st.inner if inner_budget is None else inner_budget
         import heapq
 
         from .closure import separates
-        from .cover import Cell, normal_excluded, normal_roots
+        from .cover import SPLIT_KINDS, Cell, may_hold, root_cells
 
         roots, model, cons = self._cover_of(e)
         robots, frames = self._robots_of(c)
         pool = [] if pool is None else pool
         rng = np.random.default_rng([self.st.seed, 12, e, c])
-        total = sum(r.weight for r in roots) or 1.0
         heap: list = []
         order = 0
-        nroots = [normal_roots(G) for G in model.free]
-        import itertools
-
         stuck = 0.0
         cells = solves = reused = inner = 0
+        #: (cell, separating wrench or None for the counting certificate, path from its root)
         certified: list = []
         largest = 0.0
-        for r in roots:
-            q = model.quotient_rays(r, robots) if analytic else None
-            if q is not None and q <= 3:
-                # too few rays outside gravity's and the floor's subspace: no configuration of
-                # this root closes (an analytic certificate; OuterModel.quotient_rays)
-                certified.append((Cell(r, (), (), r.weight / total), None))
+        for i, k, cell in root_cells(roots, model, robots, frames, counting=analytic):
+            if cell is None:  # decided by the counting certificate
+                certified.append((Cell(roots[i], (), (), 0.0), None, (i, -1)))
                 cells += 1
                 continue
-            pts = tuple(fr.root() if fr is not None else None for fr in frames)
-            axs = tuple(AxisBox() if (rs.model == "actuator-line" and fr is not None) else None
-                        for rs, fr in zip(robots, frames))
-            combos = [cmb for cmb in itertools.product(*nroots)
-                      if not any(normal_excluded(n, G, r) for n, G in zip(cmb, model.free))]
-            for cmb in combos:
-                heapq.heappush(heap, (0.0, order, Cell(r, pts, axs, r.weight / total / len(combos),
-                                                       tuple(cmb))))
-                order += 1
+            heapq.heappush(heap, (0.0, order, cell, (i, k)))
+            order += 1
         while heap:
-            if cells >= self.st.budget:
+            if cells >= budget:
                 share = min(1.0, sum(item[2].weight for item in heap) + stuck)
-                return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {self.st.budget} "
+                return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {budget} "
                                    f"cells used up; {share:.1%} of the cover unresolved", None,
                                    None, cells, solves, reused, certified, share, largest)
-            _, _, cell = heapq.heappop(heap)
+            _, _, cell, path = heapq.heappop(heap)
             cells += 1
             g, parts = model.outer_generators(cell, robots, frames)
             if pool:
                 ok = separates(g, np.array(pool))
                 if ok.any():
                     reused += 1
-                    certified.append((cell, pool[int(np.argmax(ok))]))
+                    certified.append((cell, pool[int(np.argmax(ok))], path))
                     largest = max(largest, cell.up.radius())
                     continue
             v = closure(g, "socp")
             solves += 1
             if v.status == "not-closed" and v.certificate is not None:
                 pool.append(v.certificate)
-                certified.append((cell, v.certificate))
+                certified.append((cell, v.certificate, path))
                 largest = max(largest, cell.up.radius())
                 continue
-            if v.status == "closed" and inner < self.st.inner:
+            if v.status == "closed" and inner < inner_budget:
                 inner += 1
                 found = self._inner(e, cell, v, parts, model, robots, frames, rng)
                 solves += found[1]
@@ -518,31 +561,37 @@ class Tier2:
                                        f"in a cell of the cover (margin {fv.margin:.3g})", fv, conf,
                                        cells, solves, reused, [], 0.0, largest)
             prio = -v.margin if v.status == "closed" else 0.0
-            raw = cell.split_options(frames) if self.st.strong else [cell.split(frames)]
-            if not raw or not raw[0]:  # one configuration, neither certified nor closed
+            if self.st.strong:
+                choices = cell.split_options(frames)
+            else:
+                one = cell.split_choice(frames)
+                choices = [] if one is None else [one]
+            if not choices:  # one configuration, neither certified nor closed
                 stuck += cell.weight
                 continue
-            options = [tuple(k for k in kids if self._feasible(k, cell, cons, model, frames))
-                       for kids in raw]
+            options = [(ch, tuple((n, kid) for n, kid in enumerate(cell.split_along(*ch))
+                                  if may_hold(kid, cell, cons, model, frames)))
+                       for ch in choices]
             if len(options) > 1:
                 # strong branching: the split whose children's outer relaxations close least
                 best = None
-                for kids in options:
+                for ch, kids in options:
                     score = []
-                    for k in kids:
-                        gk, _ = model.outer_generators(k, robots, frames)
+                    for _, kd in kids:
+                        gk, _ = model.outer_generators(kd, robots, frames)
                         vk = closure(gk, "socp")
                         solves += 1
                         score.append(vk.margin if vk.status == "closed" else
                                      (-1.0 if vk.status == "not-closed" else 0.0))
                     key = (max(score, default=-1.0), sum(score))
                     if best is None or key < best[0]:
-                        best = (key, kids)
+                        best = (key, (ch, kids))
                 chosen = best[1]
             else:
                 chosen = options[0]
-            for k in chosen:
-                heapq.heappush(heap, (prio, order, k))
+            (kind, j), kids = chosen
+            for n, kd in kids:
+                heapq.heappush(heap, (prio, order, kd, path + (SPLIT_KINDS.index(kind), j, n)))
                 order += 1
         if stuck > 0:
             return ModeVerdict(Status.UNDETERMINED, 0.0, f"{stuck:.1%} of the cover is single "
@@ -551,18 +600,6 @@ class Tier2:
         return ModeVerdict(Status.NOT_CLOSED, 0.0, f"every one of {len(certified)} cells of the "
                            f"cover is certified (largest orientation radius {largest:.3g} rad)",
                            None, None, cells, solves, reused, certified, 0.0, largest)
-
-    @staticmethod
-    def _feasible(k, parent, cons, model, frames) -> bool:
-        """Whether child cell ``k`` may hold a configuration (else it is dropped, soundly)."""
-        from .cover import excluded, normal_excluded
-
-        if k.up is not parent.up and excluded(k.up, cons) is not None:
-            return False
-        if any(normal_excluded(n, G, k.up) for n, G in zip(k.normals, model.free)):
-            return False
-        return not any(fr is not None and p is not None and len(fr.clip(p)) < 3
-                       for fr, p in zip(frames, k.points))
 
     def _inner(self, e: int, cell, v: Verdict, parts: dict, model, robots: list, frames: list,
                rng):
@@ -621,14 +658,14 @@ class Tier2:
                     return got, solves
         return None, solves
 
-    def pose_pool(self, e: int, n: int | None = None) -> list:
+    def pose_pool(self, e: int, n: int | None = None, horizon: int | None = None) -> list:
         """The first ``n`` (default: the ``pool`` setting) object poses drawn continuously over
         ECF ``e``'s configuration set, cached and grown on demand (the draws are one stream, so
         the first poses do not depend on how far the pool has grown): turned about the vertical
         by a random yaw where walls matter, then alternately a witness (its own or a GCR
         neighbour's) turned by a random rotation (normal, 0.5 rad per axis) or a uniformly
         random orientation; settled onto the contacts and re-checked by pose_cf.  Fewer when
-        twelve draws per pose do not give them."""
+        twelve draws per pose (of ``horizon`` poses, default ``n``) do not give them."""
         from scipy.spatial.transform import Rotation
 
         from .ecf import settle_pose
@@ -645,7 +682,8 @@ class Tier2:
             self._robot_cache[key] = got
         out, rng = got["out"], got["rng"]
         walls = self._has_walls(e)
-        while base and len(out) < n and got["tries"] < 12 * n:
+        cap = 12 * max(n, horizon or 0)
+        while base and len(out) < n and got["tries"] < cap:
             w = base[got["tries"] % len(base)]
             got["tries"] += 1
             yaw = rng.uniform(0, 2 * np.pi) if walls else 0.0
@@ -667,7 +705,12 @@ class Tier2:
         robots, frames = self._robots_of(c)
         rng = np.random.default_rng([self.st.seed, 14, e, c, start])
         solves = 0
-        for pose in self.pose_pool(e, stop)[start:]:
+        stop = self.st.pool if stop is None else stop
+        for i in range(start, stop):
+            got = self.pose_pool(e, i + 1, stop)  # drawn as needed: often the first poses do
+            if len(got) <= i:
+                break
+            pose = got[i]
             rob = []
             for j, rs in enumerate(robots):
                 fr = frames[j]
@@ -875,13 +918,29 @@ class Tier2:
                 else:
                     g.add_ray(p, axis, self.L)
             placed.append((rs.prim, np.asarray(p, float), n, axis))
+        sources = _env_sources(contacts, pose) if free is None else []
+        if free is None:
+            for (prim, p, n, axis), rs in zip(placed, robots):
+                if rs.model == "six-axis":
+                    t1, t2 = tangents(n)
+                    sources += [(f"robot {prim}", p + sa * rs.pad[0] / 2 * t1
+                                 + sb * rs.pad[1] / 2 * t2, n, rs.mu,
+                                 "cone" if rs.mu > 0 else "ray")
+                                for sa in (-1, 1) for sb in (-1, 1)]
+                elif rs.model == "universal-joint":
+                    sources.append((f"robot {prim}", p, n, rs.mu, "cone" if rs.mu > 0 else "ray"))
+                else:
+                    sources.append((f"robot {prim}", p, axis, rs.mu, "ray"))
         return {"pose": pose, "generators": g, "contacts": contacts, "robots": placed,
-                "index": index, "verts": verts}
+                "index": index, "verts": verts, "sources": sources}
 
-    def _certify_ecf(self, e: int, cls, closed, undet) -> dict:
+    def _certify_ecf(self, e: int, cls, closed, undet, how: dict | None = None) -> dict:
         """The certified verdict of every class of ECF ``e`` that the samples did not close:
         largest classes first; a certified class certifies its sub-classes (fewer generators),
-        a closed class closes its super-classes (more generators)."""
+        a closed class closes its super-classes (more generators).  ``how`` (if given) records
+        what decided each class: ("by", class), ("config", configuration, verdict) or
+        ("cover", certified cells)."""
+        how = {} if how is None else how
         CV = self.CV
         size = CV.sum(axis=1)
         todo = [int(c) for c in cls if not closed[e, c]]
@@ -890,18 +949,25 @@ class Tier2:
         pool: list = []
         out = {"solves": 0, "implied": 0, "cells": 0, "reused": 0, "unresolved": 0.0}
         for c in todo:
-            if pruned and (CV[pruned] >= CV[c]).all(axis=1).any():
-                out["implied"] += 1
-                continue
+            if pruned:
+                sup = (CV[pruned] >= CV[c]).all(axis=1)
+                if sup.any():
+                    out["implied"] += 1
+                    how[c] = ("by", pruned[int(np.argmax(sup))])
+                    continue
             sub = np.flatnonzero(closed[e])
-            if len(sub) and (CV[sub] <= CV[c]).all(axis=1).any():
-                closed[e, c] = True
-                out["implied"] += 1
-                continue
+            if len(sub):
+                below = (CV[sub] <= CV[c]).all(axis=1)
+                if below.any():
+                    closed[e, c] = True
+                    how[c] = ("by", int(sub[int(np.argmax(below))]))
+                    out["implied"] += 1
+                    continue
             found, n = self.random_search(e, c)
             out["solves"] += n
             if found is not None:
                 closed[e, c] = True
+                how[c] = ("config", found[1], found[0])
                 continue
             v = self.certify(e, c, pool)
             out["solves"] += v.solves
@@ -913,20 +979,26 @@ class Tier2:
                 out["solves"] += n
                 if found is not None:
                     closed[e, c] = True
+                    how[c] = ("config", found[1], found[0])
                     continue
             if v.status == "closed":
                 closed[e, c] = True
+                how[c] = ("config", v.config, v.verdict)
             elif v.status == "not-closed":
                 pruned.append(c)
+                how[c] = ("cover", v.certified)
             else:
                 undet[e, c] = True
                 out["unresolved"] += v.unresolved
         # a class examined before one of its sub-classes closed is closed too (monotonicity)
         sub = np.flatnonzero(closed[e])
         for c in np.flatnonzero(undet[e]):
-            if len(sub) and (CV[sub] <= CV[c]).all(axis=1).any():
-                undet[e, c] = False
-                closed[e, c] = True
+            if len(sub):
+                below = (CV[sub] <= CV[c]).all(axis=1)
+                if below.any():
+                    undet[e, c] = False
+                    closed[e, c] = True
+                    how[int(c)] = ("by", int(sub[int(np.argmax(below))]))
         return out
 
     def check(self, e: int, c: int) -> tuple[Verdict, int]:
@@ -976,6 +1048,16 @@ def _centred(ms, cf, pose, iters: int = 6):
         else:
             return pose
     return pose
+
+
+def _env_sources(contacts: list, pose) -> list:
+    """The sources of env_at's generators in their order: per contact point a cone or a ray
+    about the contact normal, then gravity (a ray −u at the centre of mass)."""
+    out = []
+    for label, pts, normal, mu, kind in contacts:
+        out += [(label, np.asarray(p, float), np.asarray(normal, float), mu, kind) for p in pts]
+    out.append(("gravity", np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]), 0.0, "ray"))
+    return out
 
 
 class _Lite:

@@ -38,6 +38,11 @@ class Tolerances:
     # accepted "closed" well clear of solver noise.
     closure_margin: float = 1e-6
     closure_residual: float = 1e-7
+    # ... and when its generators span R⁶ robustly: the smallest singular value of the unit
+    # generator matrix exceeds `closure_rank`.  Poses settled onto their contacts carry ~1e-8
+    # noise in their normals, which lifts an exactly rank-5 set (every force perpendicular to a
+    # horizontal edge, say) just above RANK_TOL; such a set is undetermined, never closed.
+    closure_rank: float = 1e-6
     # A unit wrench y separates a set of generators when y·w <= `separation` for each of them
     # (forces normalised to unit normal component, torques divided by the object size).  Dual
     # vectors are accurate to ~1e-9; a configuration whose every balance has a slack below this is
