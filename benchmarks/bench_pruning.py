@@ -6,7 +6,7 @@ and the per-solve time of the direct Clarabel path against cvxpy on the same pro
 
     python benchmarks/bench_pruning.py [--scenarios floor-box corner-small]
                                        [--ks 1 2 4 6 8 12] [--k-scenario corner-small]
-                                       [--workers 2] [--budget 400] [--png pruning.png]
+                                       [--workers 2] [--budget 150] [--png pruning.png]
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="*", default=["floor-box", "corner-small"])
     ap.add_argument("--ks", nargs="*", type=int, default=[1, 2, 4, 6, 8, 12])
     ap.add_argument("--k-scenario", default="corner-small")
-    ap.add_argument("--budget", type=int, default=400)
+    ap.add_argument("--budget", type=int, default=150)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--png", default="pruning.png")
     args = ap.parse_args()

@@ -75,9 +75,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="tier-2 filter: K sampled configurations per class (sampled, default) "
                    "or verdicts about the whole mode (certified: closed at a configuration it "
                    "found, pruned only with a certificate for every configuration)")
-    r.add_argument("--budget", type=int, default=400, metavar="CELLS",
+    r.add_argument("--budget", type=int, default=150, metavar="CELLS",
                    help="certified tier 2: cells examined per mode class before it is called "
-                   "undetermined (default 400)")
+                   "undetermined (default 150)")
     r.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     r.add_argument("--out", metavar="DIR", default=None,
                    help="write report.json, summary.md, classes.npz, graph.graphml (small "
@@ -95,8 +95,8 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--seed", type=int, default=None, help="(default: [settings], else 0)")
     k.add_argument("--tier2", choices=("sampled", "certified"), default="sampled",
                    dest="tier2_filter", help="tier-2 filter (see run --tier2)")
-    k.add_argument("--budget", type=int, default=400, metavar="CELLS",
-                   help="certified tier 2: cells examined before undetermined (default 400)")
+    k.add_argument("--budget", type=int, default=150, metavar="CELLS",
+                   help="certified tier 2: cells examined before undetermined (default 150)")
     k.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     v = sub.add_parser("verify", help="re-check the tier-2 certificates a certified run wrote "
                        "(exit 0: all hold, 1: one does not, 2: unreadable)")

@@ -49,7 +49,7 @@ class Tier2Settings:
     method: str = "socp"
     pyramid: int = 8
     filter: str = "sampled"
-    budget: int = 400
+    budget: int = 150
     pool: int = 32
     inner: int = 40
     strong: bool = False
@@ -807,16 +807,9 @@ class Tier2:
         from .ecf import settle_pose
 
         ms = self.ms
-        pi = int(ms.ecf_pcf[e])
-        cf = ms.pcf_list[pi]
-        poses = self.poses[pi]
-        if not poses:
-            return None
-        ups = np.array([p.rotation[2] for p in poses])  # rows: Rᵀ e_z
-        order = np.argsort(-(ups @ u), kind="stable")[:2]
-        for i in order:
-            w = poses[int(i)]
-            uw = ups[int(i)]
+        cf, near = self._near_witnesses(e, u)
+        for w in near:
+            uw = w.rotation[2]
             ax = np.cross(u, uw)
             s, c = np.linalg.norm(ax), float(np.clip(u @ uw, -1, 1))
             if s > 1e-12:
@@ -832,6 +825,16 @@ class Tier2:
             if pose is not None:
                 return _centred(ms, cf, pose) if cf else pose
         return None
+
+    def _near_witnesses(self, e: int, u: FloatArray) -> tuple[Any, list]:
+        """ECF ``e``'s primitive CF and its two witness poses whose up vectors are nearest u."""
+        ms = self.ms
+        pi = int(ms.ecf_pcf[e])
+        poses = self.poses[pi]
+        if not poses:
+            return ms.pcf_list[pi], []
+        ups = np.array([p.rotation[2] for p in poses])  # rows: Rᵀ e_z
+        return ms.pcf_list[pi], [poses[int(i)] for i in np.argsort(-(ups @ u), kind="stable")[:2]]
 
     def pose_with_frame(self, e: int, u: FloatArray, w: FloatArray):
         """A pose of ECF ``e``'s primitive CF whose up vector is near ``u`` and whose yaw
@@ -854,14 +857,9 @@ class Tier2:
         B_world = np.column_stack([[0.0, 0.0, 1.0], h, np.cross([0.0, 0.0, 1.0], h)])
         R = B_world @ B_obj.T
         ms = self.ms
-        pi = int(ms.ecf_pcf[e])
-        cf = ms.pcf_list[pi]
-        poses = self.poses[pi]
-        if not poses:
-            return None
-        ups = np.array([p.rotation[2] for p in poses])
-        for i in np.argsort(-(ups @ u), kind="stable")[:2]:
-            pose = settle_pose(ms.ctx, cf, R, poses[int(i)].translation)
+        cf, near = self._near_witnesses(e, u)
+        for wp in near:
+            pose = settle_pose(ms.ctx, cf, R, wp.translation)
             if pose is not None:
                 return _centred(ms, cf, pose) if cf else pose
         return None
