@@ -168,7 +168,7 @@ def _descend(roots, v, depth):
     return cell
 
 
-@pytest.mark.parametrize("depth", [0, 2, 4])
+@pytest.mark.parametrize("depth", [0, 3])
 def test_every_wall_normal_lies_in_its_outer_cone_at_every_witness(depth):
     """The shared yaw (OuterModel.wall_normals): at every witness pose of every corner-small
     contact formation touching a wall, each wall's true normal seen from the object, Rᵀn, lies

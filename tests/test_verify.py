@@ -180,12 +180,12 @@ def test_covers_with_separating_wrenches_re_check_and_a_wrong_wrench_is_caught(t
     assert code == 1 and ("not covered" in msg or "neither certified nor split" in msg), msg
 
 
-def test_the_certificates_do_not_depend_on_the_number_of_workers(run_dir, tmp_path):
-    scen = tmp_path / "leaning.toml"
-    scen.write_text(SCENARIO)
-    out = tmp_path / "out2"
-    assert main(["run", str(scen), "--tier2", "certified", "--out", str(out), "--no-figures",
-                 "--no-checkpoint", "--quiet", "--workers", "2"]) == 0
-    a = _doc(run_dir)
-    b = _doc(out)
-    assert a["classes"] == b["classes"] and a["fingerprint"] == b["fingerprint"]
+def test_the_certificates_do_not_depend_on_the_number_of_workers(tmp_path):
+    runs = []
+    for w in ("1", "2"):
+        out = tmp_path / f"out{w}"
+        assert main(["run", "floor-box", "--tier2", "certified", "--out", str(out),
+                     "--no-figures", "--no-checkpoint", "--quiet", "--workers", w]) == 0
+        runs.append((out / "certificates.json").read_bytes())
+    assert runs[0] == runs[1]
+    assert verify_dir(tmp_path / "out2")[0] == 0
