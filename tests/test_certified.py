@@ -24,32 +24,11 @@ from gclosure.tier2 import Tier2, Tier2Settings
 sys.path.insert(0, os.path.dirname(__file__))
 
 from oracle_closure import find_closing  # noqa: E402
+from scenes import box_against_wall  # noqa: E402
 
-FRICTIONLESS = """
-name = "frictionless"
-description = "A box on a frictionless floor against a frictionless wall, one pusher."
-
-[object]
-box = [0.6, 0.4, 0.8]
-mass = 20.0
-
-[[environment.solid]]
-name = "floor"
-faces = [{{ label = "F1", normal = [0, 0, 1], point = [0, 0, 0], mu = 0.0 }}]
-
-[[environment.solid]]
-name = "wall"
-faces = [{{ label = "F2", normal = [0, 1, 0], point = [0, 0, 0], mu = 0.0 }}]
-
-[[robots]]
-name = "pusher"
-role = "active"
-model = "actuator-line"
-count = 1
-primitives = ["{face}"]
-max_per_primitive = 1
-mu = 0.5
-"""
+def FRICTIONLESS(face: str) -> str:
+    return box_against_wall("frictionless", 0.0, 1, [face], "A box on a frictionless floor "
+                            "against a frictionless wall, one pusher.")
 
 
 def _tier2(sc, **kw) -> tuple[Tier2, ModeGraph]:
@@ -59,7 +38,7 @@ def _tier2(sc, **kw) -> tuple[Tier2, ModeGraph]:
 
 def _frictionless(tmp_path, face: str):
     p = tmp_path / f"frictionless-{face}.toml"
-    p.write_text(FRICTIONLESS.format(face=face))
+    p.write_text(FRICTIONLESS(face))
     return load_scenario(str(p))
 
 
@@ -232,31 +211,8 @@ def test_corner_small_undetermined_under_one_percent_of_tier1_modes(corner_small
     assert undet < 0.01 * tier1
 
 
-TURNING = """
-name = "turning"
-description = "A box on a frictionless floor, a vertical edge on a frictionless wall, two pushers."
-
-[object]
-box = [0.6, 0.4, 0.8]
-mass = 20.0
-
-[[environment.solid]]
-name = "floor"
-faces = [{ label = "F1", normal = [0, 0, 1], point = [0, 0, 0], mu = 0.0 }]
-
-[[environment.solid]]
-name = "wall"
-faces = [{ label = "F2", normal = [0, 1, 0], point = [0, 0, 0], mu = 0.0 }]
-
-[[robots]]
-name = "pusher"
-role = "active"
-model = "actuator-line"
-count = 2
-primitives = ["f1", "f6", "f3"]
-max_per_primitive = 1
-mu = 0.5
-"""
+TURNING = box_against_wall("turning", 0.0, 2, ["f1", "f6", "f3"], "A box on a frictionless "
+                           "floor, a vertical edge on a frictionless wall, two pushers.")
 
 
 @pytest.mark.parametrize("rcf", ["(f1,r1)ac, (f6,r2)ac", "(f3,r1)ac, (f6,r2)ac"])

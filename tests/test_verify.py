@@ -24,31 +24,12 @@ from gclosure.modegraph import ModeGraph
 from gclosure.tier1 import ModeSpace
 from gclosure.tier2 import Tier2, Tier2Settings
 
-SCENARIO = """
-name = "leaning"
-description = "A box on a floor with friction against a frictionless wall, one pusher."
+sys.path.insert(0, str(Path(__file__).parent))
 
-[object]
-box = [0.6, 0.4, 0.8]
-mass = 20.0
+from scenes import box_against_wall  # noqa: E402
 
-[[environment.solid]]
-name = "floor"
-faces = [{ label = "F1", normal = [0, 0, 1], point = [0, 0, 0], mu = 0.3 }]
-
-[[environment.solid]]
-name = "wall"
-faces = [{ label = "F2", normal = [0, 1, 0], point = [0, 0, 0], mu = 0.0 }]
-
-[[robots]]
-name = "pusher"
-role = "active"
-model = "actuator-line"
-count = 1
-primitives = ["f5", "f3"]
-max_per_primitive = 1
-mu = 0.5
-"""
+SCENARIO = box_against_wall("leaning", 0.3, 1, ["f5", "f3"], "A box on a floor with friction "
+                            "against a frictionless wall, one pusher.")
 
 
 @pytest.fixture(scope="module")
