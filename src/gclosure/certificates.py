@@ -200,11 +200,8 @@ class _Checker:
                 raise Unreadable(f"{where}: a robot must be [type, primitive, count]")
             if r[0] not in self.types:
                 raise Failed(f"{where}: unknown robot type {r[0]!r}")
-            try:
-                prim = self.obj.primitive(r[1])
-            except Exception:
-                raise Failed(f"{where}: unknown object primitive {r[1]!r}") from None
-            del prim
+            if r[1] not in self.obj.labels():
+                raise Failed(f"{where}: unknown object primitive {r[1]!r}")
             out.append((r[0], r[1], r[2]))
         return tuple(out)
 

@@ -233,11 +233,7 @@ class Tier2:
         if got is not None:
             return got
         g = Generators()
-        for p, d, mu, kind in self.robot_sources(slot, j, s):
-            if kind == "cone":
-                g.add_cone(p, d, mu, self.L)
-            else:
-                g.add_ray(p, d, self.L)
+        _add_sources(g, self.robot_sources(slot, j, s), self.L)
         self._robot_cache[key] = g
         return g
 
@@ -252,24 +248,19 @@ class Tier2:
                                      sum(ord(ch) for ch in slot.prim) * 31 + len(slot.prim)])
         pt, n = _robot_point(obj, slot.prim, j, s, rng)
         pt = pt - obj.center_of_mass
-        kind = "cone" if rt.mu > 0 else "ray"
         if rt.model == "six-axis":
             t1, t2 = tangents(n)
             a = 0.0 if s == 0 else rng.uniform(0, np.pi / 2)
             e1 = np.cos(a) * t1 + np.sin(a) * t2
-            e2 = np.cross(n, e1)
-            return [(pt + sa * rt.pad[0] / 2 * e1 + sb * rt.pad[1] / 2 * e2, n, float(rt.mu), kind)
-                    for sa in (-1, 1) for sb in (-1, 1)]
-        if rt.model == "universal-joint":
-            return [(pt, n, float(rt.mu), kind)]
+            return _robot_sources(rt.model, rt.mu, rt.pad, pt, n, e1, np.cross(n, e1), None)
         # actuator-line: one ray along an axis inside the friction cone
         u = n
-        if s > 0 and rt.mu > 0:
+        if rt.model == "actuator-line" and s > 0 and rt.mu > 0:
             t1, t2 = tangents(n)
             a = rng.uniform(0, 2 * np.pi)
             r = (0.9 * rt.mu) if s == 1 else rng.uniform(0, 0.9 * rt.mu)
             u = n + r * (np.cos(a) * t1 + np.sin(a) * t2)
-        return [(pt, u / np.linalg.norm(u), float(rt.mu), "ray")]
+        return _robot_sources(rt.model, rt.mu, rt.pad, pt, n, None, None, u / np.linalg.norm(u))
 
     def sample_configuration(self, e: int, c: int, s: int) -> dict | None:
         """Structured sample ``s`` of class (``e``, ``c``) as a configuration: the pose, its
@@ -492,8 +483,8 @@ class Tier2:
                                    mv.cells, mv.solves, mv.reused, [], 0.0, mv.largest_radius)
         return mv
 
-    def certify(self, e: int, c: int, pool: list | None = None, analytic: bool = True,
-                budget: int | None = None, inner_budget: int | None = None) -> ModeVerdict:
+    def certify(self, e: int, c: int, pool: list | None = None, analytic: bool = True
+                ) -> ModeVerdict:
         """Decide mode class (ECF ``e``, RCF class ``c``) over its whole configuration set by
         branch and bound over cells (module :mod:`gclosure.cover`): a cell whose outer generators
         are separated by a re-checked wrench y holds no closed configuration; a cell whose outer
@@ -501,10 +492,7 @@ class Tier2:
         give the orientation, robot points and axes to try) and split otherwise.  ``pool`` holds
         separating wrenches found before (of this ECF): each is tried on a cell before a solve.
         ``analytic``: first try the counting certificate of
-        :meth:`gclosure.cover.OuterModel.quotient_rays` on each root cell.  ``budget`` and
-        ``inner_budget`` override the settings' ``budget`` and ``inner``."""
-        budget = self.st.budget if budget is None else budget
-        inner_budget = self.st.inner if inner_budget is None else inner_budget
+        :meth:`gclosure.cover.OuterModel.quotient_rays` on each root cell."""
         import heapq
 
         from .closure import separates
@@ -529,9 +517,9 @@ class Tier2:
             heapq.heappush(heap, (0.0, order, cell, (i, k)))
             order += 1
         while heap:
-            if cells >= budget:
+            if cells >= self.st.budget:
                 share = min(1.0, sum(item[2].weight for item in heap) + stuck)
-                return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {budget} "
+                return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {self.st.budget} "
                                    f"cells used up; {share:.1%} of the cover unresolved", None,
                                    None, cells, solves, reused, certified, share, largest)
             _, _, cell, path = heapq.heappop(heap)
@@ -551,7 +539,7 @@ class Tier2:
                 certified.append((cell, v.certificate, path))
                 largest = max(largest, cell.up.radius())
                 continue
-            if v.status == "closed" and inner < inner_budget:
+            if v.status == "closed" and inner < self.st.inner:
                 inner += 1
                 found = self._inner(e, cell, v, parts, model, robots, frames, rng)
                 solves += found[1]
@@ -874,6 +862,7 @@ class Tier2:
         placed = []
         index: dict = {}
         verts: dict = {}
+        robot_src: list = []
         for j, rs in enumerate(robots):
             p, ab = rob[j]
             fr = frames[j]
@@ -886,49 +875,31 @@ class Tier2:
                 n = n / np.linalg.norm(n)
             t1, t2 = tangents(n)
             axis = None
-            if rs.model == "six-axis":
-                for sa in (-1, 1):
-                    for sb in (-1, 1):
-                        g.add_cone(p + sa * rs.pad[0] / 2 * t1 + sb * rs.pad[1] / 2 * t2, n, rs.mu,
-                                   self.L)
-            elif rs.model == "universal-joint":
-                g.add_cone(p, n, rs.mu, self.L)
-            else:
+            if rs.model == "actuator-line":
                 a, b = (0.0, 0.0) if ab is None else (float(ab[0]), float(ab[1]))
                 r = float(np.hypot(a, b))
                 if r > 0.95:
                     a, b = a * 0.95 / r, b * 0.95 / r
-                if fr is not None:
-                    t1, t2 = fr.t1, fr.t2
-                axis = n + rs.mu * (a * t1 + b * t2)
+                u1, u2 = (fr.t1, fr.t2) if fr is not None else (t1, t2)
+                axis = n + rs.mu * (a * u1 + b * u2)
                 axis = axis / np.linalg.norm(axis)
-                if free == "axis" and fr is not None:
-                    g.add_cone(p, n, 0.95 * rs.mu, self.L)
-                elif free == "point" and fr is not None:
-                    P2 = fr.clip(cell.points[j]) if cell is not None else fr.poly
-                    c2 = _centroid2(P2)
-                    V = fr.to3(c2 + 0.9 * (P2 - c2))
-                    q0 = len(g.rays)
-                    for v in V:
-                        g.add_ray(v, axis, self.L)
-                    index[j] = (len(g.cone_w), (q0, len(g.rays)))
-                    verts[j] = V
-                else:
-                    g.add_ray(p, axis, self.L)
+            if free == "axis" and axis is not None and fr is not None:
+                g.add_cone(p, n, 0.95 * rs.mu, self.L)
+            elif free == "point" and axis is not None and fr is not None:
+                P2 = fr.clip(cell.points[j]) if cell is not None else fr.poly
+                c2 = _centroid2(P2)
+                V = fr.to3(c2 + 0.9 * (P2 - c2))
+                q0 = len(g.rays)
+                for v in V:
+                    g.add_ray(v, axis, self.L)
+                index[j] = (len(g.cone_w), (q0, len(g.rays)))
+                verts[j] = V
+            else:
+                src = _robot_sources(rs.model, rs.mu, rs.pad, np.asarray(p, float), n, t1, t2, axis)
+                _add_sources(g, src, self.L)
+                robot_src += [(f"robot {rs.prim}", *x) for x in src]
             placed.append((rs.prim, np.asarray(p, float), n, axis))
-        sources = _env_sources(contacts, pose) if free is None else []
-        if free is None:
-            for (prim, p, n, axis), rs in zip(placed, robots):
-                if rs.model == "six-axis":
-                    t1, t2 = tangents(n)
-                    sources += [(f"robot {prim}", p + sa * rs.pad[0] / 2 * t1
-                                 + sb * rs.pad[1] / 2 * t2, n, rs.mu,
-                                 "cone" if rs.mu > 0 else "ray")
-                                for sa in (-1, 1) for sb in (-1, 1)]
-                elif rs.model == "universal-joint":
-                    sources.append((f"robot {prim}", p, n, rs.mu, "cone" if rs.mu > 0 else "ray"))
-                else:
-                    sources.append((f"robot {prim}", p, axis, rs.mu, "ray"))
+        sources = _env_sources(contacts, pose) + robot_src if free is None else []
         return {"pose": pose, "generators": g, "contacts": contacts, "robots": placed,
                 "index": index, "verts": verts, "sources": sources}
 
@@ -1046,6 +1017,28 @@ def _centred(ms, cf, pose, iters: int = 6):
         else:
             return pose
     return pose
+
+
+def _robot_sources(model: str, mu: float, pad, p: FloatArray, n: FloatArray, e1, e2,
+                   axis) -> list[tuple[FloatArray, FloatArray, float, str]]:
+    """One robot's generator sources (point, normal or ray direction, μ, kind): a six-axis pad's
+    four corners (edges ``e1``, ``e2`` in the face) with friction cones, a universal joint's
+    cone at ``p``, an actuator's ray along ``axis``."""
+    kind = "cone" if mu > 0 else "ray"
+    if model == "six-axis":
+        return [(p + sa * pad[0] / 2 * e1 + sb * pad[1] / 2 * e2, n, float(mu), kind)
+                for sa in (-1, 1) for sb in (-1, 1)]
+    if model == "universal-joint":
+        return [(p, n, float(mu), kind)]
+    return [(p, axis, float(mu), "ray")]
+
+
+def _add_sources(g: Generators, sources: list, L: float) -> None:
+    for p, d, mu, kind in sources:
+        if kind == "cone":
+            g.add_cone(p, d, mu, L)
+        else:
+            g.add_ray(p, d, L)
 
 
 def _env_sources(contacts: list, pose) -> list:
