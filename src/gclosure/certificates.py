@@ -166,17 +166,6 @@ def _vec(v: Any, n: int, what: str) -> np.ndarray:
     return a
 
 
-def _wrench(p: np.ndarray, f: np.ndarray, L: float) -> np.ndarray:
-    return np.concatenate([f, np.cross(p, f) / L])
-
-
-def _tangent_pair(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
-    t1 = np.cross(n, a)
-    t1 /= np.linalg.norm(t1)
-    return t1, np.cross(n, t1)
-
-
 class _Checker:
     def __init__(self, sc: Any) -> None:
         from .ecf import _Scene
@@ -216,6 +205,7 @@ class _Checker:
     def closed(self, ecf: Any, robots: tuple, conf: Any, where: str) -> None:
         from .ecf import Pose, pose_cf
         from .tolerances import TOL
+        from .wrenches import tangents, wrench
 
         if not isinstance(conf, dict):
             raise Unreadable(f"{where}: configuration must be an object")
@@ -290,20 +280,20 @@ class _Checker:
                                  f"{'friction cone' if cone else 'ray'}")
             # generators and the force's place in them
             if kind == "cone":
-                t1, t2 = _tangent_pair(d)
-                cols += [_wrench(p, d, self.L), _wrench(p, t1, self.L), _wrench(p, t2, self.L)]
+                t1, t2 = tangents(d)
+                cols += [wrench(p, d, self.L), wrench(p, t1, self.L), wrench(p, t2, self.L)]
                 fn = float(f @ d)
                 ft = float(np.linalg.norm(f - fn * d))
                 slack += [fn, mu * fn - ft]
                 scale += max(fn, 0.0)
             else:
-                cols.append(_wrench(p, d, self.L))
+                cols.append(wrench(p, d, self.L))
                 lam = float(f @ d)
                 if np.linalg.norm(f - lam * d) > 1e-9 * max(1.0, abs(lam)):
                     raise Failed(f"{w}: the force of a ray is not along it")
                 slack.append(lam)
                 scale += max(lam, 0.0)
-            forces.append(_wrench(p, f, self.L))
+            forces.append(wrench(p, f, self.L))
         if gravity != 1:
             raise Failed(f"{where}: expected one gravity ray, found {gravity}")
         self._robot_counts(robot_src, robots, where)
