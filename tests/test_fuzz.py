@@ -444,7 +444,6 @@ def scenario_case(draw, single_plane: bool | None = None, two_planes: bool = Fal
         counts = (6, 12, 8)
         center = np.zeros(3)
         corner = np.array(size) / 2
-        exact = True
     else:
         shape = draw(convex_shape())
         mesh = hull_mesh(shape["points"])
@@ -455,7 +454,6 @@ def scenario_case(draw, single_plane: bool | None = None, two_planes: bool = Fal
         name = f"{sub}shape.{_EXT[fmt]}"
         files[name] = mesh_bytes(mesh, fmt)
         obj["mesh"] = name
-        exact = fmt == "obj-exact"
         counts = shape["counts"]
         center = shape["points"].mean(axis=0)
         corner = shape["points"][0] - center
@@ -521,8 +519,9 @@ def scenario_case(draw, single_plane: bool | None = None, two_planes: bool = Fal
         data["robots"] = robots
     # ---- task (single plane: modes a face static on the plane, or random PCs)
     mu = solids[0]["faces"][0]["mu"] if single else None
-    # rounded meshes: ecf.py misses contacts of nearly parallel features (see the xfail below)
-    known_modes = exact
+    # every format, rounded ones included: the object is snapped to exact structure when it is
+    # built (snap.py), so no count depends on the file's precision
+    known_modes = True
     if single and draw(st.integers(0, 3)) > 0:
         task = {}
         for which in ("initial", "goal"):
@@ -578,7 +577,7 @@ def scenario_case(draw, single_plane: bool | None = None, two_planes: bool = Fal
                                          unique=True, max_size=5))}
         data["settings"] = s_
     return {"data": data, "files": files, "counts": counts, "single": single, "mu": mu,
-            "plane": plane_label, "known_modes": known_modes, "exact": exact,
+            "plane": plane_label, "known_modes": known_modes,
             "countable": countable}
 
 
@@ -647,10 +646,7 @@ def check_count_report(rep: dict[str, Any], case: dict[str, Any] | None) -> None
         return
     F, E, V = case["counts"]
     if case["single"]:
-        if case["exact"]:
-            assert c["primitive_cfs"] == F + E + V, (c, case["counts"])
-        else:
-            assert c["primitive_cfs"] <= F + E + V, (c, case["counts"])
+        assert c["primitive_cfs"] == F + E + V, (c, case["counts"])
         assert c["ecfs"] == 1 + (2 if case["mu"] else 1) * c["primitive_cfs"]
     assert c["rcfs"] == rcfs_oracle(case)
     task = case["data"].get("task", {})
@@ -738,10 +734,6 @@ def _valid_body(capsys, case: dict[str, Any], test: str) -> None:
             assert err == "", f"standard error of a successful count: {err!r}"
             rep = json.loads(js.read_text(encoding="utf-8"))
             check_count_report(rep, case)
-            short = sum(case["counts"]) - rep["counts"]["primitive_cfs"]
-            if short:  # only rounded meshes get here (asserted above)
-                tally(test, "ok count, rounded mesh: ecf.py missed contacts (xfail below)")
-                return
             task = case["data"].get("task", {})
             if case["mu"] and "initial" in task and task["initial"]["ecf"] and \
                     task["initial"]["rcf"] in ([], "") and case["known_modes"]:
@@ -1853,14 +1845,6 @@ def test_regression_far_planes(tmp_path, capsys, z):
     assert f"F1   face   of floor      at (+0, +0, {z:+.4g})" in out
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "ecf.py (not fixed here): _orientations drops every orientation where an alignment "
-    "residual lies between TOL.align_accept (1e-12) and TOL.align_off (1e-6).  A mesh written "
-    "in single precision has features parallel only to ~1e-7 (the opposite sides of this "
-    "hexagon, off the origin), so the contacts of its side faces are never enumerated: "
-    "primitive_cfs is 35, not 38, silently.  Fix in ecf.py: merge alignment constraints whose "
-    "object directions agree within align_off (or snap such directions exactly when the object "
-    "is built)."))
 def test_single_precision_mesh_loses_no_contacts(tmp_path):
     from gclosure.ecf import enumerate_ecfs
 

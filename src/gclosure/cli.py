@@ -253,6 +253,8 @@ def _describe(sc) -> str:
     out = [f"scenario {sc.name}: {sc.description.splitlines()[0] if sc.description else ''}",
            f"object: {o.n_faces} faces, {o.n_edges} edges, {o.n_vertices} vertices; "
            f"mass {o.mass:g}; centre of mass {fmt(o.center_of_mass)} (object frame)"]
+    if o.snap is not None:
+        out.append(f"  {o.snap.describe()}")
     for p in o.primitives.values():
         extra = ""
         if p.kind == "face":

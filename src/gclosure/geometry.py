@@ -29,6 +29,7 @@ from scipy.optimize import linprog, nnls
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from .errors import GeometryError
+from .snap import Snap, snap_structure
 from .tolerances import TOL
 
 __all__ = [
@@ -42,7 +43,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Principal directions whose order fixes the face numbering (method.md §1 cuboid convention).
+#: Principal directions whose order fixes the face numbering (method.md §1 cuboid convention);
+#: also the anchors that environment solids read from meshes are snapped to.
 FACE_ORDER = np.array(
     [[0, -1, 0], [0, 0, -1], [1, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0]], dtype=float
 )
@@ -86,6 +88,9 @@ class ConvexObject:
     primitives: dict[str, Primitive] = field(default_factory=dict)
     by_vertex_set: dict[frozenset[int], str] = field(default_factory=dict)
     by_face_set: dict[frozenset[int], str] = field(default_factory=dict)
+    #: what snapping to exact structure did when the object was built (``None``: not built from
+    #: points)
+    snap: Snap | None = None
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -104,7 +109,7 @@ class ConvexObject:
     @classmethod
     def from_mesh(
         cls, path: str | Path, mass: float = 1.0, center_of_mass: FloatArray | None = None,
-        where: str = "",
+        where: str = "", anchors: FloatArray | None = None,
     ) -> ConvexObject:
         """Read a closed convex mesh file (STL, OBJ, PLY, … anything trimesh reads).
 
@@ -148,14 +153,20 @@ class ConvexObject:
                     "polyhedron; it does not hull shapes silently)"
                 )
         return cls.from_points(np.asarray(mesh.vertices, dtype=float), mass=mass,
-                               center_of_mass=center_of_mass, where=place)
+                               center_of_mass=center_of_mass, where=place, anchors=anchors)
 
     @classmethod
     def from_points(
         cls, points: FloatArray, mass: float = 1.0, center_of_mass: FloatArray | None = None,
-        where: str = "object",
+        where: str = "object", anchors: FloatArray | None = None,
     ) -> ConvexObject:
-        """The convex hull of ``points`` with merged coplanar faces and labelled primitives."""
+        """The convex hull of ``points`` with merged coplanar faces and labelled primitives.
+
+        Directions parallel or perpendicular within the precision of the input are made exactly
+        so (:func:`gclosure.snap.snap_structure`; the report is :attr:`snap`); ``anchors`` are
+        fixed unit directions (the world axes, for an environment solid) that near-parallel
+        directions are snapped to.
+        """
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 4:
             raise GeometryError(f"{where}: need at least 4 points in 3-D, got shape {pts.shape}")
@@ -181,8 +192,13 @@ class ConvexObject:
         # single-precision values (STL, most PLY files) carry up to half an ulp of rounding each:
         # a small object far from the origin has more noise than 1e3·tol of its size.
         near = 1e3 * tol
+        # The rounding of one coordinate: a quarter of `near` for double precision input (which
+        # may come from a file written with six or seven digits), one single-precision ulp of the
+        # largest coordinate for float32 input.
+        precision = near / 4
         if np.array_equal(pts, pts.astype(np.float32).astype(np.float64)):
-            near = max(near, 8 * float(np.finfo(np.float32).eps) * float(np.abs(pts).max()))
+            precision = float(np.finfo(np.float32).eps) * float(np.abs(pts).max())
+            near = max(near, 8 * precision)
         # A shape not clearly wider than that has opposite faces within it of each other.
         proj = pts @ hull.equations[:, :3].T
         width = float((proj.max(axis=0) - proj.min(axis=0)).min())
@@ -216,6 +232,10 @@ class ConvexObject:
                 uniq.append(i)
         verts = cand[uniq]
         on = np.abs(verts @ normals.T - offsets) < near  # (nv, nf)
+        # Exact structure (snap.py): directions parallel or perpendicular within the input's
+        # precision become exactly so, vertices stay on their planes; before the numbering, so
+        # that labels are read from the snapped normals.
+        verts, normals, offsets, snap = snap_structure(verts, on, normals, near, precision, anchors)
 
         # Face numbering: nearest principal direction in FACE_ORDER, then rounded normal.
         dots = np.round(normals @ FACE_ORDER.T, 9)
@@ -279,6 +299,7 @@ class ConvexObject:
             vertex_faces=vfaces,
             center_of_mass=com,
             mass=float(mass),
+            snap=snap,
         )
         obj._index()
         return obj

@@ -377,11 +377,14 @@ def _environment(c: _Ctx, d: dict[str, Any], base: Path) -> Environment:
                     raise c.err(f"{key}.box", "max must exceed min on every axis")
                 pts = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                                 for z in (lo[2], hi[2])])
+                hull = ConvexObject.from_points(pts, where=f"{c.where}: {key}", anchors=np.eye(3))
             else:
                 rel = c.string(sd, "mesh", key)
                 path = (base / rel) if not Path(rel).is_absolute() else Path(rel)
-                pts = ConvexObject.from_mesh(path, where=f"{c.where}: {key}.mesh").vertices
-            hull = ConvexObject.from_points(pts, where=f"{c.where}: {key}")
+                # the world axes are anchors: a crate exported in single precision stands
+                # exactly upright on an exact floor
+                hull = ConvexObject.from_mesh(path, where=f"{c.where}: {key}.mesh",
+                                              anchors=np.eye(3))
             A = hull.face_normals
             solids.append(Solid(name, A, hull.face_offsets.copy(), [mu] * len(A),
                                 [None] * len(A)))
