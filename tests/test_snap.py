@@ -202,3 +202,58 @@ def test_buffer_round_trip_is_single_precision():
     back = trimesh.load(io.BytesIO(mesh.export(file_type="stl")), file_type="stl")
     v = np.asarray(back.vertices)
     assert np.array_equal(v, v.astype(np.float32)) and not np.array_equal(v, mesh.vertices)
+
+
+# ------------------------------------------------------------------ labels that survive export
+
+
+def hexagon(turn: float) -> ConvexObject:
+    """The hexagonal prism lying on a side face, its frame turned by ``turn`` about x."""
+    pts = HEX[:, [2, 0, 1]] + [0, 0, 0.1]  # axis along x
+    R = Rotation.from_euler("x", turn).as_matrix()
+    return ConvexObject.from_points(pts @ R.T)
+
+
+def test_direction_names_pick_the_same_face_whatever_the_numbering():
+    a, b = hexagon(0.0), hexagon(0.3)
+    # the numbering follows the mesh frame: the face nearest -z is another label after the turn
+    la, lb = a.resolve("f-z"), b.resolve("f-z")
+    assert la != lb
+    for o, lab in ((a, la), (b, lb)):
+        n = o.face_normals[int(lab[1:]) - 1]
+        assert n @ [0, 0, -1] == max(o.face_normals @ [0, 0, -1])  # brute force: the nearest
+    assert a.direction_name(la) == "f-z"
+
+
+def test_direction_names_resolve_edges_and_vertices_of_a_box_and_refuse_ties():
+    box = ConvexObject.box([0.6, 0.4, 0.8])
+    assert box.resolve("e-y-z") == "e1" and box.resolve("v+x-y-z") == "v1"
+    assert box.resolve("f2") == "f2"
+    for lab in box.labels():  # every box primitive has a name that maps back to it
+        assert box.resolve(box.direction_name(lab)) == lab
+    with pytest.raises(Exception, match="ambiguous: e1 and e5 are equally near -z"):
+        box.resolve("e-z")
+    with pytest.raises(Exception, match="each axis at most once"):
+        box.resolve("f+z-z")
+    with pytest.raises(Exception, match=r"unknown object primitive 'f\+w'"):
+        box.resolve("f+w")
+
+
+def test_a_scenario_names_its_initial_contact_and_robot_faces_by_direction(tmp_path, capsys):
+    from gclosure.cli import main
+    from gclosure.scenario import load_scenario
+
+    text = ('name = "dir"\n[object]\nbox = [0.6, 0.4, 0.8]\n'
+            '[[environment.solid]]\nfaces = [{normal = [0, 0, 1], point = [0, 0, 0], mu = 0.5}]\n'
+            '[[robots]]\nname = "p"\nrole = "active"\nmodel = "actuator-line"\ncount = 1\n'
+            'primitives = ["f+x", "f-x"]\nmu = 0.5\n'
+            '[task]\ninitial = { ecf = ["(f-z,F1)st"], rcf = [] }\n'
+            'goal = { ecf = ["(f+x,F1)st"], rcf = [] }\n')
+    (tmp_path / "s.toml").write_text(text, encoding="utf-8")
+    sc = load_scenario(tmp_path / "s.toml")
+    assert str(sc.initial.ecf) == "{(f2,F1)st}" and str(sc.goal.ecf) == "{(f3,F1)st}"
+    assert sc.robot_types[0].primitives == ("f3", "f6")
+    (tmp_path / "bad.toml").write_text(text.replace('"f+x", "f-x"', '"e-z"'), encoding="utf-8")
+    assert main(["count", str(tmp_path / "bad.toml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "robots[1].primitives" in err and "ambiguous" in err, err

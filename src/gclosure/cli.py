@@ -189,8 +189,8 @@ def _run(args: argparse.Namespace) -> int:
 
         sc = load_scenario(args.scenario)
         _defaults(args, sc)
-        ecf = parse_cf(args.ecf, "--ecf")
-        rcf = parse_cf(args.rcf, "--rcf")
+        ecf = parse_cf(args.ecf, "--ecf", sc.obj.resolve)
+        rcf = parse_cf(args.rcf, "--rcf", sc.obj.resolve)
         rep = check_report(sc, ecf, rcf, samples=args.samples, seed=args.seed,
                            tier2_filter=args.tier2_filter, budget=args.budget)
         _emit(rep, args.json, dumps, format_check)
@@ -262,7 +262,9 @@ def _describe(sc) -> str:
         bnd = o.boundary(p.label)
         if p.kind != "vertex":
             extra += f"  boundary {' '.join(bnd)}"
-        out.append(f"  {p.label:<4} {p.kind:<6} at {fmt(o.position(p.label))}{extra}")
+        name = o.direction_name(p.label)
+        out.append(f"  {p.label:<4} {p.kind:<6} at {fmt(o.position(p.label))}{extra}"
+                   f"{f'  (also {name})' if name else ''}")
     out.append("environment:")
     for lab in sc.env.labels():
         f = sc.env.features[lab]

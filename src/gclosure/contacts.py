@@ -9,7 +9,7 @@ One canonical string form is used everywhere — report, command line, error mes
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 from .errors import LabelError
@@ -19,7 +19,9 @@ __all__ = ["CF", "EMPTY", "PC", "Mode", "label_key", "parse_cf", "parse_pc"]
 #: Contact states: environment static / dynamic, robot active / passive.
 STATES = ("st", "dn", "ac", "ps")
 _KIND_ORDER = {"f": 0, "e": 1, "v": 2, "F": 3, "E": 4, "V": 5, "r": 6}
-_PC_RE = re.compile(r"^\(\s*([A-Za-z]+\d+)\s*,\s*([A-Za-z]+\d+)\s*\)\s*(st|dn|ac|ps)?$")
+# the object side may also be a direction name (f-z, e+x-z), resolved against the object
+_PC_RE = re.compile(r"^\(\s*([A-Za-z]+\d+|[fev](?:[+-][xyz]){1,3})\s*,\s*([A-Za-z]+\d+)\s*\)\s*"
+                    r"(st|dn|ac|ps)?$")
 
 
 def label_key(label: str) -> tuple[int, str, int]:
@@ -119,25 +121,40 @@ class Mode:
         return f"<E={self.ecf} R={self.rcf}>"
 
 
-def parse_pc(text: str, where: str = "") -> PC:
-    """Read one PC string such as ``(f2,F3)st``."""
+def parse_pc(text: str, where: str = "",
+             resolve: Callable[[str], str] | None = None) -> PC:
+    """Read one PC string such as ``(f2,F3)st``.
+
+    ``resolve`` maps the object side to its label (:meth:`ConvexObject.resolve`, which also
+    reads direction names such as ``(f-z,F1)st``); without it, a direction name is refused.
+    """
     m = _PC_RE.match(text.strip())
     if not m:
         raise LabelError(
             f"{where + ': ' if where else ''}'{text}' is not a principal contact; "
             "expected e.g. (f2,F3)st, (f3,r1)ac"
         )
-    return PC(m.group(1), m.group(2), m.group(3))
+    obj = m.group(1)
+    if resolve is not None:
+        try:
+            obj = resolve(obj)
+        except LabelError as exc:
+            raise LabelError(f"{where + ': ' if where else ''}{exc}") from None
+    elif not obj[-1].isdigit():
+        raise LabelError(f"{where + ': ' if where else ''}'{text}': a direction name such as "
+                         f"'{obj}' needs the object to resolve it; give the label (f2, e5, ...)")
+    return PC(obj, m.group(2), m.group(3))
 
 
 _SPLIT_RE = re.compile(r"\([^()]*\)\s*[a-z]*")
 
 
-def parse_cf(text: str | Iterable[str], where: str = "") -> CF:
+def parse_cf(text: str | Iterable[str], where: str = "",
+             resolve: Callable[[str], str] | None = None) -> CF:
     """Read a contact formation: a comma-separated string of PCs (``∅``, ``{}`` or empty for
-    none), or an iterable of PC strings."""
+    none), or an iterable of PC strings; ``resolve`` as for :func:`parse_pc`."""
     if not isinstance(text, str):
-        return CF(parse_pc(t, where) for t in text)
+        return CF(parse_pc(t, where, resolve) for t in text)
     s = text.strip()
     if s.startswith("{") and s.endswith("}"):
         s = s[1:-1].strip()
@@ -150,7 +167,7 @@ def parse_cf(text: str | Iterable[str], where: str = "") -> CF:
             f"{where + ': ' if where else ''}cannot read '{text}' as a list of principal contacts "
             "(expected e.g. \"(f6,F1)dn, (f2,F3)st\" or ∅)"
         )
-    pcs = [parse_pc(p, where) for p in parts]
+    pcs = [parse_pc(p, where, resolve) for p in parts]
     cf = CF(pcs)
     if len(cf) != len(pcs):
         raise LabelError(f"{where + ': ' if where else ''}'{text}' lists a contact twice")

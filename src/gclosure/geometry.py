@@ -19,6 +19,7 @@ Labelling rules (deterministic, documented in ``docs/geometry.md``):
 from __future__ import annotations
 
 import itertools
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +29,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog, nnls
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from .errors import GeometryError
+from .errors import GeometryError, LabelError
 from .snap import Snap, snap_structure
 from .tolerances import TOL
 
@@ -42,6 +43,9 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+#: An object primitive named by its outward direction: ``f-z``, ``e+x-z``, ``v+x+y-z``.
+_DIRECTION_RE = re.compile(r"^[fev](?:[+-][xyz]){1,3}$")
 
 #: Principal directions whose order fixes the face numbering (method.md §1 cuboid convention);
 #: also the anchors that environment solids read from meshes are snapped to.
@@ -344,8 +348,6 @@ class ConvexObject:
         try:
             return self.primitives[label]
         except KeyError:
-            from .errors import LabelError
-
             raise LabelError(
                 f"unknown object primitive '{label}' (the object has f1..f{self.n_faces}, "
                 f"e1..e{self.n_edges}, v1..v{self.n_vertices})"
@@ -378,6 +380,64 @@ class ConvexObject:
     def edge_direction(self, e: int) -> FloatArray:
         a, b = self.edge_vertices[e]
         return _unit(self.vertices[b] - self.vertices[a])
+
+    # ------------------------------------------------------------------ labels by direction
+    def resolve(self, label: str) -> str:
+        """The label of a primitive named by its label (``f2``) or by its outward direction.
+
+        A direction name is the kind letter followed by one to three signed axes: ``f-z`` is the
+        face whose outward normal is nearest −z (the bottom), ``e+x-z`` the edge whose outward
+        direction (the mean of its two face normals) is nearest (+x −z)/√2, ``v+x+y-z`` likewise
+        for a vertex.  Such names survive a re-export of the mesh that renumbers its faces.
+        """
+        if label in self.primitives:
+            return label
+        m = _DIRECTION_RE.match(label)
+        if not m:
+            self.primitive(label)  # raises the usual "unknown object primitive"
+        kind = {"f": "face", "e": "edge", "v": "vertex"}[label[0]]
+        axes = re.findall(r"([+-])([xyz])", label[1:])
+        if len({a for _, a in axes}) != len(axes):
+            raise LabelError(f"'{label}': name each axis at most once (e.g. e+x-z)")
+        t = np.zeros(3)
+        for sign, a in axes:
+            t["xyz".index(a)] = 1.0 if sign == "+" else -1.0
+        t /= np.linalg.norm(t)
+        labs = self.labels(kind)
+        dots = np.array([self.outward(x) @ t for x in labs])
+        order = np.argsort(-dots, kind="stable")
+        if len(labs) > 1 and dots[order[0]] - dots[order[1]] <= 1e-9:
+            raise LabelError(f"'{label}' is ambiguous: {labs[order[0]]} and {labs[order[1]]} are "
+                             f"equally near {label[1:]}; name one by its label")
+        return labs[int(order[0])]
+
+    def outward(self, label: str) -> FloatArray:
+        """The unit outward direction of a primitive, object frame: a face's normal, the
+        normalised sum of the normals of the faces meeting at an edge or a vertex."""
+        n = self.face_normals[sorted(self.primitive(label).faces)].sum(axis=0)
+        return n / np.linalg.norm(n)
+
+    def direction_name(self, label: str) -> str | None:
+        """The direction name (``f-z``) that :meth:`resolve` maps to ``label``, with the fewest
+        axes and nearest to it; ``None`` when no name picks it out."""
+        p = self.primitive(label)
+        u = self.outward(label)
+        names = []
+        for k in (1, 2, 3):
+            for axes in itertools.combinations("xyz", k):
+                for signs in itertools.product("+-", repeat=k):
+                    t = np.zeros(3)
+                    for s, a in zip(signs, axes):
+                        t["xyz".index(a)] = 1.0 if s == "+" else -1.0
+                    names.append((k, -float(u @ t) / np.sqrt(k),
+                                  p.label[0] + "".join(s + a for s, a in zip(signs, axes))))
+        for _, _, name in sorted(names):
+            try:
+                if self.resolve(name) == label:
+                    return name
+            except LabelError:
+                continue
+        return None
 
 
 def _merge_facets(pts: FloatArray, hull: ConvexHull, tol: float) -> list[tuple[FloatArray, float]]:
@@ -676,8 +736,6 @@ class Environment:
         try:
             return self.features[label]
         except KeyError:
-            from .errors import LabelError
-
             raise LabelError(
                 f"unknown environment primitive '{label}' (known: {', '.join(self.labels())})"
             ) from None

@@ -14,12 +14,13 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from .contacts import CF, PC, Mode, parse_cf
-from .errors import GClosureError, ScenarioError
+from .errors import GClosureError, LabelError, ScenarioError
 from .geometry import ConvexObject, Environment, Solid
 
 __all__ = [
@@ -456,11 +457,16 @@ def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
                      "all": ("face", "edge", "vertex")}[prims]
             labels = tuple(p.label for p in obj.primitives.values() if p.kind in kinds)
         elif isinstance(prims, list) and prims and all(isinstance(x, str) for x in prims):
+            named = []
             for lab in prims:
-                if lab not in obj.primitives:
-                    raise c.err(f"{key}.primitives",
+                try:  # a label, or a direction name such as f-z
+                    named.append(obj.resolve(lab))
+                except LabelError as exc:
+                    raise c.err(f"{key}.primitives", str(exc) if "ambiguous" in str(exc) else
                                 f"'{lab}' is not a primitive of the object (it has "
-                                f"f1..f{obj.n_faces}, e1..e{obj.n_edges}, v1..v{obj.n_vertices})")
+                                f"f1..f{obj.n_faces}, e1..e{obj.n_edges}, v1..v{obj.n_vertices}; "
+                                "or name one by direction, e.g. f-z)") from None
+            prims = named
             if len(set(prims)) != len(prims):
                 raise c.err(f"{key}.primitives", "lists a primitive twice")
             labels = tuple(prims)
@@ -478,19 +484,19 @@ def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
 def _mode(c: _Ctx, raw: Any, key: str, sc: Scenario) -> Mode:
     d = c.table(raw, key)
     c.keys(d, key, {"ecf", "rcf"})
-    ecf = _cf(c, d.get("ecf", []), f"{key}.ecf")
-    rcf = _cf(c, d.get("rcf", []), f"{key}.rcf")
+    ecf = _cf(c, d.get("ecf", []), f"{key}.ecf", sc.obj.resolve)
+    rcf = _cf(c, d.get("rcf", []), f"{key}.rcf", sc.obj.resolve)
     check_ecf(sc, ecf, f"{c.where}: {key}.ecf")
     check_rcf(sc, rcf, f"{c.where}: {key}.rcf")
     return Mode(ecf, rcf)
 
 
-def _cf(c: _Ctx, raw: Any, key: str) -> CF:
+def _cf(c: _Ctx, raw: Any, key: str, resolve: Callable[[str], str]) -> CF:
     if isinstance(raw, str):
-        return parse_cf(raw, f"{c.where}: {key}")
+        return parse_cf(raw, f"{c.where}: {key}", resolve)
     if not isinstance(raw, list) or not all(isinstance(x, str) for x in raw):
         raise c.err(key, "must be a list of principal-contact strings such as \"(f2,F3)st\"")
-    return parse_cf(raw, f"{c.where}: {key}")
+    return parse_cf(raw, f"{c.where}: {key}", resolve)
 
 
 def check_ecf(sc: Scenario, ecf: CF, where: str) -> None:

@@ -70,6 +70,8 @@ class Snap:
              f"{self.right_angles} right angles")
         if self.anchored:
             s += f", {self.anchored} classes on world axes"
+        if self.turn == 0 and self.move == 0:
+            return s + "; the input had them exactly"
         return s + f"; normals turned by at most {self.turn:.2g} rad, vertices moved by at most " \
                    f"{self.move:.2g}"
 
