@@ -36,6 +36,7 @@ from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
 from .geometry import ConvexObject, EnvFeature, Environment, Solid
+from .scene import exposed, exposed_index, exposed_many, in_edge_cone
 from .tolerances import TOL
 
 __all__ = [
@@ -599,7 +600,7 @@ def _co_planes(ctx: _Scene, R: FloatArray) -> list[_Plane]:
             if any(np.linalg.norm(u - s) < 1e-9 for s in seen):
                 continue
             seen.append(u)
-            feat = _exposed_env(S, u)
+            feat = exposed(S, u)
             if feat is None:
                 continue
             a = ctx.exposed_object(X, u)
@@ -609,28 +610,6 @@ def _co_planes(ctx: _Scene, R: FloatArray) -> list[_Plane]:
                 pc = (a, feat.label)
             planes.append(_Plane(u, c, si, pc))
     return planes
-
-
-def _exposed_env(S: Solid, u: FloatArray, tol: float = 1e-9) -> EnvFeature | None:
-    """Feature of ``S`` whose normal cone contains ``u`` in its relative interior (fast path)."""
-    dots = S.A @ u
-    k = int(np.argmax(dots))
-    if np.linalg.norm(S.A[k] - u) < tol:  # an angle, not 1 - cos (which loses precision)
-        return S.facet_of_plane.get(k)
-    for key, e in S.edge_of_planes.items():
-        if abs(float(u @ np.asarray(e.direction))) > tol:
-            continue
-        k, l = sorted(key)
-        a, b = S.A[k], S.A[l]
-        # u = alpha a + beta b with alpha, beta > 0
-        G = np.array([[a @ a, a @ b], [a @ b, b @ b]])
-        coef = np.linalg.solve(G, np.array([a @ u, b @ u]))
-        if coef.min() > tol and np.linalg.norm(coef[0] * a + coef[1] * b - u) < 1e-7:
-            return e
-        return None
-    if S.vertices:
-        return S.exposed(u, tol)
-    return None
 
 
 # ============================================================================ enumeration
@@ -719,6 +698,7 @@ def _columns(ctx: _Scene, Rs: FloatArray) -> _Columns:
     us, feat, solid = [], [], []
     for si, S in enumerate(ctx.env.solids):
         m = len(S.b)
+        glob = np.array([fidx[f.label] for f in S.features], dtype=np.int64)
         # S's faces
         for k in range(m):
             us.append(np.broadcast_to(S.A[k], (N, 3)))
@@ -727,16 +707,8 @@ def _columns(ctx: _Scene, Rs: FloatArray) -> _Columns:
         # the object's faces
         for fi in range(ctx.FN.shape[0]):
             u = -RN[:, fi]
-            code = np.full(N, -1)
-            near = np.linalg.norm(u[:, None, :] - S.A[None], axis=-1) < TOL.contact  # (N,m)
-            for k in range(m):
-                code[near[:, k]] = fidx[S.facet_of_plane[k].label]
-            for key, e in S.edge_of_planes.items():
-                inw = _in_wedge(S, key, e, u) & (code < 0)
-                code[inw] = fidx[e.label]
-            for v in S.vertices:
-                inside = _in_vertex_cone(S, v, u) & (code < 0)
-                code[inside] = fidx[v.label]
+            loc = exposed_index(S, u)
+            code = np.where(loc >= 0, glob[np.maximum(loc, 0)], -1)
             us.append(u)
             feat.append(code)
             solid.append(si)
@@ -749,7 +721,7 @@ def _columns(ctx: _Scene, Rs: FloatArray) -> _Columns:
             for ei in range(RE.shape[1]):
                 for sgn in (1.0, -1.0):
                     u = sgn * cr[:, ei]
-                    ok = (nr[:, ei] > 1e-9) & _in_wedge(S, key, e, u)
+                    ok = (nr[:, ei] > 1e-9) & in_edge_cone(S, key, u)
                     us.append(u)
                     feat.append(np.where(ok, fidx[e.label], -1))
                     solid.append(si)
@@ -763,35 +735,6 @@ def _columns(ctx: _Scene, Rs: FloatArray) -> _Columns:
     fp = pts[np.maximum(F, 0)]  # (N,ncol,3)
     c = np.einsum("nci,nci->nc", U, fp) - vmin
     return _Columns(U, c, np.array(solid), F, objh, feats)
-
-
-def _in_wedge(S: Solid, key: frozenset[int], e: EnvFeature, u: FloatArray) -> NDArray[np.bool_]:
-    """``u`` (N,3) in the relative interior of the normal cone of edge ``e`` of ``S``."""
-    k, l = sorted(key)
-    a, b = S.A[k], S.A[l]
-    G = np.array([[a @ a, a @ b], [a @ b, b @ b]])
-    coef = np.stack([u @ a, u @ b], axis=-1) @ np.linalg.inv(G).T
-    perp = np.abs(u @ np.asarray(e.direction)) <= TOL.contact
-    resid = np.linalg.norm(coef[:, :1] * a + coef[:, 1:] * b - u, axis=-1)
-    return perp & (coef.min(axis=-1) > TOL.contact) & (resid < 1e-7)
-
-
-def _in_vertex_cone(S: Solid, v: EnvFeature, u: FloatArray) -> NDArray[np.bool_]:
-    """``u`` (N,3) in the interior of the normal cone of vertex ``v`` of ``S`` (cone boundary
-    points belong to edges and faces, tested before)."""
-    idx = sorted(v.planes)
-    M = S.A[idx].T  # (3,k)
-    coef = np.linalg.lstsq(M, u.T, rcond=None)[0].T  # (N,k)
-    resid = np.linalg.norm(coef @ M.T - u, axis=-1)
-    if len(idx) == 3:
-        return (coef.min(axis=-1) > TOL.contact) & (resid < 1e-7)
-    from scipy.optimize import nnls
-
-    out = np.zeros(len(u), bool)
-    for i in range(len(u)):
-        cf, r = nnls(M, u[i])
-        out[i] = r < 1e-7 and (cf > TOL.contact).sum() >= 3
-    return out
 
 
 def _analyse(ctx: _Scene, Rs: FloatArray, st: EnumerationSettings
@@ -1036,42 +979,6 @@ def _edge_dirs(S: Solid) -> FloatArray:
     return d
 
 
-def _exposed_many(S: Solid, U: FloatArray, tol: float = 1e-9) -> list[EnvFeature | None]:
-    """:func:`_exposed_env` for every row of ``U`` at once (same answers)."""
-    pre = S.__dict__.get("_expo")
-    if pre is None:
-        edges = list(S.edge_of_planes.items())
-        dirs = np.array([e.direction for _, e in edges], float).reshape(-1, 3)
-        ab = []
-        for key, _ in edges:
-            k, l = sorted(key)
-            a, b = S.A[k], S.A[l]
-            ab.append((a, b, np.linalg.inv(np.array([[a @ a, a @ b], [a @ b, b @ b]]))))
-        pre = (edges, dirs, ab)
-        S.__dict__["_expo"] = pre
-    edges, dirs, ab = pre
-    out: list[EnvFeature | None] = [None] * len(U)
-    k = np.argmax(U @ S.A.T, axis=1)
-    facet = np.linalg.norm(S.A[k] - U, axis=1) < tol
-    cand = np.abs(U @ dirs.T) <= tol if len(edges) else np.zeros((len(U), 0), bool)
-    for i in range(len(U)):
-        if facet[i]:
-            out[i] = S.facet_of_plane.get(int(k[i]))
-            continue
-        js = np.flatnonzero(cand[i])
-        if len(js):
-            j = int(js[0])
-            a, b, Ginv = ab[j]
-            u = U[i]
-            coef = Ginv @ np.array([a @ u, b @ u])
-            if coef.min() > tol and np.linalg.norm(coef[0] * a + coef[1] * b - u) < 1e-7:
-                out[i] = edges[j][1]
-            continue
-        if S.vertices:
-            out[i] = S.exposed(U[i], tol)
-    return out
-
-
 def _solid_contact(ctx: _Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float):
     """The PC of the object (world vertices ``X``) with solid ``S``: ``None`` if apart, "pen" if
     they interpenetrate, "deg" for a degenerate contact.
@@ -1089,7 +996,7 @@ def _solid_contact(ctx: _Scene, S: Solid, R: FloatArray, X: FloatArray, tol: flo
         pairs.append((u, S.facet_of_plane[0]))
     else:
         U = _support_axes(ctx, S, R)
-        feats = _exposed_many(S, U)
+        feats = exposed_many(S, U)
         sel = [i for i, f in enumerate(feats) if f is not None]
         if sel:
             Us = U[sel]
@@ -1321,7 +1228,7 @@ def _pc_planes(ctx: _Scene, R: FloatArray, cf: CF) -> list[tuple[FloatArray, flo
                 return None
             cands = [v / n, -v / n]
         for u in cands:
-            feat = _exposed_env(S, u)
+            feat = exposed(S, u)
             if feat is None or feat.label != pc.other or ctx.exposed_object(X0, u) != pc.obj:
                 continue
             out.append((u, float(u @ np.asarray(feat.point) - (X0 @ u).min())))

@@ -23,10 +23,11 @@ import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linprog, nnls
+from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from .errors import GeometryError, LabelError
@@ -532,6 +533,8 @@ class Solid:
     edge_of_planes: dict[frozenset[int], EnvFeature] = field(default_factory=dict)
     vertices: list[EnvFeature] = field(default_factory=list)
     finite_points: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    #: the edge cones prepared by :mod:`gclosure.scene` on first use
+    cones: Any = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Check the planes and friction; rows of ``A`` are scaled to unit length (with ``b``),
@@ -566,33 +569,13 @@ class Solid:
                 raise GeometryError(f"{where}: face {k + 1}: friction must be a finite number "
                                     f">= 0, got {mu!r}")
 
-    def exposed(self, u: FloatArray, tol: float = 1e-9) -> EnvFeature | None:
+    def exposed(self, u: FloatArray, tol: float = TOL.cone) -> EnvFeature | None:
         """The feature of this solid exposed in direction ``u`` (unit), i.e. whose normal cone
         contains ``u`` in its relative interior; ``None`` when the support in ``u`` is infinite or
-        ``u`` lies on a cone boundary not handled here."""
-        dots = self.A @ u
-        k = int(np.argmax(dots))
-        if np.linalg.norm(self.A[k] - u) < tol:
-            return self.facet_of_plane.get(k)
-        for key, e in self.edge_of_planes.items():
-            d = np.asarray(e.direction)
-            if abs(float(u @ d)) > tol:
-                continue
-            k, l = sorted(key)
-            M = np.stack([self.A[k], self.A[l]], axis=1)
-            coef, res = nnls(M, u)
-            if res < tol and coef.min() > tol:
-                return e
-        for v in self.vertices:
-            idx = sorted(v.planes)
-            M = self.A[idx].T
-            coef, res = nnls(M, u)
-            if res < tol:
-                # interior: not on an edge or facet cone of this vertex (those were tested above,
-                # but a boundary direction of a vertex cone whose edge is not listed counts as
-                # degenerate)
-                return v
-        return None
+        ``u`` lies on a cone boundary (:func:`gclosure.scene.exposed`)."""
+        from .scene import exposed
+
+        return exposed(self, u, tol)
 
 
 class Environment:

@@ -32,6 +32,11 @@ class Tolerances:
     # align_off**2 >= align_accept keeps hybrid, inconsistent orientations out.
     align_accept: float = 1e-12
     align_off: float = 1e-6
+    # A unit direction lies in a normal cone of an environment feature (scene.py): within `cone`
+    # of a facet normal (an angle), perpendicular to an edge within `cone` with both cone
+    # coefficients above it, and reproduced by those coefficients within `cone_residual`.
+    cone: float = 1e-9
+    cone_residual: float = 1e-7
     # Tier 2 (closure.py).  A configuration is closed when its normalised margin N·t* exceeds
     # `closure_margin` and the re-checked balance residual is below `closure_residual` per unit of
     # normal force.  Interior-point solvers return ~1e-9 accurate multipliers, so 1e-6 keeps every

@@ -1,0 +1,113 @@
+"""The contact kernel's exposed feature (scene.py) against a brute-force one.
+
+Oracle: for a direction u, the exposed face of a solid S = {x : A x <= b} is the set of maximisers
+of u·x over S, computed by linear programming (scipy's HiGHS): the support value h, then for each
+plane whether its slack can be positive on {x in S : u·x >= h}.  The planes with zero slack on
+the whole face name it; the face's dimension (3 − rank of those planes) says facet, edge or
+vertex.  Directions are random, and exactly degenerate: facet normals, sums of the two normals of
+an edge, sums of every vertex's normals, and directions on the boundary between cones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from gclosure.geometry import ConvexObject, Environment, Solid
+from gclosure.scene import exposed, exposed_many
+
+
+_TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+
+
+def brute_exposed(S: Solid, u: np.ndarray) -> frozenset[int] | None:
+    """The planes tight on the face of ``S`` exposed by ``u``; None when unbounded."""
+    r = linprog(-u, A_ub=S.A, b_ub=S.b, bounds=[(None, None)] * 3, method="highs", options=_TIGHT)
+    if r.status == 3:
+        return None
+    assert r.status == 0, r.message
+    h = -r.fun
+    A = np.vstack([S.A, -u[None]])
+    b = np.concatenate([S.b, [-h + 1e-12]])
+    tight = []
+    for i in range(len(S.b)):
+        q = linprog(S.A[i], A_ub=A, b_ub=b, bounds=[(None, None)] * 3, method="highs",
+                    options=_TIGHT)
+        # min of A_i x over the face: tight when it is b_i (slack zero on the whole face)
+        if q.status == 0 and S.b[i] - q.fun < 1e-7:
+            tight.append(i)
+    return frozenset(tight)
+
+
+def solids() -> list[Solid]:
+    rng = np.random.default_rng(11)
+    out = []
+    shapes = [
+        np.array([[x, y, z] for x in (1, 1.5) for y in (2, 2.5) for z in (0, 0.5)]),  # a crate
+        np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 0.7]]),     # pyramid
+        np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.]]),
+    ]
+    shapes += [rng.normal(size=(9, 3)) for _ in range(4)]
+    for pts in shapes:
+        o = ConvexObject.from_points(pts)
+        m = len(o.face_offsets)
+        out.append(Solid("s", o.face_normals, o.face_offsets, [0.3] * m, [None] * m))
+    # unbounded ones: a step (two planes) and a wedge-shaped trough side (three planes)
+    out.append(Solid("step", np.array([[0, 0, 1.0], [1, 0, 0]]), np.array([0.2, 0.0]),
+                     [0.3, 0.3], [None, None]))
+    out.append(Solid("ridge", np.array([[0, 0.6, 0.8], [0, -0.6, 0.8], [1, 0, 0]]),
+                     np.array([0.0, 0.0, 1.0]), [0.3] * 3, [None] * 3))
+    for s in out:
+        Environment([s])  # computes the features
+    return out
+
+
+def directions(S: Solid, rng) -> np.ndarray:
+    D = [S.A[k] for k in range(len(S.b))]
+    for key in S.edge_of_planes:
+        k, l = sorted(key)
+        D.append(S.A[k] + S.A[l])
+        D.append(S.A[k] + 1e-2 * S.A[l])  # inside the edge cone, next to its boundary
+    for v in S.vertices:
+        D.append(S.A[sorted(v.planes)].sum(axis=0))
+        idx = sorted(v.planes)
+        D.append(S.A[idx[0]] + S.A[idx[1]])  # on the cone boundary: an edge's (or nothing)
+    D += list(rng.normal(size=(40, 3)))
+    D = np.array(D, float)
+    return D / np.linalg.norm(D, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("si", range(9))
+def test_exposed_feature_agrees_with_linear_programming(si):
+    S = solids()[si]
+    rng = np.random.default_rng(si)
+    U = directions(S, rng)
+    many = exposed_many(S, U)
+    checked = 0
+    for u, got in zip(U, many):
+        assert got is exposed(S, u) or got == exposed(S, u)  # scalar and vectorised agree
+        want = brute_exposed(S, u)
+        if want is None:
+            assert got is None
+            continue
+        dim = 3 - np.linalg.matrix_rank(S.A[sorted(want)]) if want else 3
+        if dim == 3:
+            continue  # u = 0 cannot happen; an empty tight set means unbounded face
+        expected = {2: "face", 1: "edge", 0: "vertex"}[dim]
+        if expected == "edge" and frozenset(want) not in S.edge_of_planes:
+            assert got is None
+            continue
+        assert got is not None, (u, want)
+        assert got.kind == expected and got.planes == frozenset(want), (u, got, want)
+        checked += 1
+    assert checked >= len(S.b)
+
+
+def test_every_edge_of_a_crate_is_exposed_by_its_cone():
+    """The bug the kernel fixed: of four parallel edges only the first was recognised."""
+    S = solids()[0]
+    for key, e in S.edge_of_planes.items():
+        k, l = sorted(key)
+        u = S.A[k] + S.A[l]
+        assert exposed(S, u / np.linalg.norm(u)) is e
