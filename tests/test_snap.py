@@ -10,12 +10,14 @@ in double precision at the origin.
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
+import gclosure
 from gclosure.ecf import enumerate_ecfs
 from gclosure.geometry import ConvexObject, Environment, Solid
 from gclosure.snap import snap_structure
@@ -257,3 +259,32 @@ def test_a_scenario_names_its_initial_contact_and_robot_faces_by_direction(tmp_p
     assert main(["count", str(tmp_path / "bad.toml")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "robots[1].primitives" in err and "ambiguous" in err, err
+
+
+def test_the_shipped_stl_drum_has_every_contact_and_its_task_reads_by_direction(tmp_path):
+    """hex-drum ships a single-precision STL off its CAD origin: F + E + V primitive CFs on the
+    floor (8 + 18 + 12), the task's f-z is the face whose normal is -z, and re-exporting the mesh
+    turned about its axis changes the labels but not what the task means."""
+    from gclosure.report import count_report
+    from gclosure.scenario import load_scenario
+
+    sc = load_scenario("hex-drum")
+    raw = np.asarray(trimesh.load(str(Path(gclosure.__file__).parent / "scenarios" / "meshes"
+                                      / "hex-drum.stl"), force="mesh").vertices)
+    assert np.array_equal(raw, raw.astype(np.float32)) and np.abs(raw).max() > 1
+    o = sc.obj
+    assert (o.n_faces, o.n_edges, o.n_vertices) == (8, 18, 12)
+    bottom = o.resolve("f-z")
+    assert str(sc.initial.ecf) == f"{{({bottom},F1)st}}"
+    assert np.array_equal(o.face_normals[int(bottom[1:]) - 1], [0.0, 0.0, -1.0])
+    assert len(enumerate_ecfs(o, floor(0.5)).witnesses) == 38
+    # the same drum re-exported turned by 0.3 rad about its axis (not a symmetry), and moved
+    R = Rotation.from_euler("x", 0.3).as_matrix()
+    moved = trimesh.convex.convex_hull(raw @ R.T + [0.5, 2.0, -1.0])
+    (tmp_path / "drum.stl").write_bytes(moved.export(file_type="stl"))
+    text = (Path(gclosure.__file__).parent / "scenarios" / "hex-drum.toml").read_text("utf-8")
+    (tmp_path / "drum.toml").write_text(text.replace("meshes/hex-drum.stl", "drum.stl"), "utf-8")
+    other = load_scenario(tmp_path / "drum.toml")
+    assert other.obj.resolve("f-z") != bottom  # the labels moved with the export ...
+    a, b = count_report(sc)[0]["counts"], count_report(other)[0]["counts"]
+    assert a == b and a["primitive_cfs"] == 38  # ... the answer did not

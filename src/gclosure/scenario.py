@@ -318,7 +318,9 @@ def _object(c: _Ctx, d: dict[str, Any], base: Path) -> ConvexObject:
     else:
         rel = c.string(d, "mesh", "object")
         path = (base / rel) if not Path(rel).is_absolute() else Path(rel)
-        obj = ConvexObject.from_mesh(path, mass=mass, where=f"{c.where}: object.mesh")
+        # the axes are anchors here too: a part drawn axis-aligned in CAD stays exactly so
+        obj = ConvexObject.from_mesh(path, mass=mass, where=f"{c.where}: object.mesh",
+                                     anchors=np.eye(3))
     if com is not None:
         inside = (obj.face_normals @ com - obj.face_offsets < 0).all()
         if not inside:
