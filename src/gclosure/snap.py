@@ -108,8 +108,9 @@ def snap_structure(verts: FloatArray, on: NDArray[np.bool_], normals: FloatArray
     ``normals`` (nf, 3) its unit outward face normals; ``near`` the distance within which a
     point lies on a plane (no vertex may move further); ``precision`` the rounding error of one
     input coordinate, as a length: a direction between points a distance ℓ apart is uncertain by
-    about precision / ℓ, and directions are merged within a few times that.  ``anchors`` (k, 3): unit directions that classes
-    are snapped to when parallel to one within the precision (they stay fixed).
+    about precision / ℓ, and directions are merged within a few times that.  ``anchors`` (k, 3):
+    unit directions that classes are snapped to when parallel to one within the precision (they
+    stay fixed).
     """
     verts = np.asarray(verts, dtype=float)
     normals = np.asarray(normals, dtype=float)
@@ -127,7 +128,6 @@ def snap_structure(verts: FloatArray, on: NDArray[np.bool_], normals: FloatArray
                     dtype=np.int64).reshape(-1, 2)
     ne = len(ends)
     anc = np.zeros((0, 3)) if anchors is None else np.asarray(anchors, dtype=float).reshape(-1, 3)
-    na = len(anc)
 
     # directions: face normals, edge vectors, anchors; each with a length that sets its noise
     D = np.vstack([normals, V[ends[:, 1]] - V[ends[:, 0]], anc])
