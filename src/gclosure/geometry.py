@@ -96,6 +96,9 @@ class ConvexObject:
     #: what snapping to exact structure did when the object was built (``None``: not built from
     #: points)
     snap: Snap | None = None
+    #: outward directions by kind, filled on first use by :meth:`resolve`
+    outward_cache: dict[str, tuple[list[str], FloatArray]] = field(
+        default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -404,13 +407,20 @@ class ConvexObject:
         for sign, a in axes:
             t["xyz".index(a)] = 1.0 if sign == "+" else -1.0
         t /= np.linalg.norm(t)
-        labs = self.labels(kind)
-        dots = np.array([self.outward(x) @ t for x in labs])
+        labs, dirs = self._outward_table(kind)
+        dots = dirs @ t
         order = np.argsort(-dots, kind="stable")
         if len(labs) > 1 and dots[order[0]] - dots[order[1]] <= 1e-9:
             raise LabelError(f"'{label}' is ambiguous: {labs[order[0]]} and {labs[order[1]]} are "
                              f"equally near {label[1:]}; name one by its label")
         return labs[int(order[0])]
+
+    def _outward_table(self, kind: str) -> tuple[list[str], FloatArray]:
+        """The labels of one kind and their outward directions (computed once)."""
+        if kind not in self.outward_cache:
+            labs = self.labels(kind)
+            self.outward_cache[kind] = (labs, np.array([self.outward(x) for x in labs]))
+        return self.outward_cache[kind]
 
     def outward(self, label: str) -> FloatArray:
         """The unit outward direction of a primitive, object frame: a face's normal, the
@@ -432,7 +442,9 @@ class ConvexObject:
                         t["xyz".index(a)] = 1.0 if s == "+" else -1.0
                     names.append((k, -float(u @ t) / np.sqrt(k),
                                   p.label[0] + "".join(s + a for s, a in zip(signs, axes))))
-        for _, _, name in sorted(names):
+        for _, neg, name in sorted(names):
+            if -neg <= 0:
+                continue  # a name pointing away from the primitive cannot pick it out
             try:
                 if self.resolve(name) == label:
                     return name
