@@ -16,7 +16,7 @@ import pytest
 from gclosure import load_scenario
 from gclosure.closure import SOLVER_STATUS, Status, closure
 from gclosure.contacts import Mode, parse_cf
-from gclosure.ecf import pose_cf
+from gclosure.scene import pose_cf
 from gclosure.modegraph import ModeGraph
 from gclosure.tier1 import ModeSpace
 from gclosure.tier2 import Tier2, Tier2Settings

@@ -18,7 +18,8 @@ from conftest import (
     step_env,
 )
 from gclosure.contacts import CF, PC
-from gclosure.ecf import EnumerationSettings, enumerate_ecfs, pose_cf, split_states
+from gclosure.ecf import EnumerationSettings, enumerate_ecfs, split_states
+from gclosure.scene import pose_cf
 from gclosure.geometry import ConvexObject, Environment
 from gclosure.scenario import load_scenario
 from oracle_fan import orthogonal_plane_cfs

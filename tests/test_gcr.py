@@ -7,7 +7,7 @@ import numpy as np
 
 from gclosure import enumerate_ecfs, load_scenario
 from gclosure.contacts import EMPTY, parse_cf
-from gclosure.ecf import _Scene, pose_cf
+from gclosure.scene import Scene, pose_cf
 from gclosure.gcr import _witness, gcr_graph, relaxes
 
 
@@ -37,7 +37,7 @@ def test_box_on_floor_gcr_is_the_face_lattice():
 def test_corner_examples():
     sc = load_scenario("corner")
     res = enumerate_ecfs(sc.obj, sc.env)
-    ctx = _Scene(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
     rng = np.random.default_rng(0)
     start = parse_cf("(f6,F1), (f1,F2), (f2,F3)")
     # tilting about a floor edge away from one wall, keeping the other: a multi-PC change

@@ -44,7 +44,8 @@ sys.path.insert(0, os.path.dirname(__file__))
 from oracle_obstacles import SCENES, single_pc_count  # noqa: E402
 from oracle_sampler import cf_at_pose, sampled_cfs  # noqa: E402
 
-from gclosure.ecf import Pose, enumerate_ecfs, pose_cf  # noqa: E402
+from gclosure.ecf import enumerate_ecfs  # noqa: E402
+from gclosure.scene import Pose, pose_cf  # noqa: E402
 from gclosure.geometry import ConvexObject, Environment, Solid  # noqa: E402
 
 MU = 0.5  # every face has friction: every PC splits into st and dn

@@ -6,7 +6,8 @@ files in :mod:`scenario`; the report and command line at the edge.
 """
 
 from .contacts import CF, EMPTY, PC, Mode, parse_cf, parse_pc
-from .ecf import ECFEnumeration, EnumerationSettings, Pose, enumerate_ecfs, pose_cf, split_states
+from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs, split_states
+from .scene import Pose, pose_cf
 from .errors import GClosureError, GeometryError, LabelError, ScenarioError, SolverError
 from .geometry import ConvexObject, Environment, Solid
 from .scenario import RobotType, Scenario, load_scenario, shipped_scenarios

@@ -24,7 +24,7 @@ have none.  Each entry names its class by the ECF label and its robots, and hold
   implies this one — a closed class with fewer robots (adding generators keeps a positive
   spanning set), or a pruned class with more (removing generators keeps a separating wrench).
 
-The re-check imports the scenario loader, the pose check (:func:`gclosure.ecf.pose_cf`) and the
+The re-check imports the scenario loader, the pose check (:func:`gclosure.scene.pose_cf`) and the
 cover's geometry, never the tier-2 search or a conic solver.
 """
 
@@ -168,13 +168,13 @@ def _vec(v: Any, n: int, what: str) -> np.ndarray:
 
 class _Checker:
     def __init__(self, sc: Any) -> None:
-        from .ecf import _Scene
+        from .scene import Scene
 
         self.sc = sc
         self.obj = sc.obj
         self.env = sc.env
         self.L = float(sc.obj.scale)
-        self.ctx = _Scene(sc.obj, sc.env)
+        self.ctx = Scene(sc.obj, sc.env)
         self.types = {rt.name: rt for rt in sc.robot_types}
         self.done: dict[tuple, bool] = {}
 
@@ -203,7 +203,7 @@ class _Checker:
 
     # ---------------------------------------------------------------- closed
     def closed(self, ecf: Any, robots: tuple, conf: Any, where: str) -> None:
-        from .ecf import Pose, pose_cf
+        from .scene import Pose, pose_cf
         from .tolerances import TOL
         from .wrenches import tangents, wrench
 

@@ -35,49 +35,22 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
-from .geometry import ConvexObject, EnvFeature, Environment, Solid
-from .scene import exposed, exposed_index, exposed_many, in_edge_cone
+from .geometry import ConvexObject, EnvFeature, Environment
+from .scene import (PC_TYPES, Pose, Scene, alignments, contact_planes, exposed, exposed_index,
+                    in_edge_cone, is_clear, pose_cf)
+from .so3 import project_rotations
 from .tolerances import TOL
 
 __all__ = [
-    "PC_TYPES",
     "ECFEnumeration",
     "EnumerationSettings",
-    "Pose",
     "enumerate_ecfs",
-    "pose_cf",
     "settle_pose",
     "split_states",
 ]
 
 FloatArray = NDArray[np.float64]
-
-#: The (object kind, environment kind) pairs that are enumerated; the degenerate ones
-#: (vertex–edge, edge–vertex, vertex–vertex, collinear edge–edge) are not.
-PC_TYPES = frozenset({
-    ("vertex", "face"), ("edge", "face"), ("face", "face"),
-    ("face", "edge"), ("edge", "edge"), ("face", "vertex"),
-})
-
-
-@dataclass(frozen=True)
-class Pose:
-    """An object pose: world point = ``R @ x + t``."""
-
-    R: tuple[tuple[float, ...], ...]
-    t: tuple[float, ...]
-
-    @classmethod
-    def of(cls, R: FloatArray, t: FloatArray) -> Pose:
-        return cls(tuple(map(tuple, np.asarray(R, float))), tuple(np.asarray(t, float)))
-
-    @property
-    def rotation(self) -> FloatArray:
-        return np.array(self.R)
-
-    @property
-    def translation(self) -> FloatArray:
-        return np.array(self.t)
+_TINY = np.finfo(float).tiny  # guards divisions by a norm that may be zero
 
 
 @dataclass(frozen=True)
@@ -144,7 +117,7 @@ class ECFEnumeration:
         base = self.witnesses.get(cf)
         if not base:
             raise KeyError(f"{cf} is not a geometrically valid contact formation")
-        ctx = _Scene(self.obj, self.env)
+        ctx = Scene(self.obj, self.env)
         out: list[Pose] = []
         tries = 0
         while len(out) < n and tries < 20 * n + 20:
@@ -168,41 +141,7 @@ def split_states(cf: CF, env: Environment) -> list[CF]:
 # ============================================================================ scene data
 
 
-class _Scene:
-    """Arrays shared by the enumerator and the pose checker."""
-
-    def __init__(self, obj: ConvexObject, env: Environment) -> None:
-        self.obj = obj
-        self.env = env
-        pts = [obj.vertices - obj.vertices.mean(axis=0)]
-        if len(env.finite_points):
-            pts.append(env.finite_points)
-        allp = np.concatenate(pts)
-        self.scale = float(max(obj.scale, np.ptp(allp, axis=0).max() if len(allp) > 1 else 0.0))
-        self.tol = TOL.contact * self.scale
-        self.V = obj.vertices
-        self.FN = obj.face_normals
-        self.FD = obj.face_offsets
-        self.E = np.array([obj.edge_direction(e) for e in range(obj.n_edges)])
-        self.center = (env.finite_points.mean(axis=0) if len(env.finite_points)
-                       else np.zeros(3))
-        # object primitive kind by label
-        self.kind = {p.label: p.kind for p in obj.primitives.values()}
-        # a fixed random 62-bit weight per vertex hashes exposed vertex sets
-        self.vhash = np.random.default_rng(20190201).integers(1, 2**62, size=len(self.V),
-                                                              dtype=np.int64)
-        self.by_hash = {int(self.vhash[sorted(p.vertices)].sum()): p.label
-                        for p in obj.primitives.values()}
-
-    # ---------------------------------------------------------------- object exposure
-    def exposed_object(self, X: FloatArray, u: FloatArray) -> str | None:
-        """Label of the object primitive minimising ``u·x`` over world vertices ``X``."""
-        vals = X @ u
-        ids = np.flatnonzero(vals <= vals.min() + self.tol)
-        return self.obj.by_vertex_set.get(frozenset(int(i) for i in ids))
-
-
-def _unique_dirs(D: FloatArray, tol: float = 1e-9) -> FloatArray:
+def _unique_dirs(D: FloatArray, tol: float = TOL.same_axis) -> FloatArray:
     out: list[FloatArray] = []
     for d in D:
         d = d / np.linalg.norm(d)
@@ -214,55 +153,7 @@ def _unique_dirs(D: FloatArray, tol: float = 1e-9) -> FloatArray:
 # ============================================================================ orientations
 
 
-def _cross3(a: FloatArray, b: FloatArray) -> FloatArray:
-    """a × b over the last axis, broadcast (numpy.cross without its axis bookkeeping)."""
-    a, b = np.broadcast_arrays(a, b)
-    out = np.empty(a.shape)
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
-
-
-def _rotvec_matrix(v: FloatArray) -> FloatArray:
-    """Rotation matrices (N,3,3) of rotation vectors (N,3) by Rodrigues' formula (the small-angle
-    series below 1e-6 rad)."""
-    th = np.linalg.norm(v, axis=1)
-    small = th < 1e-6
-    ths = np.where(small, 1.0, th)
-    a = np.where(small, 1.0 - th ** 2 / 6.0, np.sin(ths) / ths)
-    b = np.where(small, 0.5 - th ** 2 / 24.0, (1.0 - np.cos(ths)) / ths ** 2)
-    K = np.zeros((len(v), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
-
-
-def _project(R: FloatArray, W: FloatArray, D: FloatArray, iters: int = 40
-             ) -> tuple[FloatArray, FloatArray]:
-    """Gauss–Newton projection of rotations ``R`` (N,3,3) onto ``w_i·(R d_i) = 0`` for the
-    rows of ``W``, ``D`` (N,k,3).  Returns the rotations and the final max residual (N,)."""
-    R = R.copy()
-    for _ in range(iters):
-        RD = np.einsum("nij,nkj->nki", R, D)
-        g = np.einsum("nki,nki->nk", W, RD)
-        res = np.abs(g).max(axis=1)
-        active = res > TOL.align
-        if not active.any():
-            break
-        RtW = np.einsum("nji,nkj->nki", R, W)
-        J = _cross3(D, RtW)  # (N,k,3)
-        Ja, ga = J[active], g[active]
-        step = -np.einsum("nij,nj->ni", np.linalg.pinv(Ja, rcond=1e-10), ga)
-        nrm = np.linalg.norm(step, axis=1, keepdims=True)
-        step = np.where(nrm > 0.5, step * 0.5 / np.maximum(nrm, 1e-300), step)
-        R[active] = R[active] @ _rotvec_matrix(step)
-    RD = np.einsum("nij,nkj->nki", R, D)
-    g = np.einsum("nki,nki->nk", W, RD)
-    return R, np.abs(g).max(axis=1)
-
-
-def _dedupe_rotations(R: FloatArray, tol: float = 1e-7) -> FloatArray:
+def _dedupe_rotations(R: FloatArray, tol: float = TOL.rotation_group) -> FloatArray:
     if len(R) == 0:
         return R
     key = np.round(R.reshape(len(R), 9) / tol).astype(np.int64)
@@ -291,7 +182,7 @@ class _Circles:
         return out
 
 
-def _alignment_circles(ctx: _Scene) -> _Circles:
+def _alignment_circles(ctx: Scene) -> _Circles:
     """The alignment surfaces (w, d): rotations with ``w·(R d) = 0``."""
     env = ctx.env
     WF = _unique_dirs(np.array([s.A[k] for s in env.solids for k in range(len(s.b))]))
@@ -303,7 +194,7 @@ def _alignment_circles(ctx: _Scene) -> _Circles:
     for d in DE:
         fs = set()
         for e in range(len(ctx.E)):
-            if abs(abs(float(ctx.E[e] @ d)) - 1) < 1e-9:
+            if abs(abs(float(ctx.E[e] @ d)) - 1) < TOL.same_axis:
                 fs.update(ctx.obj.edge_faces[e])
         faces_of_dir.append(frozenset(fs))
     W, D, group, kind, dfaces = [], [], [], [], []
@@ -311,7 +202,7 @@ def _alignment_circles(ctx: _Scene) -> _Circles:
 
     def gid(w: FloatArray) -> int:
         for i, v in enumerate(worlds):
-            if abs(abs(float(w @ v)) - 1) < 1e-9:
+            if abs(abs(float(w @ v)) - 1) < TOL.same_axis:
                 return i
         worlds.append(w)
         return len(worlds) - 1
@@ -323,7 +214,7 @@ def _alignment_circles(ctx: _Scene) -> _Circles:
     for w in WE:
         g = gid(w)
         for d in DF:
-            if any(group[i] == g and abs(abs(float(D[i] @ d)) - 1) < 1e-9 for i in range(len(W))):
+            if any(group[i] == g and abs(abs(float(D[i] @ d)) - 1) < TOL.same_axis for i in range(len(W))):
                 continue
             W.append(w), D.append(d), group.append(g), kind.append("edge")
             dfaces.append(frozenset())
@@ -335,7 +226,7 @@ def _frame(a: FloatArray, b: FloatArray) -> FloatArray:
     """Right-handed orthonormal frames (..,3,3) with first column a and b in the first plane."""
     e1 = a / np.linalg.norm(a, axis=-1, keepdims=True)
     e2 = b - np.sum(b * e1, axis=-1, keepdims=True) * e1
-    e2 = e2 / np.maximum(np.linalg.norm(e2, axis=-1, keepdims=True), 1e-300)
+    e2 = e2 / np.maximum(np.linalg.norm(e2, axis=-1, keepdims=True), _TINY)
     return np.stack([e1, e2, np.cross(e1, e2)], axis=-1)
 
 
@@ -350,13 +241,13 @@ def _sphere_line(q: FloatArray, c: FloatArray, d: FloatArray
     mask of where they exist."""
     qd = np.sum(q * d, axis=-1)
     det = 1 - qd**2
-    ok = det > 1e-12
+    ok = det > TOL.degenerate
     det = np.where(ok, det, 1.0)
     alpha = c / det
     beta = -c * qd / det
     x0 = alpha[..., None] * q + beta[..., None] * d
     m = np.cross(q, d)
-    m = m / np.maximum(np.linalg.norm(m, axis=-1, keepdims=True), 1e-300)
+    m = m / np.maximum(np.linalg.norm(m, axis=-1, keepdims=True), _TINY)
     r2 = 1 - np.sum(x0 * x0, axis=-1)
     ok &= r2 >= 0
     tau = np.sqrt(np.maximum(r2, 0))[..., None]
@@ -387,7 +278,7 @@ def _point_solutions(C: _Circles, grid: int = 720) -> tuple[FloatArray, list[tup
             xa, xb, ok = _sphere_line(q1, w3 @ w1, C.D[others])
             for x in (xa, xb):
                 good = ok & (np.linalg.norm(np.cross(np.broadcast_to(w1, w3.shape), w3), axis=1)
-                             > 1e-9)
+                             > TOL.parallel)
                 if good.any():
                     R = _rotation_from(np.broadcast_to(w1, w3[good].shape), w3[good], q1[good],
                                        x[good])
@@ -418,8 +309,8 @@ def _point_solutions(C: _Circles, grid: int = 720) -> tuple[FloatArray, list[tup
             for br in (0, 1):
                 gv, ok, _, _ = g_of(P, br)
                 # a third constraint that holds along the whole curve adds no point: skip it
-                ident = (np.where(ok, np.abs(gv), 0.0) < 1e-9).all(axis=1)
-                gv = np.where(np.abs(gv) < 1e-14, 1e-14, gv)  # grid hits count once
+                ident = (np.where(ok, np.abs(gv), 0.0) < TOL.curve_identity).all(axis=1)
+                gv = np.where(np.abs(gv) < TOL.grid_zero, TOL.grid_zero, gv)  # grid hits count once
                 s = np.sign(gv)
                 brk = ok[:, :-1] & ok[:, 1:] & (s[:, :-1] * s[:, 1:] < 0) & ~ident[:, None]
                 r, k = np.nonzero(brk)
@@ -445,12 +336,12 @@ def _point_solutions(C: _Circles, grid: int = 720) -> tuple[FloatArray, list[tup
         return np.zeros((0, 3, 3)), []
     R = np.concatenate(Rs)
     idx = np.array(subs)
-    R, res = _project(R, C.W[idx], C.D[idx])
+    R, res = project_rotations(R, C.W[idx], C.D[idx])
     ok = res < TOL.align_accept
     return R[ok], [subs[i] for i in np.flatnonzero(ok)]
 
 
-def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
+def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     rng = np.random.default_rng(st.seed)
     C = _alignment_circles(ctx)
     Wc, Dc = C.W, C.D
@@ -463,7 +354,7 @@ def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
             return np.zeros((0, 3, 3)), []
         idx = np.repeat(np.array(subsets), starts, axis=0)
         R0 = Rotation.random(len(idx), random_state=rng).as_matrix()
-        R, res = _project(R0, Wc[idx], Dc[idx])
+        R, res = project_rotations(R0, Wc[idx], Dc[idx])
         ok = res < TOL.align_accept
         return R[ok], [tuple(r) for r in idx[ok]]
 
@@ -490,7 +381,7 @@ def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
     # 0-D cells: every solution of every triple, and every cell around each
     R0, sub0 = _point_solutions(C)
     if len(R0):
-        key = np.round(R0.reshape(len(R0), 9) / 1e-7).astype(np.int64)
+        key = np.round(R0.reshape(len(R0), 9) / TOL.rotation_group).astype(np.int64)
         _, first = np.unique(np.column_stack([key, np.array(sub0)]), axis=0, return_index=True)
         first = np.sort(first)
         R0 = R0[first]
@@ -504,7 +395,7 @@ def _orientations(ctx: _Scene, st: EnumerationSettings) -> FloatArray:
         G = np.abs(np.einsum("ci,nij,cj->nc", Wc, Rs, Dc))
         clean = ((G < TOL.align_accept) | (G > TOL.align_off)).all(axis=1)
         Rs = Rs[clean]
-    return _dedupe_rotations(Rs, 1e-10)
+    return _dedupe_rotations(Rs, TOL.rotation_same)
 
 
 def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray,
@@ -522,13 +413,13 @@ def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray
         J = np.cross(D, RtW)
         tan = np.cross(J[:, 0], J[:, 1])
         nrm = np.linalg.norm(tan, axis=1)
-        alive &= nrm > 1e-6
-        tan = tan / np.maximum(nrm, 1e-300)[:, None]
+        alive &= nrm > TOL.transversal
+        tan = tan / np.maximum(nrm, _TINY)[:, None]
         flip = np.einsum("ni,ni->n", tan, prev) < 0
         tan[flip] *= -1
         prev = tan
         Rn = Rc @ Rotation.from_rotvec(step * tan).as_matrix()
-        Rn, res = _project(Rn, W, D)
+        Rn, res = project_rotations(Rn, W, D)
         alive &= res < TOL.align_accept
         Rc = np.where(alive[:, None, None], Rn, Rc)
         out.append(Rc[alive])
@@ -547,7 +438,7 @@ def _offsets(R: FloatArray, subsets: list[tuple[int, ...]], Wc: FloatArray, Dc: 
     W, D = Wc[idx], Dc[idx]  # (N,k,3)
     RtW = np.einsum("nji,nkj->nki", R, W)
     J = np.cross(D, RtW)
-    Jp = np.linalg.pinv(J, rcond=1e-10)  # (N,3,k)
+    Jp = np.linalg.pinv(J, rcond=TOL.pinv_rcond)  # (N,3,k)
     outs = []
     for signs in itertools.product((-1, 0, 1), repeat=k):
         if not any(signs):
@@ -555,11 +446,11 @@ def _offsets(R: FloatArray, subsets: list[tuple[int, ...]], Wc: FloatArray, Dc: 
         s = np.array(signs, float)
         step = np.einsum("nij,j->ni", Jp, s)
         nrm = np.linalg.norm(step, axis=1, keepdims=True)
-        step = eps * step / np.maximum(nrm, 1e-300)
+        step = eps * step / np.maximum(nrm, _TINY)
         Rn = R @ Rotation.from_rotvec(step).as_matrix()
         zero = [i for i in range(k) if signs[i] == 0]
         if zero:
-            Rn, res = _project(Rn, W[:, zero], D[:, zero])
+            Rn, res = project_rotations(Rn, W[:, zero], D[:, zero])
             Rn = Rn[res < TOL.align_accept]
         outs.append(Rn)
     return np.concatenate(outs)
@@ -576,7 +467,7 @@ class _Plane:
     pc: tuple[str, str] | None  # None: a supporting plane whose contact is degenerate
 
 
-def _co_planes(ctx: _Scene, R: FloatArray) -> list[_Plane]:
+def _co_planes(ctx: Scene, R: FloatArray) -> list[_Plane]:
     """Supporting planes ``u·t = c`` of every configuration obstacle at orientation ``R``."""
     X = ctx.V @ R.T
     RN = ctx.FN @ R.T
@@ -592,12 +483,12 @@ def _co_planes(ctx: _Scene, R: FloatArray) -> list[_Plane]:
             cr = np.cross(dE, RE)
             nr = np.linalg.norm(cr, axis=1)
             for v, n in zip(cr, nr):
-                if n > 1e-9:
+                if n > TOL.parallel:
                     cand.append(v / n)
                     cand.append(-v / n)
         seen: list[FloatArray] = []
         for u in cand:
-            if any(np.linalg.norm(u - s) < 1e-9 for s in seen):
+            if any(np.linalg.norm(u - s) < TOL.parallel for s in seen):
                 continue
             seen.append(u)
             feat = exposed(S, u)
@@ -633,7 +524,7 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
     hit = _CACHE.get(key)
     if hit is not None:
         return hit
-    ctx = _Scene(obj, env)
+    ctx = Scene(obj, env)
     Rs = _orientations(ctx, st)
     found, cells = _analyse(ctx, Rs, st)
     witnesses: dict[CF, list[Pose]] = {}
@@ -681,7 +572,7 @@ class _Columns:
     feats: list[EnvFeature]
 
 
-def _columns(ctx: _Scene, Rs: FloatArray) -> _Columns:
+def _columns(ctx: Scene, Rs: FloatArray) -> _Columns:
     """Candidate planes ``u·t = c`` of every configuration obstacle S ⊕ (−R·O) for all ``Rs``:
     S's face normals, the object's reversed face normals and the cross products of S's edges
     with the object's edges (both signs) — the separating directions of two convex polyhedra."""
@@ -717,11 +608,11 @@ def _columns(ctx: _Scene, Rs: FloatArray) -> _Columns:
             d = np.asarray(e.direction)
             cr = np.cross(d, RE)  # (N,ne,3)
             nr = np.linalg.norm(cr, axis=-1)
-            cr = cr / np.maximum(nr, 1e-300)[..., None]
+            cr = cr / np.maximum(nr, _TINY)[..., None]
             for ei in range(RE.shape[1]):
                 for sgn in (1.0, -1.0):
                     u = sgn * cr[:, ei]
-                    ok = (nr[:, ei] > 1e-9) & in_edge_cone(S, key, u)
+                    ok = (nr[:, ei] > TOL.parallel) & in_edge_cone(S, key, u)
                     us.append(u)
                     feat.append(np.where(ok, fidx[e.label], -1))
                     solid.append(si)
@@ -737,7 +628,7 @@ def _columns(ctx: _Scene, Rs: FloatArray) -> _Columns:
     return _Columns(U, c, np.array(solid), F, objh, feats)
 
 
-def _analyse(ctx: _Scene, Rs: FloatArray, st: EnumerationSettings
+def _analyse(ctx: Scene, Rs: FloatArray, st: EnumerationSettings
              ) -> tuple[dict[frozenset[tuple[str, str]], list[Pose]], int]:
     """Contact formations of all orientations ``Rs``: orientations are grouped by signature (the
     principal contact of every candidate plane), and each group's arrangements are analysed in
@@ -754,7 +645,7 @@ def _analyse(ctx: _Scene, Rs: FloatArray, st: EnumerationSettings
     return found, cells
 
 
-def _analyse_chunk(ctx: _Scene, R: FloatArray, found: dict[frozenset[tuple[str, str]], list[Pose]],
+def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, str]], list[Pose]],
                    st: EnumerationSettings) -> int:
     cells = 0
     col = _columns(ctx, R)
@@ -768,7 +659,7 @@ def _analyse_chunk(ctx: _Scene, R: FloatArray, found: dict[frozenset[tuple[str, 
     return cells
 
 
-def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int64],
+def _analyse_group(ctx: Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int64],
                    found: dict[frozenset[tuple[str, str]], list[Pose]],
                    st: EnumerationSettings) -> int:
     g0 = grp[0]
@@ -779,7 +670,7 @@ def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.in
         if fi < 0:
             continue
         u0 = col.u[g0, j]
-        if any(col.solid[k] == col.solid[j] and np.linalg.norm(col.u[g0, k] - u0) < 1e-9
+        if any(col.solid[k] == col.solid[j] and np.linalg.norm(col.u[g0, k] - u0) < TOL.parallel
                for k in keep):
             continue
         keep.append(j)
@@ -845,7 +736,7 @@ def _analyse_group(ctx: _Scene, R: FloatArray, col: _Columns, grp: NDArray[np.in
     return cells
 
 
-def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray,
+def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
                               solid: NDArray[np.int64] | None = None
                               ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """One point in every cell (of dimension 0, 1 and 2) of the arrangement of the planes
@@ -864,8 +755,8 @@ def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray,
         uk, ul = U[:, k], U[:, l]  # (N,P,3)
         d = np.cross(uk, ul)
         dn = np.linalg.norm(d, axis=-1)
-        lok = dn > 1e-9
-        d = d / np.maximum(dn, 1e-300)[..., None]
+        lok = dn > TOL.parallel
+        d = d / np.maximum(dn, _TINY)[..., None]
         G12 = np.einsum("npi,npi->np", uk, ul)
         r1 = c[:, k] - uk @ z0
         r2 = c[:, l] - ul @ z0
@@ -877,7 +768,7 @@ def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray,
         up = np.einsum("npi,nmi->npm", p0, U)
         with np.errstate(divide="ignore", invalid="ignore"):
             s = (c[:, None, :] - up) / ud
-        s[np.abs(ud) < 1e-12] = np.nan
+        s[np.abs(ud) < TOL.degenerate] = np.nan
         Pn = len(k)
         s[:, np.arange(Pn), k] = np.nan
         s[:, np.arange(Pn), l] = np.nan
@@ -887,8 +778,8 @@ def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray,
             # obstacle.  The interval of the line inside the obstacle's other planes decides.
             same = solid[k] == solid[l]
             own = solid[None, :] == solid[k][:, None]  # (P,m): planes of the pair's solid
-            up_lim = np.where(own[None] & (ud > 1e-12), s, np.inf).min(axis=-1)
-            lo_lim = np.where(own[None] & (ud < -1e-12), s, -np.inf).max(axis=-1)
+            up_lim = np.where(own[None] & (ud > TOL.degenerate), s, np.inf).min(axis=-1)
+            lo_lim = np.where(own[None] & (ud < -TOL.degenerate), s, -np.inf).max(axis=-1)
             edge = (lo_lim < up_lim) & lok
             keep_p = ~same | edge.any(axis=0)
             if not keep_p.all():
@@ -913,11 +804,11 @@ def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray,
         Gl = np.einsum("npci,nmi->npcm", lp, U) - c[:, None, None, :]
         for idx in (k, l):
             w = np.cross(U[:, idx], d)
-            w /= np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), 1e-300)
+            w /= np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), _TINY)
             uw = np.einsum("npi,nmi->npm", w, U)
             with np.errstate(divide="ignore", invalid="ignore"):
                 dist = np.abs(Gl) / np.abs(uw)[:, :, None, :]
-            dist = np.where((np.abs(uw) < 1e-12)[:, :, None, :], np.inf, dist)
+            dist = np.where((np.abs(uw) < TOL.degenerate)[:, :, None, :], np.inf, dist)
             dist[:, np.arange(Pn), :, k] = np.inf
             dist[:, np.arange(Pn), :, l] = np.inf
             eps = np.minimum(0.5 * dist.min(axis=-1), L)  # (N,P,C)
@@ -931,168 +822,12 @@ def _arrangement_points_batch(ctx: _Scene, U: FloatArray, c: FloatArray,
 # ============================================================================ pose checking
 
 
-def pose_cf(scene: _Scene | tuple[ConvexObject, Environment], pose: Pose) -> CF | None:
-    """The primitive CF at ``pose``, computed from the geometric contact sets, or ``None`` when
-    the object penetrates a solid or makes a degenerate contact.
-
-    Per solid: separating-axis test (S faces, object faces, edge cross products) for
-    penetration/touching; the contact set K = (object face exposed along the separating axis) ∩ S
-    by polygon clipping; the PC is (smallest object primitive, smallest solid feature) containing
-    K's centroid.
-    """
-    ctx = scene if isinstance(scene, _Scene) else _Scene(*scene)
-    R, t = pose.rotation, pose.translation
-    X = ctx.V @ R.T + t
-    tol = ctx.tol
-    pcs = []
-    for S in ctx.env.solids:
-        res = _solid_contact(ctx, S, R, X, tol)
-        if res == "pen" or res == "deg":
-            return None
-        if res is not None:
-            pcs.append(res)
-    return CF(pcs)
-
-
-def _support_axes(ctx: _Scene, S: Solid, R: FloatArray) -> FloatArray:
-    """Candidate separating axes (k,3): the solid's facet normals, the object's (rotated) face
-    normals reversed, and both signs of every env-edge × object-edge cross product."""
-    parts = [S.A, -(ctx.FN @ R.T)]
-    dirs = _edge_dirs(S)
-    if len(dirs):
-        RE = ctx.E @ R.T
-        cr = np.cross(dirs[:, None, :], RE[None, :, :]).reshape(-1, 3)
-        n = np.linalg.norm(cr, axis=1)
-        ok = n > 1e-9
-        cr = cr[ok] / n[ok, None]
-        both = np.empty((2 * len(cr), 3))
-        both[0::2], both[1::2] = cr, -cr
-        parts.append(both)
-    return np.concatenate(parts)
-
-
-def _edge_dirs(S: Solid) -> FloatArray:
-    d = S.__dict__.get("_edge_dirs")
-    if d is None:
-        d = np.array([f.direction for f in S.features if f.kind == "edge"], float).reshape(-1, 3)
-        S.__dict__["_edge_dirs"] = d
-    return d
-
-
-def _solid_contact(ctx: _Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float):
-    """The PC of the object (world vertices ``X``) with solid ``S``: ``None`` if apart, "pen" if
-    they interpenetrate, "deg" for a degenerate contact.
-
-    Separating axes decide apart / touching / penetrating.  Every axis that is tight names a pair
-    (object primitive exposed along it, feature of S exposed along it); touching along a facet of
-    the obstacle means all tight axes name one pair.  The contact set (the exposed object face
-    clipped by S) is then computed and must lie on both primitives.
-    """
-    gaps, pairs = [], []
-    if len(S.b) == 1 and not S.vertices:
-        # a half-space: its facet normal is the only axis with a finite support value
-        u = S.A[0]
-        gaps.append(float((X @ u).min() - S.b[0]))
-        pairs.append((u, S.facet_of_plane[0]))
-    else:
-        U = _support_axes(ctx, S, R)
-        feats = exposed_many(S, U)
-        sel = [i for i, f in enumerate(feats) if f is not None]
-        if sel:
-            Us = U[sel]
-            P = np.array([feats[i].point for i in sel], float)
-            g = (X @ Us.T).min(axis=0) - np.einsum("ij,ij->i", Us, P)
-            gaps = g.tolist()
-            pairs = [(Us[j], feats[i]) for j, i in enumerate(sel)]
-    if not gaps or max(gaps) > tol:
-        return None
-    if max(gaps) < -tol:
-        return "pen"
-    found = set()
-    u_star = None
-    for gap, (u, feat) in zip(gaps, pairs):
-        if gap >= -tol:
-            a = ctx.exposed_object(X, u)
-            found.add((a, feat.label))
-            u_star = u
-    if len(found) != 1:
-        return "deg"
-    a, blab = next(iter(found))
-    if a is None:
-        return "deg"
-    b = ctx.env.feature(blab)
-    if (ctx.kind[a], b.kind) not in PC_TYPES:
-        return "deg"
-    # the geometric contact set must lie on both primitives
-    assert u_star is not None
-    vals = X @ u_star
-    ids = np.flatnonzero(vals <= vals.min() + tol)
-    poly = _ordered_polygon(X[ids], u_star)
-    exact = poly
-    for k in range(len(S.b)):
-        exact = _clip(exact, S.A[k], S.b[k])
-    if len(exact) == 0:
-        for k in range(len(S.b)):
-            poly = _clip(poly, S.A[k], S.b[k] + tol)
-        exact = poly
-    if len(exact) == 0:
-        return "deg"
-    cpt = exact.mean(axis=0)
-    loose = 1e-6 * ctx.scale  # a sanity bound: steep clipping moves the centroid by ~tol/slope
-    t = X[0] - R @ ctx.V[0]
-    xo = R.T @ (cpt - t)
-    pa = ctx.obj.primitive(a)
-    if np.abs(ctx.FN[sorted(pa.faces)] @ xo - ctx.FD[sorted(pa.faces)]).max() > loose:
-        return "deg"
-    if np.abs(S.A[sorted(b.planes)] @ cpt - S.b[sorted(b.planes)]).max() > loose:
-        return "deg"
-    if ctx.kind[a] == "edge" and b.kind == "edge" and len(exact) >= 2 \
-            and np.ptp(exact, axis=0).max() > loose:
-        return "deg"  # collinear overlap, not a crossing
-    return PC(a, b.label)
-
-
-def _ordered_polygon(P: FloatArray, n: FloatArray) -> FloatArray:
-    if len(P) <= 2:
-        return P
-    c = P.mean(axis=0)
-    ref = np.cross(n, [1.0, 0, 0]) if abs(n[0]) < 0.9 else np.cross(n, [0, 1.0, 0])
-    ref /= np.linalg.norm(ref)
-    ref2 = np.cross(n, ref)
-    ang = np.arctan2((P - c) @ ref2, (P - c) @ ref)
-    return P[np.argsort(ang)]
-
-
-def _clip(poly: FloatArray, a: FloatArray, b: float) -> FloatArray:
-    """Clip a point, segment or convex polygon by the half-space ``a·x <= b``."""
-    if len(poly) == 0:
-        return poly
-    v = poly @ a - b
-    if (v <= 0).all():
-        return poly
-    if len(poly) == 1:
-        return poly[:0]
-    out = []
-    n = len(poly)
-    closed = n > 2
-    for i in range(n if closed else n - 1):
-        p, q = poly[i], poly[(i + 1) % n]
-        vp, vq = v[i], v[(i + 1) % n]
-        if vp <= 0:
-            out.append(p)
-        if (vp < 0 < vq) or (vq < 0 < vp):
-            out.append(p + (vp / (vp - vq)) * (q - p))
-    if not closed and v[-1] <= 0:
-        out.append(poly[-1])
-    return np.array(out).reshape(-1, 3)
-
-
 # ============================================================================ pose sampling
 
 
 def _free_poses(obj: ConvexObject, env: Environment, n: int, rng: np.random.Generator
                 ) -> list[Pose]:
-    ctx = _Scene(obj, env)
+    ctx = Scene(obj, env)
     out: list[Pose] = []
     tries = 0
     while len(out) < n and tries < 200 * (n + 1):
@@ -1102,21 +837,12 @@ def _free_poses(obj: ConvexObject, env: Environment, n: int, rng: np.random.Gene
         # direction until nothing touches
         t = ctx.center + rng.normal(size=3) * ctx.scale
         p = Pose.of(R, t)
-        if pose_cf(ctx, p) == EMPTY and _clear(ctx, p):
+        if pose_cf(ctx, p) == EMPTY and is_clear(ctx, p):
             out.append(p)
     return out
 
 
-def _clear(ctx: _Scene, pose: Pose) -> bool:
-    R, t = pose.rotation, pose.translation
-    X = ctx.V @ R.T + t
-    for S in ctx.env.solids:
-        if _solid_contact(ctx, S, R, X, ctx.tol) is not None:
-            return False
-    return True
-
-
-def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
+def _perturb_in_stratum(ctx: Scene, cf: CF, w: Pose, rng: np.random.Generator,
                         spread: float) -> Pose | None:
     """A random pose near witness ``w`` that keeps the orientation constraints of ``cf`` exactly
     and re-solves the contact distances; None when the result is not ``cf``."""
@@ -1125,19 +851,19 @@ def _perturb_in_stratum(ctx: _Scene, cf: CF, w: Pose, rng: np.random.Generator,
     return settle_pose(ctx, cf, R, t0, 1e-3 * spread)
 
 
-def settle_pose(ctx: _Scene, cf: CF, R: FloatArray, t0: FloatArray, clearance: float = 1e-4
+def settle_pose(ctx: Scene, cf: CF, R: FloatArray, t0: FloatArray, clearance: float = 1e-4
                 ) -> Pose | None:
     """A pose of primitive CF ``cf`` near orientation ``R`` and translation ``t0``: R projected
     onto the CF's orientation constraints, the contact distances solved from t0 (least squares),
     then, if an untouched solid is hit, the nearest translation that clears it by ``clearance``
     (times the scene scale).  None when the result is not ``cf`` (re-checked by pose_cf)."""
-    W, D = _alignments(ctx, cf)
+    W, D = alignments(ctx, cf)
     if W:
-        Rr, res = _project(np.asarray(R, float)[None], np.array(W)[None], np.array(D)[None])
+        Rr, res = project_rotations(np.asarray(R, float)[None], np.array(W)[None], np.array(D)[None])
         if res[0] > TOL.align_accept:
             return None
         R = Rr[0]
-    rows = _pc_planes(ctx, R, cf)
+    rows = contact_planes(ctx, R, cf)
     if rows is None:
         return None
     if rows:
@@ -1185,68 +911,3 @@ def settle_pose(ctx: _Scene, cf: CF, R: FloatArray, t0: FloatArray, clearance: f
     p = Pose.of(R, r.x[:n])
     return p if pose_cf(ctx, p) == cf else None
 
-
-def _alignments(ctx: _Scene, cf: CF) -> tuple[list[FloatArray], list[FloatArray]]:
-    """The orientation constraints ``w·(R d) = 0`` of a CF's stratum: an object edge or face
-    flat on an environment face, an object face against an environment edge."""
-    W, D = [], []
-    for pc in cf:
-        a = ctx.obj.primitive(pc.obj)
-        b = ctx.env.feature(pc.other)
-        S = ctx.env.solids[b.solid]
-        if b.kind == "face":
-            n = S.A[next(iter(b.planes))]
-            if a.kind in ("edge", "face"):
-                for e in _prim_edges(ctx, pc.obj):
-                    W.append(n)
-                    D.append(ctx.E[e])
-        elif b.kind == "edge" and a.kind == "face":
-            f = next(iter(a.faces))
-            W.append(np.asarray(b.direction))
-            D.append(ctx.FN[f])
-    return W, D
-
-
-def _pc_planes(ctx: _Scene, R: FloatArray, cf: CF) -> list[tuple[FloatArray, float]] | None:
-    """The configuration-obstacle plane ``u·t = c`` realising each PC of ``cf`` at orientation
-    ``R`` (the same planes :func:`_co_planes` lists, built directly from the PC's type); None when
-    some PC has no such plane at ``R``."""
-    X0 = ctx.V @ R.T
-    out = []
-    for pc in cf:
-        a = ctx.obj.primitive(pc.obj)
-        b = ctx.env.feature(pc.other)
-        S = ctx.env.solids[b.solid]
-        if b.kind == "face":
-            cands = [S.A[next(iter(b.planes))]]
-        elif a.kind == "face":
-            cands = [-(ctx.FN[next(iter(a.faces))] @ R.T)]
-        else:  # edge–edge
-            v = np.cross(np.asarray(b.direction), ctx.E[int(pc.obj[1:]) - 1] @ R.T)
-            n = float(np.linalg.norm(v))
-            if n <= 1e-9:
-                return None
-            cands = [v / n, -v / n]
-        for u in cands:
-            feat = exposed(S, u)
-            if feat is None or feat.label != pc.other or ctx.exposed_object(X0, u) != pc.obj:
-                continue
-            out.append((u, float(u @ np.asarray(feat.point) - (X0 @ u).min())))
-            break
-        else:
-            return None
-    return out
-
-
-def _prim_edges(ctx: _Scene, label: str) -> list[int]:
-    p = ctx.obj.primitive(label)
-    if p.kind == "edge":
-        return [int(label[1:]) - 1]
-    # a face: two non-parallel edges suffice
-    es = [i for i, (a, b) in enumerate(ctx.obj.edge_vertices) if {a, b} <= p.vertices]
-    out = [es[0]]
-    for e in es[1:]:
-        if abs(abs(float(ctx.E[e] @ ctx.E[out[0]])) - 1) > 1e-6:
-            out.append(e)
-            break
-    return out

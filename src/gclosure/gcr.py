@@ -23,7 +23,9 @@ from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
 from .progress import stage
-from .ecf import ECFEnumeration, Pose, _alignments, _pc_planes, _project, _Scene, pose_cf
+from .ecf import ECFEnumeration
+from .scene import Pose, Scene, alignments, contact_planes, pose_cf
+from .so3 import project_rotations
 from .tolerances import TOL
 
 __all__ = ["relaxes", "gcr_graph"]
@@ -56,7 +58,7 @@ def _relaxations(res: ECFEnumeration, pc: PC, valid_pcs: set[PC]) -> list[PC | N
     return out
 
 
-def _witness(ctx: _Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Generator,
+def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Generator,
              batches: tuple[int, ...] = (4, 16, 64)) -> Pose | None:
     """A pose of ``b`` close to a pose of ``a``, at every step size of WITNESS_STEPS; returns the
     closest one found (None when some step size fails for every tried pose of ``a``).
@@ -65,11 +67,11 @@ def _witness(ctx: _Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Gene
     kept when each PC of ``b`` is the exposed pair along its configuration-obstacle plane; then a
     translation that satisfies ``b``'s contact planes and moves off the solids ``b`` no longer
     touches (along their plane normals); the pose's CF is re-checked."""
-    W, D = _alignments(ctx, b)
+    W, D = alignments(ctx, b)
     kept = {ctx.env.feature(pc.other).solid for pc in b}
     for w in a_poses[:4]:
         away = np.zeros(3)
-        for u, _ in _pc_planes(ctx, w.rotation, CF(pc for pc in a
+        for u, _ in contact_planes(ctx, w.rotation, CF(pc for pc in a
                                                     if ctx.env.feature(pc.other).solid not in kept)) or []:
             away += u
         best = None
@@ -82,16 +84,16 @@ def _witness(ctx: _Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Gene
     return None
 
 
-def _step(ctx: _Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: float,
+def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: float,
           rng: np.random.Generator, batches: tuple[int, ...]) -> Pose | None:
     for batch in batches:
         Rs = w.rotation @ Rotation.from_rotvec(rng.normal(size=(batch, 3)) * step).as_matrix()
         if W:
-            Rs, res = _project(Rs, np.broadcast_to(np.array(W), (batch, len(W), 3)),
+            Rs, res = project_rotations(Rs, np.broadcast_to(np.array(W), (batch, len(W), 3)),
                                np.broadcast_to(np.array(D), (batch, len(D), 3)))
             Rs = Rs[res < TOL.align_accept]
         for R in Rs:
-            rows = _pc_planes(ctx, R, b)
+            rows = contact_planes(ctx, R, b)
             if rows is None:
                 continue
             t0 = w.translation + step * ctx.scale * (away + 0.3 * rng.normal(size=3))
@@ -105,7 +107,7 @@ def _step(ctx: _Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step:
     return None
 
 
-def _near(ctx: _Scene, a: Pose, b: Pose, step: float) -> bool:
+def _near(ctx: Scene, a: Pose, b: Pose, step: float) -> bool:
     cosang = (np.trace(a.rotation.T @ b.rotation) - 1) / 2
     ang = float(np.arccos(np.clip(cosang, -1, 1)))
     dist = float(np.linalg.norm(a.translation - b.translation))
@@ -156,7 +158,7 @@ def _build(res: ECFEnumeration, seed: int, workers: int = 1,
     return G
 
 
-_SCENES: dict[int, tuple[ECFEnumeration, _Scene, set, set, dict, list[CF]]] = {}
+_SCENES: dict[int, tuple[ECFEnumeration, Scene, set, set, dict, list[CF]]] = {}
 
 
 def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
@@ -166,7 +168,7 @@ def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
     if got is None or got[0] is not res:
         prims = res.primitive_cfs  # a sorted copy each time it is asked for: once here
         nodes = [EMPTY, *prims]
-        got = (res, _Scene(res.obj, res.env), set(nodes), {pc for cf in prims for pc in cf},
+        got = (res, Scene(res.obj, res.env), set(nodes), {pc for cf in prims for pc in cf},
                {cf: i for i, cf in enumerate(nodes)}, prims)
         _SCENES.clear()
         _SCENES[id(res)] = got
@@ -175,7 +177,7 @@ def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
             for ia in chunk]
 
 
-def _edges_from(res: ECFEnumeration, ctx: _Scene, ia: int, a: CF, valid: set,
+def _edges_from(res: ECFEnumeration, ctx: Scene, ia: int, a: CF, valid: set,
                 valid_pcs: set[PC], index: dict, seed: int) -> list[tuple[int, Pose]]:
     """The relaxations of ``a`` with a witness: (node index, witness pose), each CF once."""
     pcs = a.sorted()

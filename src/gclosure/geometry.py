@@ -153,7 +153,7 @@ class ConvexObject:
                 raise GeometryError(f"{place}: mesh '{p.name}' is too large (extent {ext:g})")
             if not mesh.is_watertight:
                 raise GeometryError(f"{place}: mesh '{p.name}' is not closed (not watertight)")
-            if not abs(float(mesh.volume)) > 1e-12 * ext**3:
+            if not abs(float(mesh.volume)) > TOL.flat_volume * ext**3:
                 raise GeometryError(f"{place}: mesh '{p.name}' has zero volume")
             if not mesh.is_convex:
                 raise GeometryError(
@@ -193,13 +193,13 @@ class ConvexObject:
             hull = ConvexHull(pts)
         except Exception:
             raise GeometryError(f"{where}: the shape has zero volume") from None
-        if hull.volume <= 1e-12 * scale**3:
+        if hull.volume <= TOL.flat_volume * scale**3:
             raise GeometryError(f"{where}: the shape has zero volume")
         tol = TOL.contact * scale
         # Faces merge and vertices lie on planes within `near`.  Coordinates that are all
         # single-precision values (STL, most PLY files) carry up to half an ulp of rounding each:
-        # a small object far from the origin has more noise than 1e3·tol of its size.
-        near = 1e3 * tol
+        # a small object far from the origin has more noise than `merge_window`·tol of its size.
+        near = TOL.merge_window * tol
         # The rounding of one coordinate: a quarter of `near` for double precision input (which
         # may come from a file written with six or seven digits), one single-precision ulp of the
         # largest coordinate for float32 input.
@@ -295,8 +295,8 @@ class ConvexObject:
         if center_of_mass is None:
             # centroid of the solid (not of the vertices)
             com = _solid_centroid(verts, face_vertices)
-        normals = np.where(np.abs(normals) < 1e-15, 0.0, normals) + 0.0
-        com = np.where(np.abs(com) < 1e-12 * scale, 0.0, com) + 0.0
+        normals = np.where(np.abs(normals) < TOL.round_off, 0.0, normals) + 0.0
+        com = np.where(np.abs(com) < TOL.degenerate * scale, 0.0, com) + 0.0
         obj = cls(
             vertices=verts,
             face_normals=normals,
@@ -410,7 +410,7 @@ class ConvexObject:
         labs, dirs = self._outward_table(kind)
         dots = dirs @ t
         order = np.argsort(-dots, kind="stable")
-        if len(labs) > 1 and dots[order[0]] - dots[order[1]] <= 1e-9:
+        if len(labs) > 1 and dots[order[0]] - dots[order[1]] <= TOL.label_tie:
             raise LabelError(f"'{label}' is ambiguous: {labs[order[0]]} and {labs[order[1]]} are "
                              f"equally near {label[1:]}; name one by its label")
         return labs[int(order[0])]
@@ -561,7 +561,7 @@ class Solid:
         if not (np.isfinite(A).all() and np.isfinite(b).all()):
             raise GeometryError(f"{where}: the planes must be finite numbers")
         big = np.abs(A).max(axis=1, keepdims=True)
-        if (big < 1e-12).any():
+        if (big < TOL.degenerate).any():
             raise GeometryError(f"{where}: a face normal is the zero vector")
         with np.errstate(over="ignore"):
             A, b = A / big, b / big[:, 0]
@@ -769,7 +769,7 @@ def _face_lattice(A: FloatArray, b: FloatArray, big: float, where: str):
     norms = np.linalg.norm(AA, axis=1)
     res = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.hstack([AA, norms[:, None]]), b_ub=bb,
                   bounds=[(None, None)] * 3 + [(0, 1.0)], method="highs")
-    if res.status != 0 or res.x[3] <= 1e-9:
+    if res.status != 0 or res.x[3] <= TOL.contact:
         raise GeometryError(f"{where}: the solid has no interior (its faces enclose no volume)")
     x0 = res.x[:3]
     try:
@@ -778,12 +778,12 @@ def _face_lattice(A: FloatArray, b: FloatArray, big: float, where: str):
         raise GeometryError(f"{where}: the faces do not bound a proper solid (Qhull could not "
                             "intersect them)") from None
     pts = hs.intersections
-    tol = 1e-7
+    tol = TOL.lattice
     tight = np.abs(pts @ AA.T - bb) < tol * (1 + np.abs(bb))
     # merge duplicate points
     uniq: list[int] = []
     for i in range(len(pts)):
-        if all(np.linalg.norm(pts[i] - pts[j]) > 1e-9 * big for j in uniq):
+        if all(np.linalg.norm(pts[i] - pts[j]) > TOL.contact * big for j in uniq):
             uniq.append(i)
     pts, tight = pts[uniq], tight[uniq]
     is_box = np.zeros(m + 6, bool)
@@ -795,11 +795,11 @@ def _face_lattice(A: FloatArray, b: FloatArray, big: float, where: str):
         if len(ids) < 3:
             continue
         P = pts[ids]
-        if np.linalg.matrix_rank(P[1:] - P[0], tol=1e-9 * big) < 2:
+        if np.linalg.matrix_rank(P[1:] - P[0], tol=TOL.contact * big) < 2:
             continue
         fin = ids[~at_inf[ids]]
         point = _project_to_plane(np.zeros(3), A[k], b[k])
-        if np.any(A @ point > b + 1e-9 * (1 + np.abs(b))):
+        if np.any(A @ point > b + TOL.contact * (1 + np.abs(b))):
             point = pts[fin].mean(axis=0) if len(fin) else _project_to_plane(x0, A[k], b[k])
         facets[k] = (point, not at_inf[ids].any())
     edges = {}
@@ -808,13 +808,13 @@ def _face_lattice(A: FloatArray, b: FloatArray, big: float, where: str):
         if len(ids) < 2:
             continue
         d = np.cross(A[k], A[l])
-        if np.linalg.norm(d) < 1e-9:
+        if np.linalg.norm(d) < TOL.parallel:
             continue
         d = _unit(d)
         fin = ids[~at_inf[ids]]
         M = np.vstack([A[k], A[l]])
         point = np.linalg.lstsq(M, np.array([b[k], b[l]]), rcond=None)[0]  # nearest the origin
-        if np.any(A @ point > b + 1e-9 * (1 + np.abs(b))):
+        if np.any(A @ point > b + TOL.contact * (1 + np.abs(b))):
             point = pts[fin].mean(axis=0) if len(fin) else (
                 x0 + np.linalg.lstsq(M, np.array([b[k], b[l]]) - M @ x0, rcond=None)[0])
         edges[frozenset([k, l])] = (point, d, not at_inf[ids].any())

@@ -51,13 +51,13 @@ from numpy.typing import NDArray
 
 from .contacts import PC, Mode, label_key, parse_cf
 from .errors import GClosureError
-from .ecf import _clip  # the convex-polygon clip the enumerator uses
+from .scene import clip_halfspace  # the convex-polygon clip the pose check uses
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .ecf import Pose
+    from .scene import Pose
     from .tier2 import Tier2, Verdict
 
 __all__ = ["counts_figure", "mode_figure", "path_figure", "save"]
@@ -155,7 +155,7 @@ def _as_mode(mode: Any) -> Mode:
 def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
     """The tier-2 configuration of ``mode`` at one sample, every generator tagged with its
     contact, and (when closed) the forces of the closure certificate."""
-    from .ecf import Pose
+    from .scene import Pose
     from .closure import Generators, Verdict, closure
     from .wrenches import env_contacts, tangents
 
@@ -295,7 +295,7 @@ def _lift(ctx, pose: Pose, L: float) -> tuple[Pose, float]:
     for the picture it is raised (a pure translation: the generators in the object frame do not
     change) as long as it stays free of every solid."""
     from .contacts import EMPTY
-    from .ecf import Pose, pose_cf
+    from .scene import Pose, pose_cf
 
     for h in (0.3, 0.2, 0.1):
         cand = Pose.of(pose.rotation, pose.translation + np.array([0.0, 0.0, h * L]))
@@ -365,10 +365,10 @@ def _solid_pieces(S, lo: FloatArray, hi: FloatArray, depth: float | None = None)
                       for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
         for j, (a2, b2) in enumerate(cutters):
             if j != skip_cut:
-                P = _clip(P, a2, b2)
+                P = clip_halfspace(P, a2, b2)
         for m, (a2, b2) in enumerate(own):
             if m != skip_own:
-                P = _clip(P, a2, b2)
+                P = clip_halfspace(P, a2, b2)
         return P if len(P) >= 3 and _area(P) > 1e-9 * big * big else None
 
     surfaces = []
@@ -392,10 +392,10 @@ def _outside(P: FloatArray, solids) -> list[FloatArray]:
         for Q in pieces:
             rest = Q
             for a, b in zip(S.A, S.b):
-                part = _clip(rest, -a, -b)
+                part = clip_halfspace(rest, -a, -b)
                 if len(part) >= 3 and _area(part) > 1e-12:
                     out.append(part)
-                rest = _clip(rest, a, b)
+                rest = clip_halfspace(rest, a, b)
                 if len(rest) < 3:
                     break
         pieces = out
@@ -464,7 +464,7 @@ def _align(t2: Tier2, cfgs: Sequence[_Config]) -> None:
     horizontally for the empty ECF), and only while its contact formation and its contact points
     in the object frame stay exactly the same (stopping a little short of a new contact): the
     configuration, hence the verdict and the forces, is unchanged."""
-    from .ecf import Pose, pose_cf
+    from .scene import Pose, pose_cf
     from .wrenches import env_contacts
 
     ms = t2.ms

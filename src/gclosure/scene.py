@@ -1,10 +1,23 @@
-"""The contact kernel: which feature of an environment solid a direction exposes.
+"""The contact kernel: poses, the pose check and the features a direction exposes.
 
-One algorithm, scalar (:func:`exposed`) and vectorised (:func:`exposed_many`), used by the
-environment model (:meth:`gclosure.geometry.Solid.exposed`), the enumerator's pose check and its
-contact planes, and the GCR witness search.  Before, three copies disagreed: two fast paths
-stopped at the first edge perpendicular to the direction, so of a crate's four parallel edges
-only one could ever be recognised.
+Every stage that asks "what touches what" asks this module: the enumerator (its witness check
+and contact planes), the GCR witness search, the wrench model of tier 1 and tier 2, the
+certificates and the figures.
+
+* :class:`Pose` — an object pose, world point = ``R @ x + t``.
+* :class:`Scene` — the arrays of one object in one environment, prepared once, with the scene
+  scale and the contact tolerance.
+* :func:`exposed`, :func:`exposed_many`, :func:`exposed_index` — which feature of an
+  environment solid a unit direction exposes (below).
+* :func:`pose_cf` — the primitive CF at a pose, from the geometric contact sets (separating
+  axes and polygon clipping); :func:`solid_contact` for one solid, :func:`support_axes` for the
+  candidate axes, :func:`clip_halfspace` for the clip.
+* :func:`alignments` and :func:`contact_planes` — the orientation constraints and the
+  configuration-obstacle planes of a CF, from which poses of the CF are constructed.
+
+Exposed features.  One algorithm, scalar and vectorised.  Before, three copies disagreed: two
+fast paths stopped at the first edge perpendicular to the direction, so of a crate's four
+parallel edges only one could ever be recognised.
 
 A unit direction u exposes the feature of S whose normal cone holds u in its relative interior:
 
@@ -20,21 +33,101 @@ A unit direction u exposes the feature of S whose normal cone holds u in its rel
 
 from __future__ import annotations
 
+
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import nnls
 
+from .contacts import CF, PC
 from .tolerances import TOL
 
 if TYPE_CHECKING:
-    from .geometry import EnvFeature, Solid
+    from .geometry import ConvexObject, EnvFeature, Environment, Solid
 
-__all__ = ["exposed", "exposed_index", "exposed_many", "in_edge_cone"]
+__all__ = [
+    "PC_TYPES",
+    "Pose",
+    "Scene",
+    "alignments",
+    "clip_halfspace",
+    "contact_planes",
+    "exposed",
+    "exposed_index",
+    "exposed_many",
+    "in_edge_cone",
+    "is_clear",
+    "ordered_polygon",
+    "pose_cf",
+    "solid_contact",
+    "support_axes",
+]
 
 FloatArray = NDArray[np.float64]
+
+#: The (object kind, environment kind) pairs that are enumerated; the degenerate ones
+#: (vertex–edge, edge–vertex, vertex–vertex, collinear edge–edge) are not.
+PC_TYPES = frozenset({
+    ("vertex", "face"), ("edge", "face"), ("face", "face"),
+    ("face", "edge"), ("edge", "edge"), ("face", "vertex"),
+})
+
+
+@dataclass(frozen=True)
+class Pose:
+    """An object pose: world point = ``R @ x + t``."""
+
+    R: tuple[tuple[float, ...], ...]
+    t: tuple[float, ...]
+
+    @classmethod
+    def of(cls, R: FloatArray, t: FloatArray) -> Pose:
+        return cls(tuple(map(tuple, np.asarray(R, float))), tuple(np.asarray(t, float)))
+
+    @property
+    def rotation(self) -> FloatArray:
+        return np.array(self.R)
+
+    @property
+    def translation(self) -> FloatArray:
+        return np.array(self.t)
+
+
+class Scene:
+    """Arrays shared by the enumerator and the pose checker."""
+
+    def __init__(self, obj: ConvexObject, env: Environment) -> None:
+        self.obj = obj
+        self.env = env
+        pts = [obj.vertices - obj.vertices.mean(axis=0)]
+        if len(env.finite_points):
+            pts.append(env.finite_points)
+        allp = np.concatenate(pts)
+        self.scale = float(max(obj.scale, np.ptp(allp, axis=0).max() if len(allp) > 1 else 0.0))
+        self.tol = TOL.contact * self.scale
+        self.V = obj.vertices
+        self.FN = obj.face_normals
+        self.FD = obj.face_offsets
+        self.E = np.array([obj.edge_direction(e) for e in range(obj.n_edges)])
+        self.center = (env.finite_points.mean(axis=0) if len(env.finite_points)
+                       else np.zeros(3))
+        # object primitive kind by label
+        self.kind = {p.label: p.kind for p in obj.primitives.values()}
+        # a fixed random 62-bit weight per vertex hashes exposed vertex sets
+        self.vhash = np.random.default_rng(20190201).integers(1, 2**62, size=len(self.V),
+                                                              dtype=np.int64)
+        self.by_hash = {int(self.vhash[sorted(p.vertices)].sum()): p.label
+                        for p in obj.primitives.values()}
+
+    # ---------------------------------------------------------------- object exposure
+    def exposed_object(self, X: FloatArray, u: FloatArray) -> str | None:
+        """Label of the object primitive minimising ``u·x`` over world vertices ``X``."""
+        vals = X @ u
+        ids = np.flatnonzero(vals <= vals.min() + self.tol)
+        return self.obj.by_vertex_set.get(frozenset(int(i) for i in ids))
+
 
 
 @dataclass(frozen=True)
@@ -45,6 +138,7 @@ class _Cones:
     keys: list[frozenset[int]]  # the edges' plane pairs
     edge: NDArray[np.int64]    # (ne,) index into S.features of each edge
     vertex: NDArray[np.int64]  # (nv,) index into S.features of each vertex
+    edge_dirs: FloatArray      # (ne, 3) the edges' directions
 
 
 def _cones(S: Solid) -> _Cones:
@@ -56,7 +150,9 @@ def _cones(S: Solid) -> _Cones:
                       for k in range(len(S.b))], dtype=np.int64),
             keys,
             np.array([at[id(S.edge_of_planes[k])] for k in keys], dtype=np.int64),
-            np.array([at[id(v)] for v in S.vertices], dtype=np.int64))
+            np.array([at[id(v)] for v in S.vertices], dtype=np.int64),
+            np.array([f.direction for f in S.features if f.kind == "edge"],
+                     float).reshape(-1, 3))
     return S.cones
 
 
@@ -117,3 +213,235 @@ def exposed_many(S: Solid, U: FloatArray, tol: float = TOL.cone) -> list[EnvFeat
 def exposed(S: Solid, u: FloatArray, tol: float = TOL.cone) -> EnvFeature | None:
     """The feature of ``S`` exposed by the unit direction ``u`` (see the module docstring)."""
     return exposed_many(S, np.asarray(u, dtype=float)[None], tol)[0]
+
+
+# ============================================================================ the pose check
+
+
+def pose_cf(scene: Scene | tuple[ConvexObject, Environment], pose: Pose) -> CF | None:
+    """The primitive CF at ``pose``, computed from the geometric contact sets, or ``None`` when
+    the object penetrates a solid or makes a degenerate contact.
+
+    Per solid: separating-axis test (S faces, object faces, edge cross products) for
+    penetration/touching; the contact set K = (object face exposed along the separating axis) ∩ S
+    by polygon clipping; the PC is (smallest object primitive, smallest solid feature) containing
+    K's centroid.
+    """
+    ctx = scene if isinstance(scene, Scene) else Scene(*scene)
+    R, t = pose.rotation, pose.translation
+    X = ctx.V @ R.T + t
+    tol = ctx.tol
+    pcs = []
+    for S in ctx.env.solids:
+        res = solid_contact(ctx, S, R, X, tol)
+        if res == "pen" or res == "deg":
+            return None
+        if res is not None:
+            pcs.append(res)
+    return CF(pcs)
+
+
+def support_axes(ctx: Scene, S: Solid, R: FloatArray) -> FloatArray:
+    """Candidate separating axes (k,3): the solid's facet normals, the object's (rotated) face
+    normals reversed, and both signs of every env-edge × object-edge cross product."""
+    parts = [S.A, -(ctx.FN @ R.T)]
+    dirs = _cones(S).edge_dirs
+    if len(dirs):
+        RE = ctx.E @ R.T
+        cr = np.cross(dirs[:, None, :], RE[None, :, :]).reshape(-1, 3)
+        n = np.linalg.norm(cr, axis=1)
+        ok = n > TOL.parallel
+        cr = cr[ok] / n[ok, None]
+        both = np.empty((2 * len(cr), 3))
+        both[0::2], both[1::2] = cr, -cr
+        parts.append(both)
+    return np.concatenate(parts)
+
+
+def solid_contact(ctx: Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float
+                  ) -> PC | Literal["pen", "deg"] | None:
+    """The PC of the object (world vertices ``X``) with solid ``S``: ``None`` if apart, "pen" if
+    they interpenetrate, "deg" for a degenerate contact.
+
+    Separating axes decide apart / touching / penetrating.  Every axis that is tight names a pair
+    (object primitive exposed along it, feature of S exposed along it); touching along a facet of
+    the obstacle means all tight axes name one pair.  The contact set (the exposed object face
+    clipped by S) is then computed and must lie on both primitives.
+    """
+    gaps, pairs = [], []
+    if len(S.b) == 1 and not S.vertices:
+        # a half-space: its facet normal is the only axis with a finite support value
+        u = S.A[0]
+        gaps.append(float((X @ u).min() - S.b[0]))
+        pairs.append((u, S.facet_of_plane[0]))
+    else:
+        U = support_axes(ctx, S, R)
+        feats = exposed_many(S, U)
+        sel = [i for i, f in enumerate(feats) if f is not None]
+        if sel:
+            Us = U[sel]
+            P = np.array([feats[i].point for i in sel], float)
+            g = (X @ Us.T).min(axis=0) - np.einsum("ij,ij->i", Us, P)
+            gaps = g.tolist()
+            pairs = [(Us[j], feats[i]) for j, i in enumerate(sel)]
+    if not gaps or max(gaps) > tol:
+        return None
+    if max(gaps) < -tol:
+        return "pen"
+    found = set()
+    u_star = None
+    for gap, (u, feat) in zip(gaps, pairs):
+        if gap >= -tol:
+            a = ctx.exposed_object(X, u)
+            found.add((a, feat.label))
+            u_star = u
+    if len(found) != 1:
+        return "deg"
+    a, blab = next(iter(found))
+    if a is None:
+        return "deg"
+    b = ctx.env.feature(blab)
+    if (ctx.kind[a], b.kind) not in PC_TYPES:
+        return "deg"
+    # the geometric contact set must lie on both primitives
+    assert u_star is not None
+    vals = X @ u_star
+    ids = np.flatnonzero(vals <= vals.min() + tol)
+    poly = ordered_polygon(X[ids], u_star)
+    exact = poly
+    for k in range(len(S.b)):
+        exact = clip_halfspace(exact, S.A[k], S.b[k])
+    if len(exact) == 0:
+        for k in range(len(S.b)):
+            poly = clip_halfspace(poly, S.A[k], S.b[k] + tol)
+        exact = poly
+    if len(exact) == 0:
+        return "deg"
+    cpt = exact.mean(axis=0)
+    loose = TOL.contact_set * ctx.scale  # a sanity bound: steep clipping moves the centroid by ~tol/slope
+    t = X[0] - R @ ctx.V[0]
+    xo = R.T @ (cpt - t)
+    pa = ctx.obj.primitive(a)
+    if np.abs(ctx.FN[sorted(pa.faces)] @ xo - ctx.FD[sorted(pa.faces)]).max() > loose:
+        return "deg"
+    if np.abs(S.A[sorted(b.planes)] @ cpt - S.b[sorted(b.planes)]).max() > loose:
+        return "deg"
+    if ctx.kind[a] == "edge" and b.kind == "edge" and len(exact) >= 2 \
+            and np.ptp(exact, axis=0).max() > loose:
+        return "deg"  # collinear overlap, not a crossing
+    return PC(a, b.label)
+
+
+def ordered_polygon(P: FloatArray, n: FloatArray) -> FloatArray:
+    """The points ``P`` of a convex polygon in the plane normal to ``n``, in angular order."""
+    if len(P) <= 2:
+        return P
+    c = P.mean(axis=0)
+    ref = np.cross(n, [1.0, 0, 0]) if abs(n[0]) < 0.9 else np.cross(n, [0, 1.0, 0])
+    ref /= np.linalg.norm(ref)
+    ref2 = np.cross(n, ref)
+    ang = np.arctan2((P - c) @ ref2, (P - c) @ ref)
+    return P[np.argsort(ang)]
+
+
+def clip_halfspace(poly: FloatArray, a: FloatArray, b: float) -> FloatArray:
+    """Clip a point, segment or convex polygon by the half-space ``a·x <= b``."""
+    if len(poly) == 0:
+        return poly
+    v = poly @ a - b
+    if (v <= 0).all():
+        return poly
+    if len(poly) == 1:
+        return poly[:0]
+    out = []
+    n = len(poly)
+    closed = n > 2
+    for i in range(n if closed else n - 1):
+        p, q = poly[i], poly[(i + 1) % n]
+        vp, vq = v[i], v[(i + 1) % n]
+        if vp <= 0:
+            out.append(p)
+        if (vp < 0 < vq) or (vq < 0 < vp):
+            out.append(p + (vp / (vp - vq)) * (q - p))
+    if not closed and v[-1] <= 0:
+        out.append(poly[-1])
+    return np.array(out).reshape(-1, 3)
+
+
+def is_clear(ctx: Scene, pose: Pose) -> bool:
+    R, t = pose.rotation, pose.translation
+    X = ctx.V @ R.T + t
+    for S in ctx.env.solids:
+        if solid_contact(ctx, S, R, X, ctx.tol) is not None:
+            return False
+    return True
+
+
+# ============================================================================ constructing poses of a CF
+
+
+def alignments(ctx: Scene, cf: CF) -> tuple[list[FloatArray], list[FloatArray]]:
+    """The orientation constraints ``w·(R d) = 0`` of a CF's stratum: an object edge or face
+    flat on an environment face, an object face against an environment edge."""
+    W, D = [], []
+    for pc in cf:
+        a = ctx.obj.primitive(pc.obj)
+        b = ctx.env.feature(pc.other)
+        S = ctx.env.solids[b.solid]
+        if b.kind == "face":
+            n = S.A[next(iter(b.planes))]
+            if a.kind in ("edge", "face"):
+                for e in _prim_edges(ctx, pc.obj):
+                    W.append(n)
+                    D.append(ctx.E[e])
+        elif b.kind == "edge" and a.kind == "face":
+            f = next(iter(a.faces))
+            W.append(np.asarray(b.direction))
+            D.append(ctx.FN[f])
+    return W, D
+
+
+def contact_planes(ctx: Scene, R: FloatArray, cf: CF) -> list[tuple[FloatArray, float]] | None:
+    """The configuration-obstacle plane ``u·t = c`` realising each PC of ``cf`` at orientation
+    ``R`` (the planes the enumerator lists for the configuration obstacle, built directly from the
+    PC's type); None when
+    some PC has no such plane at ``R``."""
+    X0 = ctx.V @ R.T
+    out = []
+    for pc in cf:
+        a = ctx.obj.primitive(pc.obj)
+        b = ctx.env.feature(pc.other)
+        S = ctx.env.solids[b.solid]
+        if b.kind == "face":
+            cands = [S.A[next(iter(b.planes))]]
+        elif a.kind == "face":
+            cands = [-(ctx.FN[next(iter(a.faces))] @ R.T)]
+        else:  # edge–edge
+            v = np.cross(np.asarray(b.direction), ctx.E[int(pc.obj[1:]) - 1] @ R.T)
+            n = float(np.linalg.norm(v))
+            if n <= TOL.parallel:
+                return None
+            cands = [v / n, -v / n]
+        for u in cands:
+            feat = exposed(S, u)
+            if feat is None or feat.label != pc.other or ctx.exposed_object(X0, u) != pc.obj:
+                continue
+            out.append((u, float(u @ np.asarray(feat.point) - (X0 @ u).min())))
+            break
+        else:
+            return None
+    return out
+
+
+def _prim_edges(ctx: Scene, label: str) -> list[int]:
+    p = ctx.obj.primitive(label)
+    if p.kind == "edge":
+        return [int(label[1:]) - 1]
+    # a face: two non-parallel edges suffice
+    es = [i for i, (a, b) in enumerate(ctx.obj.edge_vertices) if {a, b} <= p.vertices]
+    out = [es[0]]
+    for e in es[1:]:
+        if abs(abs(float(ctx.E[e] @ ctx.E[out[0]])) - 1) > TOL.normal_merge:
+            out.append(e)
+            break
+    return out

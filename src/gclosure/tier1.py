@@ -29,7 +29,8 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, Mode
-from .ecf import ECFEnumeration, EnumerationSettings, _Scene, enumerate_ecfs
+from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs
+from .scene import Scene
 from .guards import check_mode_space
 from .errors import LabelError
 from .robots import RCFClass, RobotClasses, Slot
@@ -83,7 +84,7 @@ class ModeSpace:
         self.sc = sc
         self.settings = settings or Tier1Settings()
         self.res = ecfs or enumerate_ecfs(sc.obj, sc.env, ecf_settings)
-        self.ctx = _Scene(sc.obj, sc.env)
+        self.ctx = Scene(sc.obj, sc.env)
         self.ecf_list: list[CF] = self.res.ecfs()
         check_mode_space(sc, len(self.ecf_list))
         self.robots = RobotClasses(sc)

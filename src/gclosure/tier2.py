@@ -20,7 +20,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .closure import MARGIN_TOL, Generators, Status, Verdict, closure, closure_cvxpy
-from .cover import AxisBox
 from .wrenches import tangents
 
 __all__ = ["MARGIN_TOL", "Generators", "ModeVerdict", "Status", "Tier2", "Tier2Result",
@@ -991,7 +990,7 @@ def _centred(ms, cf, pose, iters: int = 6):
     """Slide a pose of ``cf`` within its contact planes so that the centre of mass moves over
     the centroid of the contact points (kept only while the CF stays ``cf``): enumeration
     witnesses tend to sit at the edges of their cells, e.g. a box half over the step edge."""
-    from .ecf import Pose, _pc_planes, pose_cf
+    from .scene import Pose, contact_planes, pose_cf
     from .wrenches import env_contacts
 
     ctx = ms.ctx
@@ -1000,7 +999,7 @@ def _centred(ms, cf, pose, iters: int = 6):
         R, t = pose.rotation, pose.translation
         cts = env_contacts(ctx, cf, pose, all_points=True)
         pts = np.concatenate([c.points for c in cts]) if cts else np.zeros((0, 3))
-        rows = _pc_planes(ctx, R, cf)
+        rows = contact_planes(ctx, R, cf)
         if not len(pts) or rows is None:
             return pose
         d = R @ pts.mean(axis=0)  # contact centroid relative to the centre of mass, world frame

@@ -54,5 +54,54 @@ class Tolerances:
     # treated as not closed, consistently with `closure_margin`.
     separation: float = 1e-7
 
+    # ---------------------------------------------------------------- directions (unitless)
+    # Two unit directions are parallel when the norm of their cross product (|sin θ|), or of
+    # their difference, is below `parallel`; the snapped geometry (snap.py) makes true parallels
+    # exact to round-off, ~1e-15, so 1e-9 keeps every distinct direction of a real object apart.
+    parallel: float = 1e-9
+    # ... and lie on one axis when 1 − |cos θ| is below `same_axis` (θ below ~4.5e-5 rad): used
+    # to group an object's edges and an environment's faces into alignment families.
+    same_axis: float = 1e-9
+    # A determinant, or a component of a unit direction along another, below `degenerate` is
+    # treated as zero: a line parallel to a plane, a sphere tangent to a line, a zero plane normal.
+    degenerate: float = 1e-12
+    # Components of unit face normals below `round_off` are written as exact zeros (a box's
+    # normals are then exactly ±e_i, and −0.0 never reaches a report).
+    round_off: float = 1e-15
+    # Two direction names (f-z, e+x-z) are a tie when their cosines to the target differ by less
+    # than `label_tie`.
+    label_tie: float = 1e-9
+
+    # ---------------------------------------------------------------- the orientation search
+    # A third alignment constraint that holds along a whole curve of two others (its residual at
+    # every grid point below `curve_identity`) adds no point on that curve.
+    curve_identity: float = 1e-9
+    # Grid values below `grid_zero` count as a sign change once, not twice.
+    grid_zero: float = 1e-14
+    # Two alignment curves cross transversally when the cross product of their tangents exceeds
+    # `transversal`; tangential crossings are reached by the projection of point triples.
+    transversal: float = 1e-6
+    # Constructed rotations are one when their matrices agree entrywise within
+    # `rotation_same`; candidate start rotations are grouped with the coarser `rotation_group`.
+    rotation_same: float = 1e-10
+    rotation_group: float = 1e-7
+    # Singular values below `pinv_rcond` times the largest are dropped in Gauss–Newton steps.
+    pinv_rcond: float = 1e-10
+    # Rodrigues' formula switches to its series below this angle (radians).
+    small_angle: float = 1e-6
+
+    # ---------------------------------------------------------------- lengths (× scene scale)
+    # A computed contact set must lie on both primitives within `contact_set`: steep clipping
+    # moves its centroid by ~contact/slope, so this is a sanity bound, not a contact test.
+    contact_set: float = 1e-6
+    # A solid is flat when its volume is below `flat_volume` times its size cubed.
+    flat_volume: float = 1e-12
+    # Faces merge and vertices lie on their planes within `merge_window` contact tolerances when
+    # a polyhedron is read (and snapped, snap.py): single-precision files carry up to half an ulp
+    # of noise per coordinate, far more than `contact` for an object away from the origin.
+    merge_window: float = 1e3
+    # Points of a half-space intersection are incident to a plane within `lattice`.
+    lattice: float = 1e-7
+
 
 TOL = Tolerances()

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .contacts import CF
-from .ecf import Pose, _clip, _Scene
+from .scene import Pose, Scene, clip_halfspace
 from .geometry import ConvexObject
 
 __all__ = [
@@ -89,7 +89,7 @@ class EnvContact:
     static: bool
 
 
-def env_contacts(ctx: _Scene, ecf: CF, pose: Pose, all_points: bool = False
+def env_contacts(ctx: Scene, ecf: CF, pose: Pose, all_points: bool = False
                  ) -> list[EnvContact]:
     """Contact points (paper Fig. 7) of every PC of ``ecf`` (in sorted order) at ``pose`` (a witness of its
     primitive CF): a vertex or a crossing → 1 point, an edge or a face on an edge → the 2 ends of
@@ -122,7 +122,7 @@ def env_contacts(ctx: _Scene, ecf: CF, pose: Pose, all_points: bool = False
             normal = d if (mid - np.asarray(feat.point)) @ d > 0 else -d
         K = poly
         for k in range(len(S.b)):
-            K = _clip(K, S.A[k], S.b[k] + ctx.tol)
+            K = clip_halfspace(K, S.A[k], S.b[k] + ctx.tol)
         if len(K) == 0:
             K = X[ids[:1]]
         pts = _pick_points(K, a.kind, feat.kind, all_points)
