@@ -24,9 +24,9 @@ to that form with ``ConvexObject.primitive(label).vertices`` and ``Environment.f
 The package's scene is built from the very plane lists the oracles get (same row order).
 
 Every full comparison runs the enumerator with default settings; on the closed solids that takes
-tens of minutes (docs/ecf.md, "Limits"), so those tests are marked slow.  Known discrepancies are
-written as the true expectation and marked xfail(strict=True): they flip when the package is
-fixed.
+tens of minutes (docs/ecf.md, "Limits"), so those tests are marked slow.  A discrepancy these
+oracles found -- a box vertex on a ramp's toe read as a vertex-incline contact -- is kept as a
+fast regression test on the two witness poses that showed it.
 """
 
 from __future__ import annotations
@@ -277,11 +277,6 @@ _TOE_POSES = [
 ]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "pose_cf reads a box vertex lying (within ~2e-9) on the ramp's toe -- a degenerate "
-    "vertex-edge / vertex-vertex contact -- as (v, incline face) together with a floor contact "
-    "of a primitive containing v: {(v4,F1),(v4,F2)} and {(e3,F1),(v3,F2)}, CFs no exact pose "
-    "realises; enumerate_ecfs reports both"))
 @pytest.mark.parametrize("R,t", _TOE_POSES)
 def test_ramp_toe_is_never_an_incline_contact(R, t):
     obj, env, planes, _ = _scene("ramp_box")

@@ -689,66 +689,94 @@ def _analyse_group(ctx: Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int
     U = col.u[grp][:, keep]  # (N,m,3)
     c = col.c[grp][:, keep]
     solid = col.solid[keep]
-    P, valid = _arrangement_points_batch(ctx, U, c, solid)  # (N,K,3), (N,K)
-    G = np.einsum("nki,nmi->nkm", P, U) - c[:, None, :]  # (N,K,m)
+    n_all, P_all = _arrangement_points_batch(ctx, U, c, solid)  # (M,), (M,3)
+    # the sign vectors of the candidate points, in slices that stay a few tens of MB
     tol = ctx.tol
     nS = len(ctx.env.solids)
-    gmax = np.full(G.shape[:2] + (nS,), np.inf)
-    for si in range(nS):
-        cols = solid == si
-        if cols.any():
-            gmax[..., si] = G[..., cols].max(axis=-1)
-    pen = (gmax < -tol).any(axis=-1)
-    touch = np.abs(gmax) <= tol
-    good = valid & ~pen & touch.any(axis=-1)
-    if not good.any():
+    cols = [np.flatnonzero(solid == si) for si in range(nS)]
+    step = max(1, int(4e6 // m))
+    keep_n, keep_pts, keep_tight = [], [], []
+    for lo in range(0, len(n_all), step):
+        nn, Pf = n_all[lo:lo + step], P_all[lo:lo + step]
+        G = (Pf[:, None, 0] * U[nn, :, 0] + Pf[:, None, 1] * U[nn, :, 1]
+             + Pf[:, None, 2] * U[nn, :, 2]) - c[nn]  # (M,m)
+        gmax = np.full((len(nn), nS), np.inf)
+        for si, cs in enumerate(cols):
+            if len(cs):
+                gmax[:, si] = G[:, cs].max(axis=-1)
+        pen = (gmax < -tol).any(axis=-1)
+        touch = np.abs(gmax) <= tol
+        good = ~pen & touch.any(axis=-1)
+        if good.any():
+            keep_n.append(nn[good])
+            keep_pts.append(Pf[good])
+            keep_tight.append((np.abs(G[good]) <= tol) & touch[good][:, solid])
+    if not keep_n:
         return 0
-    tight = (np.abs(G) <= tol) & touch[..., solid]
+    n_idx, pts = np.concatenate(keep_n), np.concatenate(keep_pts)
+    tight = np.concatenate(keep_tight)
     words = (m + 61) // 62
     wts = np.zeros((m, words), dtype=np.int64)
     for j in range(m):
         wts[j, j // 62] = 1 << (j % 62)
-    n_idx, k_idx = np.nonzero(good)
-    codes = tight[n_idx, k_idx].astype(np.int64) @ wts
-    uniq, first_inv = np.unique(codes, axis=0, return_inverse=True)
+    codes = tight.astype(np.int64) @ wts
+    if words == 1:  # one word per tight set: a plain sort (np.unique along an axis is slow)
+        uniq, first_inv = np.unique(codes[:, 0], return_inverse=True)
+        uniq = uniq[:, None]
+    else:
+        uniq, first_inv = np.unique(codes, axis=0, return_inverse=True)
     first_inv = first_inv.reshape(-1)
+    # decode the tight sets at once: a formation has exactly one tight plane per touched solid,
+    # each naming an enumerated PC
+    bits = ((uniq[:, np.arange(m) // 62] >> (np.arange(m) % 62)) & 1).astype(bool)  # (nu,m)
+    per_solid = bits.astype(np.int64) @ (solid[:, None] == np.arange(nS)[None]).astype(np.int64)
+    none_pc = np.array([p is None for p in pcs])
+    ok = ((per_solid <= 1).all(axis=1) & (per_solid == 1).any(axis=1)
+          & ~(bits & none_pc[None]).any(axis=1))
+    order = np.argsort(first_inv, kind="stable")  # hits of every tight set, in order
+    starts = np.searchsorted(first_inv[order], np.arange(len(uniq) + 1))
     cells = 0
-    for ui, row in enumerate(uniq):
-        js = [j for j in range(m) if (int(row[j // 62]) >> (j % 62)) & 1]
-        per: dict[int, list[int]] = {}
-        for j in js:
-            per.setdefault(int(solid[j]), []).append(j)
-        if not per or any(len(v) != 1 or pcs[v[0]] is None for v in per.values()):
-            continue
-        cf = frozenset(pcs[v[0]] for v in per.values())  # type: ignore[misc]
-        hits = np.flatnonzero(first_inv == ui)
+    for ui in np.flatnonzero(ok):
+        cf = frozenset(pcs[j] for j in np.flatnonzero(bits[ui]))  # type: ignore[misc]
+        hits = order[starts[ui]:starts[ui + 1]]
         cells += len(hits)
         lst = found.setdefault(cf, [])
-        seen_n = {id(x) for x in lst}
-        del seen_n
+        if len(lst) >= st.witnesses:
+            continue
+        have = np.array([p.rotation for p in lst]).reshape(-1, 3, 3)
         for h in hits:
             if len(lst) >= st.witnesses:
                 break
-            n, k = int(n_idx[h]), int(k_idx[h])
-            if any(np.allclose(p.rotation, R[n]) for p in lst):
+            n = int(n_idx[h])
+            # a new orientation only (np.allclose's rule, against every witness so far)
+            if len(have) and (np.abs(have - R[n]) <= 1e-8 + 1e-5 * np.abs(R[n])).all(
+                    axis=(1, 2)).any():
                 continue
-            lst.append(Pose.of(R[n], P[n, k]))
+            lst.append(Pose.of(R[n], pts[h]))
+            have = np.concatenate([have, R[n][None]])
     return cells
 
 
 def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
-                              solid: NDArray[np.int64] | None = None
-                              ) -> tuple[FloatArray, NDArray[np.bool_]]:
+                              solid: NDArray[np.int64]
+                              ) -> tuple[NDArray[np.int64], FloatArray]:
     """One point in every cell (of dimension 0, 1 and 2) of the arrangement of the planes
-    ``U·t = c`` that lies on at least one plane, for N orientations at once (same plane count):
-    every plane's foot point, every line's vertices and the midpoints of its segments (and points
-    beyond its ends), and beside each such point, on each of the line's two planes, a point at a
-    safe distance (half the way to the nearest other plane)."""
+    ``U·t = c`` that lies on at least one plane and may touch an obstacle, for N orientations at
+    once (same plane count): every plane's foot point, every line's vertices and the midpoints
+    of its segments (and points beyond its ends), and beside each such point, on each of the
+    line's two planes, a point at a safe distance (half the way to the nearest other plane).
+
+    ``solid[j]`` is the obstacle of plane j.  Returns the orientation index of every point and
+    the points (M,3), ordered by orientation, then by the fixed layout (foot points; per line,
+    its vertices, its line points, the points beside them).
+    """
     N, m, _ = U.shape
     L = 4.0 * ctx.scale + 1.0
     z0 = ctx.center
-    out = [z0 - (U @ z0 - c)[..., None] * U]  # (N,m,3)
-    outv = [np.ones((N, m), bool)]
+    foot = z0 - (U @ z0 - c)[..., None] * U  # (N,m,3)
+    n_out = [np.repeat(np.arange(N), m)]
+    k_out = [np.tile(np.arange(m), N)]
+    p_out = [foot.reshape(-1, 3)]
     if m >= 2:
         pairs = np.array(list(itertools.combinations(range(m), 2)))
         k, l = pairs[:, 0], pairs[:, 1]
@@ -764,59 +792,102 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
         alpha = (r1 - G12 * r2) / det
         beta = (r2 - G12 * r1) / det
         p0 = z0 + alpha[..., None] * uk + beta[..., None] * ul  # (N,P,3)
-        ud = np.einsum("npi,nmi->npm", d, U)
-        up = np.einsum("npi,nmi->npm", p0, U)
+        UT = U.transpose(0, 2, 1)
+        ud = np.matmul(d, UT)  # (N,P,m)
+        up = np.matmul(p0, UT)
         with np.errstate(divide="ignore", invalid="ignore"):
             s = (c[:, None, :] - up) / ud
         s[np.abs(ud) < TOL.degenerate] = np.nan
         Pn = len(k)
         s[:, np.arange(Pn), k] = np.nan
         s[:, np.arange(Pn), l] = np.nan
-        if solid is not None:
-            # Two planes of one obstacle matter only where they meet on it (an edge of the
-            # obstacle): elsewhere their line, and everything sampled beside it, lies outside that
-            # obstacle.  The interval of the line inside the obstacle's other planes decides.
-            same = solid[k] == solid[l]
-            own = solid[None, :] == solid[k][:, None]  # (P,m): planes of the pair's solid
-            up_lim = np.where(own[None] & (ud > TOL.degenerate), s, np.inf).min(axis=-1)
-            lo_lim = np.where(own[None] & (ud < -TOL.degenerate), s, -np.inf).max(axis=-1)
-            edge = (lo_lim < up_lim) & lok
-            keep_p = ~same | edge.any(axis=0)
-            if not keep_p.all():
-                k, l, d, lok, p0, s, ud = (k[keep_p], l[keep_p], d[:, keep_p], lok[:, keep_p],
-                                           p0[:, keep_p], s[:, keep_p], ud[:, keep_p])
-                uk, ul = U[:, k], U[:, l]
-                Pn = len(k)
+        # Two planes of one obstacle matter only where they meet on it (an edge of the
+        # obstacle): elsewhere their line, and everything sampled beside it, lies outside that
+        # obstacle.  The interval of the line inside the obstacle's other planes decides.
+        same = solid[k] == solid[l]
+        own = solid[None, :] == solid[k][:, None]  # (P,m): planes of the pair's solid
+        up_lim = np.where(own[None] & (ud > TOL.degenerate), s, np.inf).min(axis=-1)
+        lo_lim = np.where(own[None] & (ud < -TOL.degenerate), s, -np.inf).max(axis=-1)
+        edge = (lo_lim < up_lim) & lok
+        keep_p = ~same | edge.any(axis=0)
+        pair_id = np.arange(Pn)  # positions in the full layout
+        if not keep_p.all():
+            k, l, d, lok, p0, s, ud, up = (k[keep_p], l[keep_p], d[:, keep_p], lok[:, keep_p],
+                                           p0[:, keep_p], s[:, keep_p], ud[:, keep_p],
+                                           up[:, keep_p])
+            pair_id = pair_id[keep_p]
+        Pfull, Pn = Pn, len(k)
+        # The stretch of the line inside facet k of its obstacle (k's obstacle's other planes
+        # at most 2·tol positive), and inside facet l.  A point of the line outside both touches
+        # neither obstacle, and a point beside it on plane k outside facet k is outside it too
+        # (it is no nearer any plane than half the way); a point that touches a third obstacle
+        # lies on one of its planes and is a point of that plane's lines with k and with l,
+        # inside their stretches.  So only the stretches are analysed.
+        slack = 2.0 * ctx.tol
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = (c[:, None, :] + slack - up) / ud  # (N,P,m)
+        jj = np.arange(m)[None, :]
+        not_pair = (jj != k[:, None]) & (jj != l[:, None])
+        stretch = []
+        for side in (k, l):
+            own_s = (solid[None, :] == solid[side][:, None]) & not_pair  # (P,m)
+            hi = np.where(own_s[None] & (ud > 0), bound, np.inf).min(axis=-1)
+            lo = np.where(own_s[None] & (ud < 0), bound, -np.inf).max(axis=-1)
+            dead = (own_s[None] & (ud == 0) & (up - c[:, None, :] > slack)).any(axis=-1)
+            stretch.append((lo[..., None], np.where(dead, -np.inf, hi)[..., None]))
+
+        def inside(sig: FloatArray, which: int) -> NDArray[np.bool_]:
+            lo, hi = stretch[which]
+            return (sig >= lo) & (sig <= hi)
+
         s = np.sort(s, axis=-1)
         sv = ~np.isnan(s)
         cnt = sv.sum(axis=-1)
-        vert = p0[:, :, None, :] + np.nan_to_num(s)[..., None] * d[:, :, None, :]
-        out.append(vert.reshape(N, -1, 3))
-        outv.append((sv & lok[..., None]).reshape(N, -1))
+        # the line's vertices
+        vv = sv & lok[..., None] & (inside(s, 0) | inside(s, 1))
+        nv, pv_, cv = np.nonzero(vv)
+        n_out.append(nv)
+        k_out.append(m + pair_id[pv_] * m + cv)
+        p_out.append(p0[nv, pv_] + s[nv, pv_, cv][:, None] * d[nv, pv_])
+        # points on the line: before the first vertex, between vertices, after the last
         mids = 0.5 * (s[..., 1:] + s[..., :-1])
         first = np.where(cnt > 0, s[..., 0] - L, 0.0)
         last = np.where(cnt > 0, np.nanmax(np.where(sv, s, -np.inf), axis=-1) + L, np.nan)
         params = np.concatenate([first[..., None], mids, last[..., None]], axis=-1)
-        pv = ~np.isnan(params) & lok[..., None]
-        lp = p0[:, :, None, :] + np.nan_to_num(params)[..., None] * d[:, :, None, :]
-        out.append(lp.reshape(N, -1, 3))
-        outv.append(pv.reshape(N, -1))
-        Gl = np.einsum("npci,nmi->npcm", lp, U) - c[:, None, None, :]
-        for idx in (k, l):
-            w = np.cross(U[:, idx], d)
-            w /= np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), _TINY)
-            uw = np.einsum("npi,nmi->npm", w, U)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                dist = np.abs(Gl) / np.abs(uw)[:, :, None, :]
-            dist = np.where((np.abs(uw) < TOL.degenerate)[:, :, None, :], np.inf, dist)
-            dist[:, np.arange(Pn), :, k] = np.inf
-            dist[:, np.arange(Pn), :, l] = np.inf
-            eps = np.minimum(0.5 * dist.min(axis=-1), L)  # (N,P,C)
-            for sgn in (1.0, -1.0):
-                q = lp + sgn * eps[..., None] * w[:, :, None, :]
-                out.append(q.reshape(N, -1, 3))
-                outv.append((pv & (eps > 100 * ctx.tol)).reshape(N, -1))
-    return np.concatenate(out, axis=1), np.concatenate(outv, axis=1)
+        pin = [inside(params, 0), inside(params, 1)]
+        pv = ~np.isnan(params) & lok[..., None] & (pin[0] | pin[1])
+        nl, pl, cl = np.nonzero(pv)
+        lp = p0[nl, pl] + params[nl, pl, cl][:, None] * d[nl, pl]  # (M,3)
+        base = m + Pfull * m
+        C = m + 1
+        n_out.append(nl)
+        k_out.append(base + pair_id[pl] * C + cl)
+        p_out.append(lp)
+        # beside them, on each of the two planes, half the way to the nearest other plane
+        if len(nl):
+            Gl = np.einsum("Mi,Mmi->Mm", lp, U[nl]) - c[nl]  # (M,m)
+            rows = np.arange(len(nl))
+            block = 1
+            for which, idx in enumerate((k, l)):
+                w = np.cross(U[nl, idx[pl]], d[nl, pl])
+                w /= np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), _TINY)
+                uw = np.einsum("Mi,Mmi->Mm", w, U[nl])
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    dist = np.abs(Gl) / np.abs(uw)
+                dist = np.where(np.abs(uw) < TOL.degenerate, np.inf, dist)
+                dist[rows, k[pl]] = np.inf
+                dist[rows, l[pl]] = np.inf
+                eps = np.minimum(0.5 * dist.min(axis=-1), L)  # (M,)
+                ok = (eps > 100 * ctx.tol) & pin[which][nl, pl, cl]
+                for sgn in (1.0, -1.0):
+                    n_out.append(nl[ok])
+                    k_out.append(base + block * Pfull * C + pair_id[pl[ok]] * C + cl[ok])
+                    p_out.append((lp + sgn * eps[:, None] * w)[ok])
+                    block += 1
+    n_idx = np.concatenate(n_out)
+    k_idx = np.concatenate(k_out)
+    order = np.argsort(n_idx * (int(k_idx.max()) + 1) + k_idx)
+    return n_idx[order], np.concatenate(p_out)[order]
 
 
 # ============================================================================ pose checking

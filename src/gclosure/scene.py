@@ -326,6 +326,12 @@ def solid_contact(ctx: Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float
         return "deg"
     if np.abs(S.A[sorted(b.planes)] @ cpt - S.b[sorted(b.planes)]).max() > loose:
         return "deg"
+    # ... and on no smaller feature of S: a vertex on the edge where two facets meet touches
+    # that edge (vertex–edge, degenerate), whichever facet's normal separated the bodies
+    if len(b.planes) < len(S.b):
+        others = np.array([k for k in range(len(S.b)) if k not in b.planes])
+        if (np.abs(S.A[others] @ cpt - S.b[others]) <= tol).any():
+            return "deg"
     if ctx.kind[a] == "edge" and b.kind == "edge" and len(exact) >= 2 \
             and np.ptp(exact, axis=0).max() > loose:
         return "deg"  # collinear overlap, not a crossing
