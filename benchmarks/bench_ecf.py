@@ -1,7 +1,10 @@
-"""ECF enumeration time on the shipped scenarios, against the independent oracles on the same
-input (printed as ratios, measured in this process).
+"""ECF enumeration and GCR graph times.
 
-    python benchmarks/bench_ecf.py
+1. Every shipped scenario: primitive CFs, enumeration time, GCR edges and GCR time, each as a
+   ratio against floor-box's enumeration, timed first in this process (a unit of this machine).
+2. corner and step against the independent oracles on the same input (ratios).
+
+    python benchmarks/bench_ecf.py [--skip-oracles]
 """
 
 from __future__ import annotations
@@ -21,7 +24,37 @@ def timed(f, *a, **k):
     return r, time.perf_counter() - t
 
 
+def shipped() -> None:
+    from gclosure import ecf
+    from gclosure.gcr import gcr_graph
+    from gclosure.scenario import shipped_scenarios
+
+    unit = None
+    print(f"{'scenario':<18} {'CFs':>6} {'enum s':>8} {'ratio':>7} {'GCR edges':>10} "
+          f"{'GCR s':>8} {'ratio':>7}")
+    for name in ["floor-box", *[n for n in shipped_scenarios() if n != "floor-box"]]:
+        ecf._CACHE.clear()
+        sc = load_scenario(name)
+        res, t_enum = timed(enumerate_ecfs, sc.obj, sc.env)
+        unit = unit or t_enum
+        g, t_gcr = timed(gcr_graph, res)
+        print(f"{name:<18} {len(res.witnesses):>6} {t_enum:>8.2f} {t_enum / unit:>7.0f} "
+              f"{g.number_of_edges():>10,} {t_gcr:>8.2f} {t_gcr / unit:>7.0f}", flush=True)
+    print(f"(ratios: against floor-box's enumeration, {unit:.3f} s in this process)\n")
+
+
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--skip-oracles", action="store_true")
+    args = ap.parse_args()
+    shipped()
+    if not args.skip_oracles:
+        oracles()
+
+
+def oracles() -> None:
     from oracle_fan import orthogonal_plane_cfs
 
     rows = []

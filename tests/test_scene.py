@@ -111,3 +111,38 @@ def test_every_edge_of_a_crate_is_exposed_by_its_cone():
         k, l = sorted(key)
         u = S.A[k] + S.A[l]
         assert exposed(S, u / np.linalg.norm(u)) is e
+
+
+# ----------------------------------------------------------------------------------------------
+# one kernel, tolerances in one place (read from the source, not from the running code)
+# ----------------------------------------------------------------------------------------------
+_SRC = __import__("pathlib").Path(__file__).resolve().parents[1] / "src" / "gclosure"
+
+
+def _float_literals(path):
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return [(node.lineno, node.value) for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, float)]
+
+
+@pytest.mark.parametrize("module", ["ecf.py", "geometry.py", "scene.py", "so3.py"])
+def test_no_bare_tolerances(module):
+    """Every comparison threshold of the geometry is a named field of TOL: no float literal of a
+    tolerance's size (1e-15 .. 1e-5) is left in these modules."""
+    bare = [(line, v) for line, v in _float_literals(_SRC / module) if 1e-15 <= abs(v) <= 1e-5]
+    assert not bare, f"{module}: bare tolerance literals at {bare}"
+
+
+def test_no_module_reaches_into_the_enumerator():
+    """The contact kernel is public: no module imports a private name of ecf.py."""
+    import ast
+
+    offenders = []
+    for path in sorted(_SRC.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module in ("ecf", "gclosure.ecf"):
+                offenders += [f"{path.name}: {a.name}" for a in node.names
+                              if a.name.startswith("_")]
+    assert not offenders, offenders

@@ -749,8 +749,8 @@ def _analyse_group(ctx: Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int
                 break
             n = int(n_idx[h])
             # a new orientation only (np.allclose's rule, against every witness so far)
-            if len(have) and (np.abs(have - R[n]) <= 1e-8 + 1e-5 * np.abs(R[n])).all(
-                    axis=(1, 2)).any():
+            near = np.abs(have - R[n]) <= TOL.witness_atol + TOL.witness_rtol * np.abs(R[n])
+            if near.all(axis=(1, 2)).any():
                 continue
             lst.append(Pose.of(R[n], pts[h]))
             have = np.concatenate([have, R[n][None]])
@@ -788,7 +788,9 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
         G12 = np.einsum("npi,npi->np", uk, ul)
         r1 = c[:, k] - uk @ z0
         r2 = c[:, l] - ul @ z0
-        det = np.where(lok, 1 - G12**2, 1.0)
+        det = 1 - G12**2  # = |uk × ul|², zero only when round-off makes it so
+        lok &= det > 0
+        det = np.where(lok, det, 1.0)
         alpha = (r1 - G12 * r2) / det
         beta = (r2 - G12 * r1) / det
         p0 = z0 + alpha[..., None] * uk + beta[..., None] * ul  # (N,P,3)

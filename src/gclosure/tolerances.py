@@ -85,6 +85,10 @@ class Tolerances:
     # `rotation_same`; candidate start rotations are grouped with the coarser `rotation_group`.
     rotation_same: float = 1e-10
     rotation_group: float = 1e-7
+    # A CF keeps a further witness only at an orientation whose matrix differs from each earlier
+    # witness's by more than `witness_atol` + `witness_rtol`·|entry| somewhere (np.allclose's rule).
+    witness_atol: float = 1e-8
+    witness_rtol: float = 1e-5
     # Singular values below `pinv_rcond` times the largest are dropped in Gauss–Newton steps.
     pinv_rcond: float = 1e-10
     # Rodrigues' formula switches to its series below this angle (radians).
