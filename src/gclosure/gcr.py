@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 from .contacts import CF, EMPTY, PC
 from .progress import stage
 from .ecf import ECFEnumeration
-from .scene import Pose, Scene, alignments, contact_planes, pose_cf
+from .scene import Pose, Scene, alignments, contact_planes, contact_planes_many, pose_cf
 from .so3 import project_rotations
 from .tolerances import TOL
 
@@ -92,14 +92,12 @@ def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: 
             Rs, res = project_rotations(Rs, np.broadcast_to(np.array(W), (batch, len(W), 3)),
                                np.broadcast_to(np.array(D), (batch, len(D), 3)))
             Rs = Rs[res < TOL.align_accept]
-        for R in Rs:
-            rows = contact_planes(ctx, R, b)
-            if rows is None:
-                continue
+        if not len(Rs):
+            continue
+        U, C, ok = contact_planes_many(ctx, Rs, b)
+        for R, M, rhs in zip(Rs[ok], U[ok], C[ok]):
             t0 = w.translation + step * ctx.scale * (away + 0.3 * rng.normal(size=3))
-            if rows:
-                M = np.array([u for u, _ in rows])
-                rhs = np.array([c for _, c in rows])
+            if len(M):
                 t0 = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
             p = Pose.of(R, t0)
             if _near(ctx, w, p, step) and pose_cf(ctx, p) == b:

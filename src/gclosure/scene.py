@@ -54,6 +54,7 @@ __all__ = [
     "alignments",
     "clip_halfspace",
     "contact_planes",
+    "contact_planes_many",
     "exposed",
     "exposed_index",
     "exposed_many",
@@ -410,33 +411,60 @@ def alignments(ctx: Scene, cf: CF) -> tuple[list[FloatArray], list[FloatArray]]:
 def contact_planes(ctx: Scene, R: FloatArray, cf: CF) -> list[tuple[FloatArray, float]] | None:
     """The configuration-obstacle plane ``u·t = c`` realising each PC of ``cf`` at orientation
     ``R`` (the planes the enumerator lists for the configuration obstacle, built directly from the
-    PC's type); None when
-    some PC has no such plane at ``R``."""
-    X0 = ctx.V @ R.T
-    out = []
-    for pc in cf:
+    PC's type); None when some PC has no such plane at ``R``.  One orientation of
+    :func:`contact_planes_many`."""
+    U, C, ok = contact_planes_many(ctx, np.asarray(R, float)[None], cf)
+    if not ok[0]:
+        return None
+    return [(U[0, i], float(C[0, i])) for i in range(U.shape[1])]
+
+
+def contact_planes_many(ctx: Scene, Rs: FloatArray, cf: CF
+                        ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """:func:`contact_planes` for a batch of orientations ``Rs`` (B,3,3): the planes' normals
+    (B,k,3) and offsets (B,k), one per PC of ``cf`` in its iteration order, and whether every PC
+    has its plane at each orientation (B,).
+
+    Per PC the candidate normal is the environment face's normal, the object face's reversed
+    (turned) normal, or for an edge–edge contact either sign of the edges' cross product (the
+    first that works); it must expose the PC's environment feature on its solid and the PC's
+    object primitive on the turned object."""
+    Rs = np.asarray(Rs, float).reshape(-1, 3, 3)
+    B = len(Rs)
+    RT = Rs.transpose(0, 2, 1)
+    X0 = np.matmul(ctx.V, RT)  # (B,nv,3) turned, untranslated vertices
+    pcs = list(cf)
+    U = np.zeros((B, len(pcs), 3))
+    C = np.zeros((B, len(pcs)))
+    ok = np.ones(B, dtype=bool)
+    for i, pc in enumerate(pcs):
         a = ctx.obj.primitive(pc.obj)
         b = ctx.env.feature(pc.other)
         S = ctx.env.solids[b.solid]
+        target = S.features.index(b)
+        verts = np.zeros(len(ctx.V), dtype=bool)
+        verts[sorted(a.vertices)] = True
         if b.kind == "face":
-            cands = [S.A[next(iter(b.planes))]]
+            cands = [np.broadcast_to(S.A[next(iter(b.planes))], (B, 3))]
         elif a.kind == "face":
-            cands = [-(ctx.FN[next(iter(a.faces))] @ R.T)]
+            cands = [-np.matmul(ctx.FN[next(iter(a.faces))], RT)]
         else:  # edge–edge
-            v = np.cross(np.asarray(b.direction), ctx.E[int(pc.obj[1:]) - 1] @ R.T)
-            n = float(np.linalg.norm(v))
-            if n <= TOL.parallel:
-                return None
-            cands = [v / n, -v / n]
+            v = np.cross(np.asarray(b.direction), np.matmul(ctx.E[int(pc.obj[1:]) - 1], RT))
+            n = np.array([np.linalg.norm(x) for x in v]).reshape(B)  # as the scalar norm rounds
+            ok &= n > TOL.parallel
+            v = v / np.maximum(n, np.finfo(float).tiny)[:, None]
+            cands = [v, -v]
+        done = np.zeros(B, dtype=bool)
         for u in cands:
-            feat = exposed(S, u)
-            if feat is None or feat.label != pc.other or ctx.exposed_object(X0, u) != pc.obj:
-                continue
-            out.append((u, float(u @ np.asarray(feat.point) - (X0 @ u).min())))
-            break
-        else:
-            return None
-    return out
+            vals = np.matmul(X0, u[:, :, None])[..., 0]
+            vmin = vals.min(axis=1)
+            here = (~done & (exposed_index(S, u) == target)
+                    & ((vals <= vmin[:, None] + ctx.tol) == verts[None]).all(axis=1))
+            U[here, i] = u[here]
+            C[here, i] = [float(x @ np.asarray(b.point)) for x in u[here]] - vmin[here]
+            done |= here
+        ok &= done
+    return U, C, ok
 
 
 def _prim_edges(ctx: Scene, label: str) -> list[int]:
