@@ -134,3 +134,42 @@ def test_permuted_vertices_give_the_same_labels_and_counts():
     assert np.allclose(a.vertices, b.vertices, rtol=0, atol=1e-15 * a.scale)
     assert len(enumerate_ecfs(a, floor_wall()).witnesses) == \
         len(enumerate_ecfs(b, floor_wall()).witnesses)
+
+
+# ----------------------------------------------------------------------------------------------
+# every shipped scenario, turned about the vertical and moved (slow: `count` twice per scenario)
+# ----------------------------------------------------------------------------------------------
+def _moved_text(text: str, R: np.ndarray, t: np.ndarray) -> str:
+    """A scenario's faces moved by x -> R x + t (normals turned, points moved)."""
+    import re
+
+    def num(s):
+        return np.array([float(x) for x in s.split(",")])
+
+    text = re.sub(r"normal = \[([^\]]*)\]", lambda m: f"normal = {vec(R @ num(m.group(1)))}", text)
+    return re.sub(r"point = \[([^\]]*)\]", lambda m: f"point = {vec(R @ num(m.group(1)) + t)}",
+                  text)
+
+
+_SHIPPED_MOVED = ["floor-box", "corner-small", "hex-drum", "corner",
+                  pytest.param("step", marks=pytest.mark.xfail(strict=True, reason=(
+                      "the GCR graph is found by a randomised witness search, not decided: the "
+                      "step turned by 0.7 rad has other tier-1 transitions (issue 13)")))]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", _SHIPPED_MOVED)
+def test_every_shipped_scenario_turned_about_the_vertical_and_moved(name, tmp_path):
+    import shutil
+    from importlib import resources
+
+    src = resources.files("gclosure") / "scenarios"
+    text = (src / f"{name}.toml").read_text(encoding="utf-8")
+    assert "box = {" not in text, "a box solid would need its corners moved too"
+    shutil.copytree(src / "meshes", tmp_path / "meshes")
+    R = Rotation.from_euler("z", 0.7).as_matrix()
+    moved = tmp_path / f"{name}-moved.toml"
+    moved.write_text(_moved_text(text, R, np.array([2.3, -1.1, 0.4])), encoding="utf-8")
+    assert moved.read_text(encoding="utf-8") != text
+    assert answer(count_report(load_scenario(moved))[0]) == \
+        answer(count_report(load_scenario(name))[0])
