@@ -54,8 +54,10 @@ def vec(v) -> str:
     return "[" + ", ".join(repr(float(x)) for x in v) + "]"
 
 
-def scene(tmp_path, name, R=np.eye(3), t=np.zeros(3), k=1.0, back="f6"):
+def scene(tmp_path, name, R=None, t=None, k=1.0, back="f6"):
     """The floor-and-wall scene moved by x -> R (k x) + t (R may be a reflection)."""
+    R = np.eye(3) if R is None else R
+    t = np.zeros(3) if t is None else t
     text = SCENE.format(a=0.6 * k, b=0.4 * k, c=0.8 * k,
                         n1=vec(R @ [0, 0, 1.0]), p1=vec(t),
                         n2=vec(R @ [1.0, 0, 0]), p2=vec(R @ [-0.5 * k, 0, 0] + t), back=back)
@@ -103,7 +105,9 @@ def prism(n: int) -> np.ndarray:
     return np.r_[np.c_[ring, np.full(n, -0.15)], np.c_[ring, np.full(n, 0.15)]]
 
 
-def floor_wall(R=np.eye(3), t=np.zeros(3)) -> Environment:
+def floor_wall(R=None, t=None) -> Environment:
+    R = np.eye(3) if R is None else R
+    t = np.zeros(3) if t is None else t
     def half(n, p, lab):
         n = R @ np.asarray(n, float)
         return Solid(lab, n[None], np.array([n @ (R @ np.asarray(p, float) + t)]), [0.4], [lab])
