@@ -176,3 +176,21 @@ def test_progress_bars_only_on_request(capsys):
     assert "a short stage" not in err
     assert main(["count", "floor-box"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_describe_shows_a_crate_face_and_edge_at_the_centre_of_their_corners(tmp_path, capsys):
+    p = tmp_path / "crate.toml"
+    p.write_text('[object]\nbox = [0.4, 0.3, 0.2]\n'
+                 '[[environment.solid]]\nname = "floor"\n'
+                 'faces = [{ normal = [0, 0, 1], point = [0, 0, 0], mu = 0.5 }]\n'
+                 '[[environment.solid]]\nname = "crate"\n'
+                 'box = { min = [0.5, -0.25, 0], max = [1.0, 0.25, 0.5] }\nmu = 0.5\n',
+                 encoding="utf-8")
+    assert main(["describe", str(p)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    top = [s for s in lines if "of crate" in s and "normal (+0, +0, +1)" in s]
+    assert len(top) == 1 and "at (+0.75, +0, +0.5)" in top[0], top
+    # the top edge along y at x = 1: the centre of its two corners
+    edge = [s for s in lines if "edge" in s and "at (+1, +0, +0.5)" in s]
+    assert len(edge) == 1 and "direction (+0, " in edge[0], lines
+    assert any("(unbounded)" in s and "of floor" in s for s in lines)

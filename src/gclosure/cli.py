@@ -274,7 +274,13 @@ def _describe(sc) -> str:
             extra = f"  normal {fmt(s.A[next(iter(f.planes))])}"
         elif f.kind == "edge":
             extra = f"  direction {fmt(f.direction)}"
-        out.append(f"  {lab:<4} {f.kind:<6} of {s.name:<10} at {fmt(f.point)}{extra}  "
+        # a bounded face or edge is shown at the centre of its corners, not at some point of
+        # its plane or line
+        corners = [g.point for g in sc.env.features.values()
+                   if g.kind == "vertex" and g.solid == f.solid and f.planes <= g.planes]
+        at = np.mean(corners, axis=0) if f.bounded and f.kind != "vertex" and corners \
+            else f.point
+        out.append(f"  {lab:<4} {f.kind:<6} of {s.name:<10} at {fmt(at)}{extra}  "
                    f"mu {f.mu:g}{'' if f.bounded else '  (unbounded)'}")
     if sc.robot_types:
         out.append("robots:")
