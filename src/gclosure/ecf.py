@@ -818,7 +818,7 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
                                            p0[:, keep_p], s[:, keep_p], ud[:, keep_p],
                                            up[:, keep_p])
             pair_id = pair_id[keep_p]
-        Pfull, Pn = Pn, len(k)
+        Pfull = Pn  # pairs in the full layout (the keys of the points)
         # The stretch of the line inside facet k of its obstacle (k's obstacle's other planes
         # at most 2·tol positive), and inside facet l.  A point of the line outside both touches
         # neither obstacle, and a point beside it on plane k outside facet k is outside it too

@@ -140,6 +140,7 @@ class _Cones:
     edge: NDArray[np.int64]    # (ne,) index into S.features of each edge
     vertex: NDArray[np.int64]  # (nv,) index into S.features of each vertex
     edge_dirs: FloatArray      # (ne, 3) the edges' directions
+    by_label: dict[str, int]   # index into S.features of each label
 
 
 def _cones(S: Solid) -> _Cones:
@@ -153,7 +154,8 @@ def _cones(S: Solid) -> _Cones:
             np.array([at[id(S.edge_of_planes[k])] for k in keys], dtype=np.int64),
             np.array([at[id(v)] for v in S.vertices], dtype=np.int64),
             np.array([f.direction for f in S.features if f.kind == "edge"],
-                     float).reshape(-1, 3))
+                     float).reshape(-1, 3),
+            {g.label: i for i, g in enumerate(S.features)})
     return S.cones
 
 
@@ -441,7 +443,7 @@ def contact_planes_many(ctx: Scene, Rs: FloatArray, cf: CF
         a = ctx.obj.primitive(pc.obj)
         b = ctx.env.feature(pc.other)
         S = ctx.env.solids[b.solid]
-        target = S.features.index(b)
+        target = _cones(S).by_label[b.label]
         verts = np.zeros(len(ctx.V), dtype=bool)
         verts[sorted(a.vertices)] = True
         if b.kind == "face":
