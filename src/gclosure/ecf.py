@@ -36,8 +36,8 @@ from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
 from .geometry import ConvexObject, EnvFeature, Environment
-from .scene import (PC_TYPES, Pose, Scene, alignments, contact_planes, exposed, exposed_index,
-                    in_edge_cone, is_clear, pose_cf)
+from .scene import (PC_TYPES, Pose, Scene, alignments, contact_planes_many, exposed,
+                    exposed_index, in_edge_cone, is_clear, pose_cf)
 from .so3 import project_rotations
 from .tolerances import TOL
 
@@ -46,6 +46,7 @@ __all__ = [
     "EnumerationSettings",
     "enumerate_ecfs",
     "settle_pose",
+    "settle_poses",
     "split_states",
 ]
 
@@ -929,19 +930,42 @@ def settle_pose(ctx: Scene, cf: CF, R: FloatArray, t0: FloatArray, clearance: fl
     """A pose of primitive CF ``cf`` near orientation ``R`` and translation ``t0``: R projected
     onto the CF's orientation constraints, the contact distances solved from t0 (least squares),
     then, if an untouched solid is hit, the nearest translation that clears it by ``clearance``
-    (times the scene scale).  None when the result is not ``cf`` (re-checked by pose_cf)."""
+    (times the scene scale).  None when the result is not ``cf`` (re-checked by pose_cf).  One
+    pose of :func:`settle_poses`."""
+    return settle_poses(ctx, cf, np.asarray(R, float)[None], np.asarray(t0, float)[None],
+                        clearance)[0]
+
+
+def settle_poses(ctx: Scene, cf: CF, Rs: FloatArray, t0s: FloatArray, clearance: float = 1e-4
+                 ) -> list[Pose | None]:
+    """:func:`settle_pose` for a batch of orientations ``Rs`` (B,3,3) and translations ``t0s``
+    (B,3): the projection onto the orientation constraints and the contact planes are computed
+    for the whole batch at once, the translation and the pose check per pose."""
+    Rs = np.asarray(Rs, float).reshape(-1, 3, 3)
+    t0s = np.asarray(t0s, float).reshape(-1, 3)
+    out: list[Pose | None] = [None] * len(Rs)
     W, D = alignments(ctx, cf)
+    idx = np.arange(len(Rs))
     if W:
-        Rr, res = project_rotations(np.asarray(R, float)[None], np.array(W)[None], np.array(D)[None])
-        if res[0] > TOL.align_accept:
-            return None
-        R = Rr[0]
-    rows = contact_planes(ctx, R, cf)
-    if rows is None:
-        return None
-    if rows:
-        M = np.array([u for u, _ in rows])
-        rhs = np.array([c for _, c in rows])
+        k = len(W)
+        Rr, res = project_rotations(Rs, np.broadcast_to(np.array(W), (len(Rs), k, 3)),
+                                    np.broadcast_to(np.array(D), (len(Rs), k, 3)))
+        keep = res <= TOL.align_accept
+        Rs, idx = Rr[keep], idx[keep]
+    if not len(idx):
+        return out
+    U, C, ok = contact_planes_many(ctx, Rs, cf)
+    for i, R, M, rhs, good in zip(idx, Rs, U, C, ok):
+        if good:
+            out[int(i)] = _settle_translation(ctx, cf, R, t0s[i], M, rhs, clearance)
+    return out
+
+
+def _settle_translation(ctx: Scene, cf: CF, R: FloatArray, t0: FloatArray, M: FloatArray,
+                        rhs: FloatArray, clearance: float) -> Pose | None:
+    """The translation of :func:`settle_pose` at a projected orientation ``R`` whose contact
+    planes are ``M t = rhs``."""
+    if len(M):
         t = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
     else:
         M, rhs, t = np.zeros((0, 3)), np.zeros(0), np.asarray(t0, float)

@@ -115,6 +115,10 @@ class ModeVerdict:
     largest_radius: float
 
 
+#: object poses settled together when an ECF's pose pool grows (any size gives the same pool)
+_POOL_BATCH = 24
+
+
 def _disc(rng: np.random.Generator) -> FloatArray:
     """A point uniform in the disc of radius 0.95 (actuator axes in units of μ)."""
     r, a = 0.95 * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
@@ -326,7 +330,15 @@ class Tier2:
         if progress is not None:
             progress(nE - len(todo))
         parallel = scheduler is not None or workers > 1
-        chunks = split(todo, -(-len(todo) // 8)) if parallel else [[e] for e in todo]
+        if parallel:  # ECFs of one primitive CF share their pose pool: they go to one chunk
+            groups: dict[int, list[int]] = {}
+            for e in todo:
+                groups.setdefault(int(self.ms.ecf_pcf[e]), []).append(e)
+            gl = list(groups.values())
+            chunks = [[e for g in part for e in gl[g]]
+                      for part in split(range(len(gl)), -(-len(todo) // 8))]
+        else:
+            chunks = [[e] for e in todo]
         last_sync = time.monotonic()
         try:
             for part in map_chunks(_run_chunk, self, chunks, workers, scheduler):
@@ -630,59 +642,68 @@ class Tier2:
         tries.append((cell.up.centre(), rob_c))
         solves = 0
         walls = self._has_walls(e)
+        plan = []  # (robots, candidate (R, t0) list) per pose to try, in order
         for u, rob in tries:
             yaws = [0.0] + (list(rng.uniform(0, 2 * np.pi, 2)) if walls else [])
             if cell.normals:  # the yaw the cell's normal cell stands for first
                 yaws = [None] + yaws
             for yaw in yaws:
-                pose = (self.pose_with_up(e, u, yaw) if yaw is not None
-                        else self.pose_with_frame(e, u, cell.normals[0].centre()))
-                if pose is None:
-                    continue
-                got, n = self._polish(e, pose, cell, robots, frames, rob)
-                solves += n
-                if got is not None:
-                    return got, solves
+                plan.append((rob, self._up_candidates(e, u, yaw) if yaw is not None
+                             else self._frame_candidates(e, u, cell.normals[0].centre())))
+        for rob, pose in zip((r for r, _ in plan), self._settle_first(e, [c for _, c in plan])):
+            if pose is None:
+                continue
+            got, n = self._polish(e, pose, cell, robots, frames, rob)
+            solves += n
+            if got is not None:
+                return got, solves
         return None, solves
 
     def pose_pool(self, e: int, n: int | None = None, horizon: int | None = None) -> list:
         """The first ``n`` (default: the ``pool`` setting) object poses drawn continuously over
-        ECF ``e``'s configuration set, cached and grown on demand (the draws are one stream, so
-        the first poses do not depend on how far the pool has grown): turned about the vertical
-        by a random yaw where walls matter, then alternately a witness (its own or a GCR
-        neighbour's) turned by a random rotation (normal, 0.5 rad per axis) or a uniformly
-        random orientation; settled onto the contacts and re-checked by pose_cf.  Fewer when
-        twelve draws per pose (of ``horizon`` poses, default ``n``) do not give them."""
+        the configuration set of ECF ``e``'s primitive CF, cached per primitive CF and grown on
+        demand: turned about the vertical by a random yaw where walls matter, then alternately a
+        witness (its own or a GCR neighbour's) turned by a random rotation (normal, 0.5 rad per
+        axis) or a uniformly random orientation; settled onto the contacts (in batches) and
+        re-checked by pose_cf.  Fewer when the first ``12 * max(n, horizon)`` draws
+        (``horizon`` defaults to ``n``) do not give them.  The draws are one stream per
+        primitive CF and a pose is returned only if it came from those first draws, so the
+        answer depends on (CF, n, horizon) alone, not on which ECFs grew the pool before."""
         from scipy.spatial.transform import Rotation
 
-        from .ecf import settle_pose
+        from .ecf import settle_poses
 
         n = self.st.pool if n is None else n
-        key = ("pool", e)
         ms = self.ms
         pi = int(ms.ecf_pcf[e])
+        key = ("pool", pi)
         cf = ms.pcf_list[pi]
         base = self.poses[pi]
         got = self._robot_cache.get(key)
         if got is None:
-            got = {"out": [], "tries": 0, "rng": np.random.default_rng([self.st.seed, 13, e])}
+            got = {"out": [], "tries": 0, "rng": np.random.default_rng([self.st.seed, 13, pi])}
             self._robot_cache[key] = got
         out, rng = got["out"], got["rng"]
         walls = self._has_walls(e)
         cap = 12 * max(n, horizon or 0)
-        while base and len(out) < n and got["tries"] < cap:
-            w = base[got["tries"] % len(base)]
-            got["tries"] += 1
-            yaw = rng.uniform(0, 2 * np.pi) if walls else 0.0
-            Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
-            if got["tries"] % 2:  # near a witness, or anywhere (then mostly rejected for small CFs)
-                D = w.rotation @ Rotation.from_rotvec(rng.normal(size=3) * 0.5).as_matrix()
-            else:
-                D = Rotation.random(random_state=rng).as_matrix()
-            pose = settle_pose(ms.ctx, cf, Z @ D, Z @ w.translation)
-            if pose is not None:
-                out.append(_centred(ms, cf, pose) if cf else pose)
-        return out[:n]
+        while base and sum(1 for t, _ in out if t < cap) < n and got["tries"] < cap:
+            Rs, ts, tries = [], [], []
+            for _ in range(min(_POOL_BATCH, cap - got["tries"])):
+                w = base[got["tries"] % len(base)]
+                tries.append(got["tries"])
+                got["tries"] += 1
+                yaw = rng.uniform(0, 2 * np.pi) if walls else 0.0
+                Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
+                if got["tries"] % 2:  # near a witness, or anywhere (mostly rejected for small CFs)
+                    D = w.rotation @ Rotation.from_rotvec(rng.normal(size=3) * 0.5).as_matrix()
+                else:
+                    D = Rotation.random(random_state=rng).as_matrix()
+                Rs.append(Z @ D)
+                ts.append(Z @ w.translation)
+            for t, pose in zip(tries, settle_poses(ms.ctx, cf, np.array(Rs), np.array(ts))):
+                if pose is not None:
+                    out.append((t, _centred(ms, cf, pose) if cf else pose))
+        return [p for t, p in out if t < cap][:n]
 
     def random_search(self, e: int, c: int, start: int = 0, stop: int | None = None):
         """Closure at random configurations: poses ``start:stop`` of the ECF's pool (default:
@@ -786,16 +807,26 @@ class Tier2:
         """A pose of ECF ``e``'s primitive CF whose up vector Rᵀe_z is (after projection onto
         the CF's orientation constraints) near ``u``: the witness pose with the nearest up
         vector, turned by the smallest rotation that takes its up vector to ``u``, settled onto
-        the contacts (:func:`gclosure.ecf.settle_pose`) and slid to centre the contacts.
+        the contacts (:func:`gclosure.ecf.settle_poses`) and slid to centre the contacts.
         ``yaw`` turns it about the vertical first (the up vector does not change; the normals of
         walls seen from the object do)."""
+        return next(iter(self._settle_first(e, [self._up_candidates(e, u, yaw)])))
+
+    def pose_with_frame(self, e: int, u: FloatArray, w: FloatArray):
+        """A pose of ECF ``e``'s primitive CF whose up vector is near ``u`` and whose yaw
+        reference (the outer model's wall, seen from the object) is near ``w``: the rotation
+        taking (u, w', u × w') to (e_z, h, e_z × h), with w' the part of w perpendicular to u and
+        h the reference wall's world normal, settled onto the contacts.  None when no pose is
+        found or there is no yaw reference."""
+        return next(iter(self._settle_first(e, [self._frame_candidates(e, u, w)])))
+
+    def _up_candidates(self, e: int, u: FloatArray, yaw: float) -> list:
+        """The unsettled (R, t0) of :meth:`pose_with_up`, nearest witness first."""
         from scipy.spatial.transform import Rotation
 
-        from .ecf import settle_pose
-
-        ms = self.ms
-        cf, near = self._near_witnesses(e, u)
-        for w in near:
+        out = []
+        Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
+        for w in self._near_witnesses(e, u)[1]:
             uw = w.rotation[2]
             ax = np.cross(u, uw)
             s, c = np.linalg.norm(ax), float(np.clip(u @ uw, -1, 1))
@@ -806,12 +837,24 @@ class Tier2:
             else:  # antipodal: a half turn about any axis perpendicular to u
                 perp = tangents(u)[0]
                 Q = Rotation.from_rotvec(np.pi * perp).as_matrix()
-            Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
-            R = Z @ w.rotation @ Q
-            pose = settle_pose(ms.ctx, cf, R, Z @ w.translation)
-            if pose is not None:
-                return _centred(ms, cf, pose) if cf else pose
-        return None
+            out.append((Z @ w.rotation @ Q, Z @ w.translation))
+        return out
+
+    def _frame_candidates(self, e: int, u: FloatArray, w: FloatArray) -> list:
+        """The unsettled (R, t0) of :meth:`pose_with_frame`, nearest witness first."""
+        _, model, _ = self._cover_of(e)
+        if model.yaw is None:
+            return []
+        h = np.asarray(model.pcs[model.ref][3], float)
+        u = np.asarray(u, float) / np.linalg.norm(u)
+        w = np.asarray(w, float) - (np.asarray(w, float) @ u) * u
+        if np.linalg.norm(w) < 1e-9:
+            return []
+        w /= np.linalg.norm(w)
+        B_obj = np.column_stack([u, w, np.cross(u, w)])
+        B_world = np.column_stack([[0.0, 0.0, 1.0], h, np.cross([0.0, 0.0, 1.0], h)])
+        R = B_world @ B_obj.T
+        return [(R, wp.translation) for wp in self._near_witnesses(e, u)[1]]
 
     def _near_witnesses(self, e: int, u: FloatArray) -> tuple[Any, list]:
         """ECF ``e``'s primitive CF and its two witness poses whose up vectors are nearest u."""
@@ -823,33 +866,22 @@ class Tier2:
         ups = np.array([p.rotation[2] for p in poses])  # rows: Rᵀ e_z
         return ms.pcf_list[pi], [poses[int(i)] for i in np.argsort(-(ups @ u), kind="stable")[:2]]
 
-    def pose_with_frame(self, e: int, u: FloatArray, w: FloatArray):
-        """A pose of ECF ``e``'s primitive CF whose up vector is near ``u`` and whose yaw
-        reference (the outer model's wall, seen from the object) is near ``w``: the rotation
-        taking (u, w', u × w') to (e_z, h, e_z × h), with w' the part of w perpendicular to u and
-        h the reference wall's world normal, settled onto the contacts.  None when no pose is
-        found or there is no yaw reference."""
-        from .ecf import settle_pose
+    def _settle_first(self, e: int, groups: list[list]):
+        """Per group of (R, t0) candidates, the first that settles onto ECF ``e``'s primitive CF
+        (then slid to centre its contacts) or None: every candidate is settled in one batch, a
+        pose is centred only when the caller asks for it (a generator, in group order)."""
+        from .ecf import settle_poses
 
-        _, model, _ = self._cover_of(e)
-        if model.yaw is None:
-            return None
-        h = np.asarray(model.pcs[model.ref][3], float)
-        u = np.asarray(u, float) / np.linalg.norm(u)
-        w = np.asarray(w, float) - (np.asarray(w, float) @ u) * u
-        if np.linalg.norm(w) < 1e-9:
-            return None
-        w /= np.linalg.norm(w)
-        B_obj = np.column_stack([u, w, np.cross(u, w)])
-        B_world = np.column_stack([[0.0, 0.0, 1.0], h, np.cross([0.0, 0.0, 1.0], h)])
-        R = B_world @ B_obj.T
         ms = self.ms
-        cf, near = self._near_witnesses(e, u)
-        for wp in near:
-            pose = settle_pose(ms.ctx, cf, R, wp.translation)
-            if pose is not None:
-                return _centred(ms, cf, pose) if cf else pose
-        return None
+        cf = ms.pcf_list[int(ms.ecf_pcf[e])]
+        flat = [c for grp in groups for c in grp]
+        got = (settle_poses(ms.ctx, cf, np.array([R for R, _ in flat]),
+                            np.array([t for _, t in flat])) if flat else [])
+        k = 0
+        for grp in groups:
+            pose = next((p for p in got[k: k + len(grp)] if p is not None), None)
+            k += len(grp)
+            yield (_centred(ms, cf, pose) if cf else pose) if pose is not None else None
 
     def configuration(self, e: int, pose, robots: list, frames: list, rob: list,
                       free: str | None = None, cell=None) -> dict:
@@ -995,16 +1027,18 @@ def _centred(ms, cf, pose, iters: int = 6):
 
     ctx = ms.ctx
     obj = ms.sc.obj
+    R = pose.rotation
+    rows = contact_planes(ctx, R, cf)  # the orientation stays: so do the planes
+    if rows is None:
+        return pose
+    Q, _ = np.linalg.qr(np.array([u for u, _ in rows]).T)
     for _ in range(iters):
-        R, t = pose.rotation, pose.translation
+        t = pose.translation
         cts = env_contacts(ctx, cf, pose, all_points=True)
         pts = np.concatenate([c.points for c in cts]) if cts else np.zeros((0, 3))
-        rows = contact_planes(ctx, R, cf)
-        if not len(pts) or rows is None:
+        if not len(pts):
             return pose
         d = R @ pts.mean(axis=0)  # contact centroid relative to the centre of mass, world frame
-        U = np.array([u for u, _ in rows])
-        Q, _ = np.linalg.qr(U.T)
         d = d - Q @ (Q.T @ d)  # keep every contact plane
         if np.linalg.norm(d) < 1e-6 * obj.scale:
             return pose
