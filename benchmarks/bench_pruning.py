@@ -6,7 +6,7 @@ and the per-solve time of the direct Clarabel path against cvxpy on the same pro
 
     python benchmarks/bench_pruning.py [--scenarios floor-box corner-small]
                                        [--ks 1 2 4 6 8 12] [--k-scenario corner-small]
-                                       [--workers 2] [--budget 150] [--png pruning.png]
+                                       [--workers 2] [--budget 60] [--png pruning.png]
 """
 
 from __future__ import annotations
@@ -43,9 +43,9 @@ def compare(name: str, workers: int, budget: int) -> None:
     r1 = search(mg1, sc.initial, sc.goal, k=0) if sc.initial and sc.goal else None
     row(name, "rank only", labelled(mg1.M, ms.mult), n1, r1, time.perf_counter() - t)
     base = None
-    for what, st in (("sampled K=6", Tier2Settings(samples=6)),
-                     ("lp K=6", Tier2Settings(samples=6, method="lp")),
-                     ("sampled K=64", Tier2Settings(samples=64)),
+    for what, st in (("sampled K=6", Tier2Settings(filter="sampled", samples=6)),
+                     ("lp K=6", Tier2Settings(filter="sampled", samples=6, method="lp")),
+                     ("sampled K=64", Tier2Settings(filter="sampled", samples=64)),
                      ("certified", Tier2Settings(filter="certified", budget=budget))):
         t = time.perf_counter()
         res = Tier2(mg1, st).run(workers=workers)
@@ -70,7 +70,7 @@ def sweep(name: str, ks: list[int], workers: int, png: str) -> None:
     frac = []
     for K in ks:
         t = time.perf_counter()
-        res = Tier2(mg, Tier2Settings(samples=K)).run(workers=workers)
+        res = Tier2(mg, Tier2Settings(filter="sampled", samples=K)).run(workers=workers)
         f = 1 - labelled(res.keep, ms.mult) / n1
         frac.append(f)
         print(f"{name} K={K:<3} pruned fraction {f:.4f}  ({time.perf_counter() - t:.1f} s)")
@@ -94,7 +94,7 @@ def solve_times(name: str, n: int = 200) -> None:
     sc = load_scenario(name)
     ms = ModeSpace(sc)
     mg = ModeGraph(ms)
-    T = Tier2(mg, Tier2Settings(samples=6))
+    T = Tier2(mg, Tier2Settings(filter="sampled", samples=6))
     rng = np.random.default_rng(0)
     es = np.flatnonzero(mg.M.any(axis=1))
     gens = []
@@ -124,7 +124,7 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="*", default=["floor-box", "corner-small"])
     ap.add_argument("--ks", nargs="*", type=int, default=[1, 2, 4, 6, 8, 12])
     ap.add_argument("--k-scenario", default="corner-small")
-    ap.add_argument("--budget", type=int, default=150)
+    ap.add_argument("--budget", type=int, default=Tier2Settings.budget)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--png", default="pruning.png")
     args = ap.parse_args()

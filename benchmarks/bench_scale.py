@@ -46,7 +46,7 @@ def main() -> None:
     base = ref = None
     for name, kw in layouts:
         t = time.perf_counter()
-        res = Tier2(mg, Tier2Settings(samples=a.samples, seed=0)).run(**kw)
+        res = Tier2(mg, Tier2Settings(filter="sampled", samples=a.samples, seed=0)).run(**kw)
         dt = time.perf_counter() - t
         if ref is None:
             ref, base = res, dt

@@ -196,14 +196,15 @@ def test_corner_small_certified_prunes_survive_the_oracle_and_sampled_closures_a
     for e, c in pruned[rng.permutation(len(pruned))[:20]]:
         rcf = _labelled_rcf(ms, int(c))
         assert find_closing(sc, str(ms.ecf_list[int(e)]), str(rcf), n=10_000) is None, (e, c)
-    sampled = Tier2(mg, Tier2Settings(samples=128)).run(workers=2)
+    sampled = Tier2(mg, Tier2Settings(filter="sampled", samples=128)).run(workers=2)
     assert not (sampled.closed & ~res.keep).any()
 
 
 @pytest.mark.slow
 def test_corner_small_undetermined_under_one_percent_of_tier1_modes(corner_small_certified):
     """The issue's target, counted as the report counts modes (labelled): measured 975 of
-    115,987 tier-1 modes (0.84 %; 637 of 59,057 classes) on 2026-12-16."""
+    115,987 tier-1 modes (0.84 %; 637 of 59,057 classes) on 2026-12-16, 821 (0.71 %; 500
+    classes) on 2026-12-17."""
     _, mg, res = corner_small_certified
     mult = np.asarray(mg.ms.mult)
     undet = int((res.undetermined.sum(axis=0) * mult).sum())
@@ -239,3 +240,70 @@ def test_a_vertical_edge_on_a_wall_with_two_pushers_is_certified_by_counting(tmp
     robots, _ = t2._robots_of(c)
     assert model.quotient_rays(t2._cover_of(e)[0][0], robots) == 3
     assert model.quotient_rays(t2._cover_of(e)[0][0], robots + robots[:1]) == 4
+
+
+def test_the_pose_pool_does_not_depend_on_who_grew_it():
+    """The pool is cached per primitive CF and grown on demand; what a call returns depends on
+    (CF, n, horizon) alone: the same poses whether the pool was grown far before, by another
+    ECF of the same CF, or not at all — so verdicts do not depend on the order ECFs are
+    decided in (workers, chunks, checkpoints)."""
+    sc = load_scenario("floor-box")
+    mg = ModeGraph(ModeSpace(sc))
+    ms = mg.ms
+    by_cf: dict = {}
+    for e in range(len(ms.ecf_list)):  # ECFs of one CF differ in contact states only
+        by_cf.setdefault(int(ms.ecf_pcf[e]), []).append(e)
+    a, b = next(es for es in by_cf.values() if len(es) >= 2)[:2]
+
+    def key(poses):
+        return [np.concatenate([p.rotation.ravel(), p.translation]).tobytes() for p in poses]
+
+    fresh = Tier2(mg, Tier2Settings(filter="certified")).pose_pool(b, 5)
+    grown = Tier2(mg, Tier2Settings(filter="certified"))
+    grown.pose_pool(a, 40, 128)  # another ECF of the same CF, far ahead
+    assert key(grown.pose_pool(b, 5)) == key(fresh)
+    assert len(fresh) == 5 and all(pose_cf((sc.obj, sc.env), p) == ms.pcf_list[
+        int(ms.ecf_pcf[b])] for p in fresh)
+
+
+def test_a_transporter_point_is_moved_by_the_block_step():
+    """A universal joint's point step: friction cones at the shrunk corners of its face; the
+    normal forces weigh the new point.  Started at a corner of f2, where the box tilted on e5
+    (sliding on the floor) is not held, the step finds a point that holds it on some of the
+    first poses; every configuration it returns re-checks, its point inside f2."""
+    sc = load_scenario("corner-small")
+    mg = ModeGraph(ModeSpace(sc))
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    e, c = mg.locate(Mode(parse_cf("(f1,F2)dn, (e5,F3)dn"), parse_cf("(f2,r3)ps")))
+    robots, frames = t2._robots_of(c)
+    assert [rs.model for rs in robots] == ["universal-joint"]
+    fr = frames[0]
+    moved = 0
+    for pose in t2.pose_pool(e, 8):
+        for k in range(len(fr.poly)):
+            start = [(fr.to3(fr.poly[k:k + 1])[0], None)]
+            conf = t2.configuration(e, pose, robots, frames, start, free="point")
+            k0, k1 = conf["cone_index"][0]
+            assert k1 - k0 == len(fr.poly)  # a cone at every corner of the face
+            if closure(t2.configuration(e, pose, robots, frames, start)["generators"]).status \
+                    == "closed":
+                continue
+            got, _ = t2._polish(e, pose, None, robots, frames, start)
+            if got is None:
+                continue
+            moved += 1
+            v, final = got
+            assert v.status == "closed" and closure(final["generators"]).status == "closed"
+            (_, p, _, _), = final["robots"]
+            # inside the face: on its plane and on the inner side of every edge of its polygon
+            r = np.asarray(p, float) - fr.c
+            assert abs(r @ fr.n) < 1e-9
+            assert _inside(np.array([r @ fr.t1, r @ fr.t2]), fr.poly)
+    assert moved > 0
+
+
+def _inside(q, P) -> bool:
+    P = np.asarray(P, float)
+    d = np.roll(P, -1, axis=0) - P
+    cross = d[:, 0] * (q[1] - P[:, 1]) - d[:, 1] * (q[0] - P[:, 0])
+    return bool((cross >= -1e-12).all() or (cross <= 1e-12).all())

@@ -1,5 +1,7 @@
 """Solver faults injected into whole tier-2 runs — exceptions, real time-outs, inaccurate
-statuses — end as 'undetermined', are counted in the report, and never prune a mode."""
+statuses — end as 'undetermined', are counted in the report, and never prune a mode: for the
+sampled filter (a fault at a sample leaves the class undetermined) and for the certified one
+(the default: a fault costs a configuration or a cell, never a certificate)."""
 
 from __future__ import annotations
 
@@ -11,9 +13,14 @@ from gclosure.report import run_pipeline
 from gclosure.scenario import load_scenario
 
 
+def _run(tier2_filter: str = "sampled"):
+    return run_pipeline(load_scenario("floor-box"), samples=4, seed=0, checkpoint=None,
+                        tier2_filter=tier2_filter)
+
+
 @pytest.fixture(scope="module")
 def clean():
-    return run_pipeline(load_scenario("floor-box"), samples=4, seed=0, checkpoint=None)
+    return _run()
 
 
 class _Sol:
@@ -54,14 +61,34 @@ def _check_sound(clean, faulty) -> None:
                                   "NumericalError", "Unknown-new-status"])
 def test_injected_faults_are_undetermined(clean, monkeypatch, kind):
     calls = _faulty(monkeypatch, 3, kind)
-    faulty = run_pipeline(load_scenario("floor-box"), samples=4, seed=0, checkpoint=None)
+    faulty = _run()
     assert calls["n"] > 10
     _check_sound(clean, faulty)
 
 
+@pytest.fixture(scope="module")
+def clean_certified():
+    return _run("certified")
+
+
+@pytest.mark.parametrize("kind", ["error", "NumericalError"])
+def test_injected_faults_never_prune_in_the_certified_filter(clean_certified, monkeypatch, kind):
+    """Every third solve failing: the certified filter's search goes on to other
+    configurations and cells; nothing is pruned that the clean run keeps, and a class it
+    cannot decide is undetermined (counted), never pruned."""
+    calls = _faulty(monkeypatch, 3, kind)
+    faulty = _run("certified")
+    assert calls["n"] > 10
+    c, f = clean_certified.verdicts, faulty.verdicts
+    assert (f.keep | ~c.keep).all(), "a fault pruned a mode the clean run keeps"
+    r = faulty.report
+    assert r["counts"]["modes_tier2"] == r["counts"]["modes_tier1"] - r["tier2"]["pruned"]
+    assert r["tier2"]["pruned"] <= clean_certified.report["tier2"]["pruned"]
+
+
 def test_every_solve_failing_prunes_nothing(clean, monkeypatch):
     _faulty(monkeypatch, 1, "error")
-    r = run_pipeline(load_scenario("floor-box"), samples=4, seed=0, checkpoint=None).report
+    r = _run().report
     assert r["tier2"]["pruned"] == 0
     assert r["counts"]["modes_tier2"] == r["counts"]["modes_tier1"]
     assert r["tier2"]["undetermined"] == r["counts"]["modes_tier1"]
@@ -79,6 +106,6 @@ def test_real_time_outs_are_undetermined(clean, monkeypatch):
             g.add_cone(np.array([x, y, -0.4]), np.array([0.0, 0.0, 1.0]), 0.5, 1.0)
     v = t2mod.closure(g)
     assert v.status == "undetermined" and "MaxTime" in v.reason
-    r = run_pipeline(load_scenario("floor-box"), samples=4, seed=0, checkpoint=None)
+    r = _run()
     assert r.report["tier2"]["pruned"] == 0
     assert r.report["tier2"]["undetermined"] == r.report["counts"]["modes_tier1"]

@@ -26,8 +26,8 @@ def _mode(step: dict) -> Mode:
 @pytest.fixture(scope="module")
 def corner_small(tmp_path_factory):
     d = tmp_path_factory.mktemp("corner-small")
-    code = main(["run", "corner-small", "--out", str(d / "out"), "--json", str(d / "r.json"),
-                 "--quiet", "--no-checkpoint"])
+    code = main(["run", "corner-small", "--tier2", "sampled", "--out", str(d / "out"),
+                 "--json", str(d / "r.json"), "--quiet", "--no-checkpoint"])
     assert code == 0
     return d
 
@@ -110,7 +110,7 @@ def _strip_figure(rep, path):
         _, mg = count_report(sc, EnumerationSettings(seed=st["seed"]),
                              tier1=Tier1Settings(samples=st["samples"], seed=st["seed"]),
                              searching=False)
-        _T2["t2"] = Tier2(mg, Tier2Settings(samples=st["samples"], seed=st["seed"]))
+        _T2["t2"] = Tier2(mg, Tier2Settings(filter="sampled", samples=st["samples"], seed=st["seed"]))
     return render.path_figure(_T2["t2"], [_mode(s) for s in path],
                               costs=[s["cost"] for s in path], rules=[s.get("rule", "") for s in path])
 

@@ -68,7 +68,7 @@ def M(ecf: str, rcf: str) -> Mode:
 @pytest.fixture(scope="module")
 def floor_box():
     report, mg = count_report(load_scenario("floor-box"), paths=3)
-    return report, Tier2(mg, Tier2Settings(samples=6, seed=0))
+    return report, Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +76,7 @@ def lifted(tmp_path_factory):
     path = tmp_path_factory.mktemp("scenario") / "lifted.toml"
     path.write_text(LIFTED, encoding="utf-8")
     _, mg = count_report(load_scenario(path), paths=1, searching=False)
-    return Tier2(mg, Tier2Settings(samples=6, seed=0))
+    return Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +89,7 @@ def corner_small():
     ms = ModeSpace(load_scenario("corner-small"))
     gcr = nx.Graph()
     gcr.add_nodes_from(ms.pcf_list)  # no GCR edges: tier 2 samples the ECFs' own witnesses
-    return Tier2(ModeGraph(ms, gcr), Tier2Settings(samples=6, seed=0))
+    return Tier2(ModeGraph(ms, gcr), Tier2Settings(filter="sampled", samples=6, seed=0))
 
 
 def png(fig, tmp_path, name: str, dpi: int = 60) -> np.ndarray:
@@ -161,6 +161,25 @@ def test_mode_that_is_not_closed_shows_robot_axes(floor_box, tmp_path):
     assert info.status == "not-closed"
     assert info.force_arrows == 0 and info.axis_arrows == 1 and not info.applied
     assert any("not closed" in t.get_text() for t in fig.texts)
+
+
+def test_certified_figure_draws_the_configuration_the_search_found(floor_box, tmp_path):
+    """The mode above, with the certified filter: no structured sample holds it, the search
+    finds a tilt that does (tests/test_certified.py); the figure draws that configuration — its
+    generators read from the configuration's sources — with forces that balance."""
+    report, t2s = floor_box
+    t2 = Tier2(t2s.mg, Tier2Settings(filter="certified", samples=6, seed=0))
+    fig = render.mode_figure(t2, M("(e5,F1)st", "(f1,r1)ac"))
+    png(fig, tmp_path, "tip-certified.png")
+    (info,) = fig.gclosure_frames
+    assert info.status == "closed" and info.sample is None
+    assert info.force_arrows >= 3 and info.forces["(f1,r1)ac"] > 0
+    balanced(info)
+    assert any("tier 2 (certified)" in t.get_text() for t in fig.texts)
+    # the drawn pose is the one decide() found
+    e, c = t2.mg.locate(M("(e5,F1)st", "(f1,r1)ac"))
+    mv = t2.decide(e, c)
+    assert mv.status == "closed" and mv.config is not None
 
 
 def test_sample_argument(floor_box):

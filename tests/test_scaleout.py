@@ -106,25 +106,25 @@ def test_worker_with_other_code_is_refused(floor_graph, monkeypatch):
 
         monkeypatch.setattr(par, "_fingerprint", client_side)
         with pytest.raises(ClusterError, match="other gclosure code"):
-            Tier2(mg, Tier2Settings(samples=2)).run(scheduler=cluster.scheduler_address)
+            Tier2(mg, Tier2Settings(filter="sampled", samples=2)).run(scheduler=cluster.scheduler_address)
 
 
 # ------------------------------------------------------------------------ checkpoints
 def test_checkpoint_round_trip_and_key(floor_graph, tmp_path):
     sc, mg = floor_graph
-    t2 = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    t2 = Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
     key = tier2_key(t2)
     a = t2.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
     assert t2.resumed == 0
-    t2b = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    t2b = Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
     assert tier2_key(t2b) == key
     b = t2b.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
     assert t2b.resumed == int(mg.M.any(axis=1).sum())
     assert np.array_equal(a.closed, b.closed) and (a.solves, a.implied) == (b.solves, b.implied)
     # any setting changes the key
-    assert tier2_key(Tier2(mg, Tier2Settings(samples=5, seed=0))) != key
-    assert tier2_key(Tier2(mg, Tier2Settings(samples=6, seed=1))) != key
-    assert tier2_key(Tier2(mg, Tier2Settings(samples=6, seed=0, method="lp"))) != key
+    assert tier2_key(Tier2(mg, Tier2Settings(filter="sampled", samples=5, seed=0))) != key
+    assert tier2_key(Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=1))) != key
+    assert tier2_key(Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0, method="lp"))) != key
 
 
 def test_changed_scenario_never_reads_stale_results(tmp_path, capsys):
@@ -150,7 +150,7 @@ def test_changed_scenario_never_reads_stale_results(tmp_path, capsys):
 
 def test_torn_and_corrupt_lines_are_recomputed(floor_graph, tmp_path):
     sc, mg = floor_graph
-    t2 = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    t2 = Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
     key = tier2_key(t2)
     full = t2.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
     path = Checkpoint(tmp_path, sc.name, key, mg.M.shape).path
@@ -161,7 +161,7 @@ def test_torn_and_corrupt_lines_are_recomputed(floor_graph, tmp_path):
     bad = json.dumps({"e": 0, "closed": [10**6], "undetermined": [], "solves": 0,
                       "implied": 0}) + "\n"
     path.write_text("".join(lines[:3]) + bad + lines[3][: len(lines[3]) // 2])
-    t2b = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    t2b = Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
     again = t2b.run(checkpoint=Checkpoint(tmp_path, sc.name, key, mg.M.shape))
     assert t2b.resumed == 2
     assert np.array_equal(again.closed, full.closed)
@@ -171,7 +171,7 @@ def test_torn_and_corrupt_lines_are_recomputed(floor_graph, tmp_path):
 
 def test_checkpoint_in_use_is_refused(floor_graph, tmp_path):
     sc, mg = floor_graph
-    t2 = Tier2(mg, Tier2Settings(samples=2, seed=0))
+    t2 = Tier2(mg, Tier2Settings(filter="sampled", samples=2, seed=0))
     key = tier2_key(t2)
     held = Checkpoint(tmp_path, sc.name, key, mg.M.shape)
     held.open()
@@ -185,7 +185,7 @@ def test_checkpoint_in_use_is_refused(floor_graph, tmp_path):
 def test_checkpoint_file_is_data(floor_graph, tmp_path):
     """A checkpoint whose header names another key (e.g. a file copied by hand) is ignored."""
     sc, mg = floor_graph
-    t2 = Tier2(mg, Tier2Settings(samples=6, seed=0))
+    t2 = Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
     key = tier2_key(t2)
     ck = Checkpoint(tmp_path, sc.name, key, mg.M.shape)
     ck.path.parent.mkdir(parents=True, exist_ok=True)

@@ -146,7 +146,7 @@ def test_solver_failure_is_undetermined_and_kept(monkeypatch):
     assert closure(box_on_floor(0.5)).status == "undetermined"
     sc = load_scenario("floor-box")
     mg = ModeGraph(ModeSpace(sc))
-    res = Tier2(mg, Tier2Settings(samples=2)).run()
+    res = Tier2(mg, Tier2Settings(filter="sampled", samples=2)).run()
     assert not res.closed.any() and (res.undetermined == mg.M).all() and (res.keep == mg.M).all()
 
 
@@ -194,7 +194,7 @@ def corner_small():
     sc = load_scenario("corner-small")
     ms = ModeSpace(sc)
     mg = ModeGraph(ms)
-    return sc, ms, mg, Tier2(mg, Tier2Settings(samples=6))
+    return sc, ms, mg, Tier2(mg, Tier2Settings(filter="sampled", samples=6))
 
 
 def sampled_generators(T: Tier2, n: int, seed: int) -> list[Generators]:
@@ -249,7 +249,7 @@ def test_the_corner_goal_is_closed():
     ms = ModeSpace(sc)
     mg = ModeGraph(ms)
     e, c = mg.locate(sc.goal)
-    v, used = Tier2(mg, Tier2Settings(samples=6)).check(e, c)
+    v, used = Tier2(mg, Tier2Settings(filter="sampled", samples=6)).check(e, c)
     assert v.status == "closed" and used <= 6
 
 
@@ -259,7 +259,7 @@ def test_tier2_graph_equals_the_oracle_on_the_kept_modes():
     sc = load_scenario("floor-box")
     ms = ModeSpace(sc)
     mg = ModeGraph(ms)
-    res = Tier2(mg, Tier2Settings(samples=6)).run()
+    res = Tier2(mg, Tier2Settings(filter="sampled", samples=6)).run()
     assert (res.keep <= mg.M).all() and res.keep.sum() < mg.M.sum()
     mg2 = ModeGraph(ms, mg.gcr, keep=res.keep)
     kept = list(mg2.modes())
@@ -274,8 +274,8 @@ def test_tier2_graph_equals_the_oracle_on_the_kept_modes():
 def test_workers_do_not_change_the_result():
     sc = load_scenario("floor-box")
     mg = ModeGraph(ModeSpace(sc))
-    a = Tier2(mg, Tier2Settings(samples=4)).run(workers=1)
-    b = Tier2(mg, Tier2Settings(samples=4)).run(workers=2)
+    a = Tier2(mg, Tier2Settings(filter="sampled", samples=4)).run(workers=1)
+    b = Tier2(mg, Tier2Settings(filter="sampled", samples=4)).run(workers=2)
     assert (a.closed == b.closed).all() and (a.undetermined == b.undetermined).all()
     assert a.solves == b.solves
 
@@ -284,7 +284,7 @@ def test_monotone_skips_are_sound():
     """Every class the filter marked closed by implication is closed when solved directly."""
     sc = load_scenario("floor-box")
     mg = ModeGraph(ModeSpace(sc))
-    T = Tier2(mg, Tier2Settings(samples=3))
+    T = Tier2(mg, Tier2Settings(filter="sampled", samples=3))
     res = T.run()
     for e, c in zip(*np.nonzero(res.closed)):
         v, _ = T.check(int(e), int(c))
@@ -318,7 +318,7 @@ def test_check_reports_tier2(capsys):
     floor-box reports not-closed, the corner's goal closed with a positive margin."""
     sc = load_scenario("floor-box")
     mg = ModeGraph(ModeSpace(sc))
-    res = Tier2(mg, Tier2Settings(samples=6)).run()
+    res = Tier2(mg, Tier2Settings(filter="sampled", samples=6)).run()
     e, c = (int(x[0]) for x in np.nonzero(mg.M & ~res.keep))
     rcf = next(mg.ms.robots.expand(mg.ms.robots.classes[c]))
     ecf = mg.ms.ecf_list[e]
@@ -343,7 +343,7 @@ def test_verdicts_do_not_depend_on_solve_history():
     makes reports identical for any number of workers)."""
     sc = load_scenario("floor-box")
     mg = ModeGraph(ModeSpace(sc))
-    T = Tier2(mg, Tier2Settings(samples=6))
+    T = Tier2(mg, Tier2Settings(filter="sampled", samples=6))
     gens = sampled_generators(T, 300, 3)
 
     def run(order):

@@ -70,14 +70,15 @@ def _parser() -> argparse.ArgumentParser:
                    help="neither read nor write tier-2 checkpoints")
     r.add_argument("--method", choices=("socp", "lp"), default="socp",
                    help="tier-2 cones: exact (socp, default) or inner/outer pyramids (lp)")
-    r.add_argument("--tier2", choices=("sampled", "certified"), default="sampled",
+    r.add_argument("--tier2", choices=("sampled", "certified"), default="certified",
                    dest="tier2_filter",
-                   help="tier-2 filter: K sampled configurations per class (sampled, default) "
-                   "or verdicts about the whole mode (certified: closed at a configuration it "
-                   "found, pruned only with a certificate for every configuration)")
-    r.add_argument("--budget", type=int, default=150, metavar="CELLS",
+                   help="tier-2 filter: verdicts about the whole mode (certified, default: "
+                   "closed at a configuration it found, pruned only with a certificate for "
+                   "every configuration) or K sampled configurations per class (sampled: "
+                   "faster, its prunes are about the samples only)")
+    r.add_argument("--budget", type=int, default=60, metavar="CELLS",
                    help="certified tier 2: cells examined per mode class before it is called "
-                   "undetermined (default 150)")
+                   "undetermined (default 60)")
     r.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     r.add_argument("--out", metavar="DIR", default=None,
                    help="write report.json, summary.md, classes.npz, graph.graphml (small "
@@ -93,10 +94,10 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--samples", type=int, default=None,
                    help="configurations sampled (default: [settings], else 6)")
     k.add_argument("--seed", type=int, default=None, help="(default: [settings], else 0)")
-    k.add_argument("--tier2", choices=("sampled", "certified"), default="sampled",
+    k.add_argument("--tier2", choices=("sampled", "certified"), default="certified",
                    dest="tier2_filter", help="tier-2 filter (see run --tier2)")
-    k.add_argument("--budget", type=int, default=150, metavar="CELLS",
-                   help="certified tier 2: cells examined before undetermined (default 150)")
+    k.add_argument("--budget", type=int, default=60, metavar="CELLS",
+                   help="certified tier 2: cells examined before undetermined (default 60)")
     k.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     v = sub.add_parser("verify", help="re-check the tier-2 certificates a certified run wrote "
                        "(exit 0: all hold, 1: one does not, 2: unreadable)")

@@ -85,7 +85,7 @@ def _figures(run: Run, d: Path) -> list[str]:
     t2 = run.tier2
     if t2 is None:  # --no-tier2: the same configurations, for drawing only
         st = rep["settings"]
-        t2 = Tier2(run.mg1, Tier2Settings(samples=st["samples"], seed=st["seed"]))
+        t2 = Tier2(run.mg1, Tier2Settings(filter="sampled", samples=st["samples"], seed=st["seed"]))
     names = []
     found = rep.get("search") or {}
     paths = found.get("paths") or []
@@ -140,7 +140,18 @@ def format_summary(rep: dict[str, Any], figures: list[str] | None = None,
           f"Primitive ECFs {_n(c['primitive_cfs'])}; ECFs after the static/dynamic split "
           f"{_n(c['ecfs'])} (∅ included); labelled RCFs {_n(c['rcfs'])}; ECF–RCF combinations "
           f"passing accessibility {_n(c['combinations'])}."]
-    if t2:
+    if t2 and t2.get("filter") == "certified":
+        L += ["", f"Tier 2 (certified, {t2['method'].upper()}, budget {t2['budget']} cells per "
+                  f"class): closed {_n(t2['closed'])}, pruned {_n(t2['pruned'])} and "
+                  f"undetermined (kept) {_n(t2['undetermined'])} labelled modes "
+                  f"({_n(t2['classes_closed'])} / {_n(t2['classes_pruned'])} / "
+                  f"{_n(t2['classes_undetermined'])} of {_n(t2['classes'])} classes).  Closed: "
+                  "at a configuration found and re-checked; pruned: every cell of a cover of "
+                  "the mode's configurations certified not closed; "
+                  f"{_n(t2['cells'])} cells, {_n(t2['solves'])} conic programs solved, "
+                  f"{_n(t2['reused_certificates'])} certificates reused, {_n(t2['implied'])} "
+                  "verdicts implied by monotonicity."]
+    elif t2:
         L += ["", f"Tier 2 ({t2['samples']} sampled configurations per mode class, "
                   f"{t2['method'].upper()}): pruned {_n(t2['pruned'])} labelled modes "
                   f"({_n(t2['classes_pruned'])} of {_n(t2['classes'])} classes); "

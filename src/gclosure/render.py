@@ -10,8 +10,11 @@ What a mode frame shows, in world coordinates (gravity along −z):
 
 * the environment solids near the object, cut to a box around it (a lone half-space — a floor,
   a wall — as a plate; what another solid covers is left out), with their labels and μ;
-* the object at the pose of one tier-2 configuration of the mode: the first sample that is
-  gravity-closed (``Tier2.check``), else sample 0, or the sample asked for.  Its faces are
+* the object at the pose of one tier-2 configuration of the mode: with the certified filter the
+  configuration :meth:`Tier2.decide <gclosure.tier2.Tier2.decide>` closed it at (a structured
+  sample or one its search found), with the sampled filter the first sample that is
+  gravity-closed (``Tier2.check``); else sample 0, or the sample asked for.  Every generator
+  drawn is read from that configuration's sources, as tier 2 built them.  Its faces are
   labelled (those turned away in brackets); primitives in contact are filled / thickened and
   labelled in bold, in the colour of what they touch;
 * every environment contact point of the configuration (all corners of a contact polygon, as
@@ -89,13 +92,14 @@ class FrameInfo:
     drawn from the closure multipliers, ``axis_arrows`` the robot axes drawn instead when there are
     no multipliers; ``lifted`` is how far (in object sizes L) an object without environment
     contact was raised for the picture, ``slid`` how far the frame was slid along its contacts
-    (see the module docstring).
+    (see the module docstring).  ``sample`` is the structured sample drawn, or None for a
+    configuration the certified filter's search found.
     """
 
     mode: Mode
     status: str
     margin: float
-    sample: int
+    sample: int | None
     samples: int
     env_points: int
     sticking_points: int
@@ -141,6 +145,7 @@ class _Config:
     robot_model: dict[str, str]
     lifted: float = 0.0       # raised by this many L for the picture (empty ECF only)
     shift: FloatArray | None = None   # slid by this for the picture (contacts unchanged)
+    found: str | None = None  # certified filter: how the drawn configuration was found (s None)
 
 
 def _as_mode(mode: Any) -> Mode:
@@ -153,82 +158,64 @@ def _as_mode(mode: Any) -> Mode:
 
 
 def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
-    """The tier-2 configuration of ``mode`` at one sample, every generator tagged with its
-    contact, and (when closed) the forces of the closure certificate."""
-    from .scene import Pose
+    """The configuration tier 2 decided ``mode`` at — with the certified filter the one
+    :meth:`~gclosure.tier2.Tier2.decide` found (or structured sample 0 when it found none),
+    with the sampled filter the first closed sample (else sample 0), or the sample asked for —
+    every generator read from the configuration's sources and tagged with its contact, and
+    (when closed) the forces of the closure verdict."""
     from .closure import Generators, Verdict, closure
-    from .wrenches import env_contacts, tangents
+    from .scene import Pose
+    from .wrenches import tangents
 
     mg, ms = t2.mg, t2.ms
     sc = ms.sc
     e, c = mg.locate(mode)  # LabelError (a GClosureError) when it is not a mode of the graph
     K = t2.st.samples
+    conf = None
+    found = None
     if sample is None:
-        verdict, used = t2.check(e, c)
-        s = used - 1 if verdict.status == "closed" else 0
+        if t2.st.filter == "certified":
+            mv = t2.decide(e, c)
+            if mv.config is not None:
+                conf, verdict, found = mv.config, mv.verdict, mv.reason
+                s = None
+            else:
+                verdict, s = Verdict(str(mv.status), 0.0, mv.reason), 0
+        else:
+            verdict, used = t2.check(e, c)
+            s = used - 1 if verdict.status == "closed" else 0
     else:
         if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)) \
                 or not 0 <= int(sample) < K:
             raise GClosureError(f"render: sample must be an integer in 0..{K - 1} (tier 2 draws "
                                 f"{K} configurations per mode), got {sample!r}")
         s = int(sample)
-        env = t2.env_generators(e, s)
-        if env is None:
-            verdict = Verdict("undetermined", 0.0, "no configuration of this ECF")
-        else:
-            verdict = closure(env.extend(t2.robot_generators(c, s)), t2.st.method,
-                              t2.st.pyramid)
+        verdict = None
+    if conf is None:
+        conf = t2.sample_configuration(e, c, s)
+        if verdict is None:
+            verdict = (Verdict("undetermined", 0.0, "no configuration of this ECF") if conf is None
+                       else closure(conf["generators"], t2.st.method, t2.st.pyramid))
     L = t2.L
     obj = sc.obj
-    pi = int(ms.ecf_pcf[e])
-    poses = t2.poses[pi]
-    posed = bool(poses)
+    posed = conf is not None
     if posed:
-        pose = poses[s % len(poses)]
+        pose = conf["pose"]
+        sources = list(conf["sources"])
     else:  # no witness at all (tier 2 calls this undetermined): the object at rest above z = 0
         low = float((obj.vertices - obj.center_of_mass)[:, 2].min())
         pose = Pose.of(np.eye(3), np.array([0.0, 0.0, 0.5 * L - low]) - obj.center_of_mass)
+        sources = [("gravity", np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]), 0.0,
+                    "ray")]
+        for slot, k in ms.robots.classes[c].counts:
+            for j in range(k):
+                sources += [(f"robot {slot.prim}", *x) for x in t2.robot_sources(slot, j, s)]
     lifted = 0.0
     if posed and not mode.ecf:
         pose, lifted = _lift(ms.ctx, pose, L)
-    R = pose.rotation
-    cones: list[_Gen] = []
-    rays: list[_Gen] = []
 
-    def put(g: _Gen) -> None:
-        (cones if g.kind == "cone" else rays).append(g)
-
-    # environment: exactly as Tier2.env_generators builds them (checked below)
-    mine = Generators()
-    ecf = mode.ecf
-    if ecf and posed:
-        pcf = ms.pcf_list[pi]
-        state = {pc.primitive(): pc for pc in ecf}
-        for prim, ct in zip(pcf.sorted(), env_contacts(ms.ctx, pcf, pose, all_points=True)):
-            pc = state[prim]
-            mu = float(sc.env.feature(pc.other).mu)
-            n = ct.normal / np.linalg.norm(ct.normal)
-            for p in ct.points:
-                if pc.state == "st" and mu > 0:
-                    mine.add_cone(p, n, mu, L)
-                    put(_Gen("cone", np.array(p), n, mu, "env", pc))
-                else:
-                    mine.add_ray(p, n, L)
-                    put(_Gen("ray", np.array(p), n, 0.0, "env", pc))
-    g_dir = R.T @ np.array([0.0, 0.0, -1.0])
-    mine.add_ray(np.zeros(3), g_dir, L)
-    put(_Gen("ray", np.zeros(3), g_dir, 0.0, "gravity"))
-    if posed:
-        ref = t2.env_generators(e, s)
-        if ref is None or ref.matrix().shape != mine.matrix().shape or not np.allclose(
-                ref.matrix(), mine.matrix(), atol=1e-9):
-            raise GClosureError(f"render: the environment generators of {mode} at sample {s} "
-                                "do not match tier 2's (render.py is out of date with tier2.py)")
-    n_env_cones, n_env_rays = len(cones), len(rays)
-
-    # robots: split Tier2.robot_generators into its robots (slots in class order, robot j of a
-    # slot is the j-th of its labelled robots in natural order)
-    rob = t2.robot_generators(c, s)
+    # which robot each robot source belongs to: slots in class order, robot j of a slot is the
+    # j-th of its labelled robots in natural order, a six-axis pad has four sources
     cls = ms.robots.classes[c]
     tindex = {rt.name: i for i, rt in enumerate(sc.robot_types)}
     on_slot: dict[tuple[int, str, str], list[PC]] = {}
@@ -237,57 +224,61 @@ def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
         on_slot.setdefault((tindex[rt.name], pc.obj, pc.state or ""), []).append(pc)
     for v in on_slot.values():
         v.sort(key=lambda q: label_key(q.other))
-    ic = ir = 0
+    owners: list[PC] = []
     model: dict[str, str] = {}
     for slot, k in cls.counts:
         rt = sc.robot_types[slot.type]
         pcs = on_slot.get((slot.type, slot.prim, slot.state), [])
         if len(pcs) != k:
             raise GClosureError(f"render: {mode.rcf} does not match its robot class {cls}")
-        for j in range(k):
-            pc = pcs[j]
+        for pc in pcs:
             model[pc.other] = rt.model
-            if rt.model == "actuator-line":
-                w = rob.rays[ir]
-                ir += 1
-                u = w[:3] / np.linalg.norm(w[:3])
-                p = _ray_point(obj, slot.prim, u, w[3:] * L)
-                put(_Gen("ray", p, u, 0.0, "robot", pc, pc.other))
-                continue
-            for _ in range(4 if rt.model == "six-axis" else 1):
-                if rt.mu > 0:
-                    W = rob.cone_w[ic]
-                    ic += 1
-                    p = 0.5 * sum(np.cross(W[:3, i], W[3:, i] * L) for i in range(3))
-                    put(_Gen("cone", p, W[:3, 0].copy(), float(rt.mu), "robot", pc, pc.other))
-                else:
-                    w = rob.rays[ir]
-                    ir += 1
-                    u = w[:3] / np.linalg.norm(w[:3])
-                    p = _ray_point(obj, slot.prim, u, w[3:] * L)
-                    put(_Gen("ray", p, u, 0.0, "robot", pc, pc.other))
-    if ic != len(rob.cone_w) or ir != len(rob.rays):
-        raise GClosureError(f"render: the robot generators of {mode} do not match tier 2's "
-                            "(render.py is out of date with tier2.py)")
-    # generator order of the closure program: env cones, robot cones, env rays, robot rays
-    env_c = [g for g in cones[:n_env_cones]]
-    rob_c = [g for g in cones[n_env_cones:]]
-    env_r = [g for g in rays[:n_env_rays]]
-    rob_r = [g for g in rays[n_env_rays:]]
-    ordered_c = env_c + rob_c
-    ordered_r = env_r + rob_r
+            owners += [pc] * (4 if rt.model == "six-axis" else 1)
+    env_pc = {str(pc): pc for pc in mode.ecf}
+
+    cones: list[_Gen] = []
+    rays: list[_Gen] = []
+    mine = Generators()
+    robot_i = 0
+    for label, p, d, mu, kind in sources:
+        p = np.asarray(p, float)
+        d = np.asarray(d, float) / np.linalg.norm(d)
+        if label == "gravity":
+            g = _Gen("ray", p, d, 0.0, "gravity")
+        elif label.startswith("robot "):
+            if robot_i >= len(owners):
+                raise GClosureError(f"render: the robot generators of {mode} do not match its "
+                                    "robot class")
+            pc = owners[robot_i]
+            robot_i += 1
+            g = _Gen(kind, p, d, float(mu) if kind == "cone" else 0.0, "robot", pc, pc.other)
+        else:
+            g = _Gen(kind, p, d, float(mu) if kind == "cone" else 0.0, "env", env_pc[label])
+        if kind == "cone":
+            mine.add_cone(p, d, float(mu), L)
+            cones.append(g)
+        else:
+            mine.add_ray(p, d, L)
+            rays.append(g)
+    if robot_i != len(owners) or (posed and (
+            mine.matrix().shape != conf["generators"].matrix().shape
+            or not np.allclose(mine.matrix(), conf["generators"].matrix(), atol=1e-9))):
+        raise GClosureError(f"render: the generators of {mode} do not match their sources")
+    # the closure program's multipliers: every cone (3 each), then every ray, in source order
     lam = verdict.multipliers if verdict.status == "closed" else None
-    if lam is not None and len(lam) == 3 * len(ordered_c) + len(ordered_r):
-        nc = len(ordered_c)
-        g_lam = float(lam[3 * nc + n_env_rays - 1])  # the gravity ray is the last env ray
+    if lam is not None and len(lam) == 3 * len(cones) + len(rays):
+        nc = len(cones)
+        gi = next(i for i, g in enumerate(rays) if g.source == "gravity")
+        g_lam = float(lam[3 * nc + gi])
         if g_lam > 0:
-            for i, g in enumerate(ordered_c):
+            for i, g in enumerate(cones):
                 t1, t2v = tangents(g.direction)
                 f = lam[3 * i] * g.direction + lam[3 * i + 1] * t1 + lam[3 * i + 2] * t2v
                 g.force = f / g_lam
-            for j, g in enumerate(ordered_r):
+            for j, g in enumerate(rays):
                 g.force = lam[3 * nc + j] * g.direction / g_lam
-    return _Config(mode, e, c, s, K, pose, posed, verdict, ordered_c + ordered_r, model, lifted)
+    return _Config(mode, e, c, s, K, pose, posed, verdict, cones + rays, model, lifted,
+                   found=found)
 
 
 def _lift(ctx, pose: Pose, L: float) -> tuple[Pose, float]:
@@ -302,33 +293,6 @@ def _lift(ctx, pose: Pose, L: float) -> tuple[Pose, float]:
         if pose_cf(ctx, cand) == EMPTY:
             return cand, h
     return pose, 0.0
-
-
-def _ray_point(obj, prim: str, u: FloatArray, tau: FloatArray) -> FloatArray:
-    """The contact point of a robot whose generator is the ray ``u`` with torque ``p × u = tau``
-    (object frame, centre of mass at 0): where its line of action meets the primitive."""
-    q = np.cross(u, tau) / (u @ u)          # the point of the line nearest the centre of mass
-    com = obj.center_of_mass
-    p = obj.primitive(prim)
-    V = obj.vertices[sorted(p.vertices)] - com
-    if p.kind == "face":
-        f = next(iter(p.faces))
-        n = obj.face_normals[f]
-        d = float(obj.face_offsets[f] - n @ com)
-        den = float(n @ u)
-        if abs(den) > 1e-12:
-            return q + (d - n @ q) / den * u
-        return q
-    c = V.mean(axis=0)
-    if p.kind == "edge":
-        a, b = V[0], V[1] - V[0]
-        M = np.stack([u, -b], axis=1)
-        sol, *_ = np.linalg.lstsq(M, a - q, rcond=None)
-        return q + sol[0] * u
-    return q + ((c - q) @ u) * u
-
-
-# ============================================================================ geometry helpers
 
 
 def _plane_axes(n: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -894,6 +858,8 @@ def _robot_names(t2: Tier2) -> dict[str, str]:
 def _status_line(cfg: _Config) -> str:
     v = cfg.verdict
     K = cfg.samples
+    if cfg.s is None:
+        return f"tier 2 (certified): {cfg.found}; forces: one strictly interior balance"
     if v.status == "closed":
         return (f"tier 2: gravity-closed at sample {cfg.s} of {K} (margin {v.margin:.3g}); "
                 "forces: one strictly interior balance")

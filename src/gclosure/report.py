@@ -142,7 +142,7 @@ def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                tier2: bool = True, method: str = "socp", workers: int = 1,
                progress: bool = False, costs: Costs | None = None,
                scheduler: str | None = None, checkpoint: str | None = None,
-               tier2_filter: str = "sampled", budget: int = 150) -> dict[str, Any]:
+               tier2_filter: str = "certified", budget: int = 60) -> dict[str, Any]:
     """The report of the whole pipeline (``gclosure run``); see :func:`run_pipeline`."""
     return run_pipeline(sc, seed, samples, paths, tier2, method, workers, progress, costs,
                         scheduler, checkpoint, tier2_filter, budget).report
@@ -152,7 +152,7 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                  tier2: bool = True, method: str = "socp", workers: int = 1,
                  progress: bool = False, costs: Costs | None = None,
                  scheduler: str | None = None, checkpoint: str | None = None,
-                 tier2_filter: str = "sampled", budget: int = 150,
+                 tier2_filter: str = "certified", budget: int = 60,
                  certificates: bool = False) -> Run:
     """:func:`count_report`, then tier 2 over every tier-1 mode class, the mode graph and the
     search on the tier-2 mode set.  ``tier2_filter`` is ``sampled`` or ``certified``
@@ -263,8 +263,8 @@ def check_modes(sc: Scenario, ms: ModeSpace) -> None:
 
 
 def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0,
-                 tier2: bool = True, method: str = "socp", tier2_filter: str = "sampled",
-                 budget: int = 150) -> dict[str, Any]:
+                 tier2: bool = True, method: str = "socp", tier2_filter: str = "certified",
+                 budget: int = 60) -> dict[str, Any]:
     """The report of ``gclosure check``: one combination, accessibility, tier-1 dimensions, and
     (for a tier-1 mode) the tier-2 status and margin."""
     from .scenario import check_ecf as _ce

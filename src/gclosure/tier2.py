@@ -47,10 +47,10 @@ class Tier2Settings:
     seed: int = 0
     method: str = "socp"
     pyramid: int = 8
-    filter: str = "sampled"
-    budget: int = 150
+    filter: str = "certified"
+    budget: int = 60
     pool: int = 32
-    inner: int = 40
+    inner: int = 15
     strong: bool = False
     certificates: bool = False
 
@@ -114,6 +114,9 @@ class ModeVerdict:
     unresolved: float
     largest_radius: float
 
+
+#: cells the certified filter examines for a class before its random search (cheap certificates)
+_QUICK_CELLS = 0
 
 #: object poses settled together when an ECF's pose pool grows (any size gives the same pool)
 _POOL_BATCH = 24
@@ -244,6 +247,11 @@ class Tier2:
         """Robot ``j`` of ``slot`` at structured sample ``s``: its generators' sources as
         (point from the centre of mass, normal or ray direction, μ, "cone" or "ray"), object
         frame, in the order the generators are built."""
+        return self.robot_placement(slot, j, s)[3]
+
+    def robot_placement(self, slot, j: int, s: int) -> tuple:
+        """Robot ``j`` of ``slot`` at structured sample ``s``: (point from the centre of mass,
+        inward normal, actuator axis or None, generator sources), object frame."""
         sc = self.ms.sc
         rt = sc.robot_types[slot.type]
         obj = sc.obj
@@ -255,7 +263,8 @@ class Tier2:
             t1, t2 = tangents(n)
             a = 0.0 if s == 0 else rng.uniform(0, np.pi / 2)
             e1 = np.cos(a) * t1 + np.sin(a) * t2
-            return _robot_sources(rt.model, rt.mu, rt.pad, pt, n, e1, np.cross(n, e1), None)
+            return pt, n, None, _robot_sources(rt.model, rt.mu, rt.pad, pt, n, e1,
+                                               np.cross(n, e1), None)
         # actuator-line: one ray along an axis inside the friction cone
         u = n
         if rt.model == "actuator-line" and s > 0 and rt.mu > 0:
@@ -263,7 +272,9 @@ class Tier2:
             a = rng.uniform(0, 2 * np.pi)
             r = (0.9 * rt.mu) if s == 1 else rng.uniform(0, 0.9 * rt.mu)
             u = n + r * (np.cos(a) * t1 + np.sin(a) * t2)
-        return _robot_sources(rt.model, rt.mu, rt.pad, pt, n, None, None, u / np.linalg.norm(u))
+        axis = u / np.linalg.norm(u)
+        return (pt, n, axis if rt.model == "actuator-line" else None,
+                _robot_sources(rt.model, rt.mu, rt.pad, pt, n, None, None, axis))
 
     def sample_configuration(self, e: int, c: int, s: int) -> dict | None:
         """Structured sample ``s`` of class (``e``, ``c``) as a configuration: the pose, its
@@ -275,12 +286,15 @@ class Tier2:
         pose = poses[s % len(poses)]
         g, contacts = self.env_at(e, pose)
         sources = _env_sources(contacts, pose)
+        placed = []
         for slot, k in ms.robots.classes[c].counts:
             for j in range(k):
-                src = self.robot_sources(slot, j, s)
+                pt, n, axis, src = self.robot_placement(slot, j, s)
                 g = g.extend(self._robot(slot, j, s))
                 sources += [(f"robot {slot.prim}", p, d, mu, kind) for p, d, mu, kind in src]
-        return {"pose": pose, "generators": g, "contacts": contacts, "sources": sources}
+                placed.append((slot.prim, pt, n, axis))
+        return {"pose": pose, "generators": g, "contacts": contacts, "robots": placed,
+                "sources": sources}
 
     # -------------------------------------------------------------- the filter
     def run(self, progress=None, workers: int = 1, scheduler: str | None = None,
@@ -475,8 +489,9 @@ class Tier2:
         samples, then the random search, then branch and bound (:meth:`certify`)."""
         v, used = self.check(e, c)
         if v.status == "closed":
-            return ModeVerdict(Status.CLOSED, v.margin, f"closed at structured sample {used}", v,
-                               None, 0, used, 0, [], 0.0, 0.0)
+            conf = self.sample_configuration(e, c, used - 1)
+            return ModeVerdict(Status.CLOSED, v.margin, f"closed at structured sample {used - 1}",
+                               v, conf, 0, used, 0, [], 0.0, 0.0)
         found, n = self.random_search(e, c)
         if found is not None:
             fv, conf = found
@@ -494,8 +509,8 @@ class Tier2:
                                    mv.cells, mv.solves, mv.reused, [], 0.0, mv.largest_radius)
         return mv
 
-    def certify(self, e: int, c: int, pool: list | None = None, analytic: bool = True
-                ) -> ModeVerdict:
+    def certify(self, e: int, c: int, pool: list | None = None, analytic: bool = True,
+                budget: int | None = None, inner: int | None = None) -> ModeVerdict:
         """Decide mode class (ECF ``e``, RCF class ``c``) over its whole configuration set by
         branch and bound over cells (module :mod:`gclosure.cover`): a cell whose outer generators
         are separated by a re-checked wrench y holds no closed configuration; a cell whose outer
@@ -503,7 +518,8 @@ class Tier2:
         give the orientation, robot points and axes to try) and split otherwise.  ``pool`` holds
         separating wrenches found before (of this ECF): each is tried on a cell before a solve.
         ``analytic``: first try the counting certificate of
-        :meth:`gclosure.cover.OuterModel.quotient_rays` on each root cell."""
+        :meth:`gclosure.cover.OuterModel.quotient_rays` on each root cell.  ``budget`` and
+        ``inner`` (default: the settings') bound the cells examined and the searches in them."""
         import heapq
 
         from .closure import separates
@@ -520,6 +536,8 @@ class Tier2:
         #: (cell, separating wrench or None for the counting certificate, path from its root)
         certified: list = []
         largest = 0.0
+        budget = self.st.budget if budget is None else budget
+        inner_max = self.st.inner if inner is None else inner
         for i, k, cell in root_cells(roots, model, robots, frames, counting=analytic):
             if cell is None:  # decided by the counting certificate
                 certified.append((Cell(roots[i], (), (), 0.0), None, (i, -1)))
@@ -528,9 +546,9 @@ class Tier2:
             heapq.heappush(heap, (0.0, order, cell, (i, k)))
             order += 1
         while heap:
-            if cells >= self.st.budget:
+            if cells >= budget:
                 share = min(1.0, sum(item[2].weight for item in heap) + stuck)
-                return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {self.st.budget} "
+                return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {budget} "
                                    f"cells used up; {share:.1%} of the cover unresolved", None,
                                    None, cells, solves, reused, certified, share, largest)
             _, _, cell, path = heapq.heappop(heap)
@@ -550,7 +568,7 @@ class Tier2:
                 certified.append((cell, v.certificate, path))
                 largest = max(largest, cell.up.radius())
                 continue
-            if v.status == "closed" and inner < self.st.inner:
+            if v.status == "closed" and inner < inner_max:
                 inner += 1
                 found = self._inner(e, cell, v, parts, model, robots, frames, rng)
                 solves += found[1]
@@ -759,6 +777,8 @@ class Tier2:
         solves = 0
         act = [j for j, rs in enumerate(robots)
                if rs.model == "actuator-line" and frames[j] is not None]
+        joints = [j for j, rs in enumerate(robots)
+                  if rs.model == "universal-joint" and rs.mu > 0 and frames[j] is not None]
         for _ in range(3):
             conf = self.configuration(e, pose, robots, frames, rob)
             if conf is None:
@@ -767,13 +787,15 @@ class Tier2:
             solves += 1
             if gv.status == "closed":
                 return (gv, conf), solves
-            if not act:
+            if not act and not joints:
                 return None, solves
-            # axes free: a friction cone at each actuator's point
-            conf = self.configuration(e, pose, robots, frames, rob, free="axis")
-            gv = closure(conf["generators"], "socp")
-            solves += 1
-            if gv.status == "closed" and gv.multipliers is not None:
+            if not act:
+                conf = None
+            else:  # axes free: a friction cone at each actuator's point
+                conf = self.configuration(e, pose, robots, frames, rob, free="axis")
+            gv = closure(conf["generators"], "socp") if conf is not None else None
+            solves += conf is not None
+            if gv is not None and gv.status == "closed" and gv.multipliers is not None:
                 lam = gv.multipliers
                 for j in act:
                     k = conf["index"][j][0]
@@ -787,7 +809,8 @@ class Tier2:
                 solves += 1
                 if gv.status == "closed":
                     return (gv, conf), solves
-            # points free: rays at the shrunk polygon's vertices with the axis fixed
+            # points free: rays (an actuator's, its axis fixed) or friction cones (a universal
+            # joint's) at the shrunk polygon's vertices; the normal forces weigh the new point
             conf = self.configuration(e, pose, robots, frames, rob, free="point", cell=cell)
             gv = closure(conf["generators"], "socp")
             solves += 1
@@ -801,6 +824,12 @@ class Tier2:
                 V = conf["verts"][j]
                 if w.sum() > 0:
                     rob[j] = ((w @ V) / w.sum(), rob[j][1])
+            for j in joints:
+                k0, k1 = conf["cone_index"][j]
+                w = np.maximum(lam[3 * k0: 3 * k1: 3], 0.0)
+                V = conf["verts"][j]
+                if w.sum() > 0:
+                    rob[j] = ((w @ V) / w.sum(), None)
         return None, solves
 
     def pose_with_up(self, e: int, u: FloatArray, yaw: float = 0.0):
@@ -893,6 +922,7 @@ class Tier2:
         placed = []
         index: dict = {}
         verts: dict = {}
+        cone_index: dict = {}
         robot_src: list = []
         for j, rs in enumerate(robots):
             p, ab = rob[j]
@@ -916,6 +946,16 @@ class Tier2:
                 axis = axis / np.linalg.norm(axis)
             if free == "axis" and axis is not None and fr is not None:
                 g.add_cone(p, n, 0.95 * rs.mu, self.L)
+            elif (free == "point" and fr is not None and rs.model == "universal-joint"
+                  and rs.mu > 0):
+                P2 = fr.clip(cell.points[j]) if cell is not None else fr.poly
+                c2 = _centroid2(P2)
+                V = fr.to3(c2 + 0.9 * (P2 - c2))
+                k0 = len(g.cone_w)
+                for v in V:
+                    g.add_cone(v, n, rs.mu, self.L)
+                cone_index[j] = (k0, len(g.cone_w))
+                verts[j] = V
             elif free == "point" and axis is not None and fr is not None:
                 P2 = fr.clip(cell.points[j]) if cell is not None else fr.poly
                 c2 = _centroid2(P2)
@@ -932,7 +972,7 @@ class Tier2:
             placed.append((rs.prim, np.asarray(p, float), n, axis))
         sources = _env_sources(contacts, pose) + robot_src if free is None else []
         return {"pose": pose, "generators": g, "contacts": contacts, "robots": placed,
-                "index": index, "verts": verts, "sources": sources}
+                "index": index, "cone_index": cone_index, "verts": verts, "sources": sources}
 
     def _certify_ecf(self, e: int, cls, closed, undet, how: dict | None = None) -> dict:
         """The certified verdict of every class of ECF ``e`` that the samples did not close:
@@ -963,6 +1003,16 @@ class Tier2:
                     how[c] = ("by", int(sub[int(np.argmax(below))]))
                     out["implied"] += 1
                     continue
+            # the cheap certificates first (the counting one, a wrench that separates a root
+            # cell): most classes that are not closed anywhere are decided here
+            v = self.certify(e, c, pool, budget=_QUICK_CELLS, inner=0)
+            out["solves"] += v.solves
+            out["cells"] += v.cells
+            out["reused"] += v.reused
+            if v.status == "not-closed":
+                pruned.append(c)
+                how[c] = ("cover", v.certified)
+                continue
             found, n = self.random_search(e, c)
             out["solves"] += n
             if found is not None:
