@@ -754,7 +754,7 @@ class OuterModel:
         an actuator-line robot is one ray."""
         u = up.corners()[0] if isinstance(up, FixedUp) else None
         count = 0
-        for ka, kb, pts, nb, K, d, mu, static, wall in self.pcs:
+        for ka, kb, _pts, nb, _K, d, mu, static, wall in self.pcs:
             if kb != "face" or nb is None:
                 return None
             if static and mu > 0:
@@ -810,7 +810,7 @@ class OuterModel:
                 W = wall_band(-K0, up.centre(), up.radius())
         out[self.ref] = W if W is not None else -K0
         rad = up.radius()
-        for i, (ka, kb, pts, nb, K, d, mu, st, wall) in enumerate(self.pcs):
+        for i, (ka, kb, _pts, nb, K, d, _mu, _st, wall) in enumerate(self.pcs):
             if not wall or i == self.ref:
                 continue
             if ka == "face":
