@@ -271,8 +271,12 @@ def test_a_transporter_point_is_moved_by_the_block_step():
     normal forces weigh the new point.  Started at a corner of f2, where the box tilted on e5
     (sliding on the floor) is not held, the step finds a point that holds it on some of the
     first poses; every configuration it returns re-checks, its point inside f2."""
-    sc = load_scenario("corner-small")
-    mg = ModeGraph(ModeSpace(sc))
+    import networkx as nx
+
+    ms = ModeSpace(load_scenario("corner-small"))
+    gcr = nx.Graph()
+    gcr.add_nodes_from(ms.pcf_list)  # no GCR edges needed: the poses come from the CF's own
+    mg = ModeGraph(ms, gcr)
     t2 = Tier2(mg, Tier2Settings(filter="certified"))
     e, c = mg.locate(Mode(parse_cf("(f1,F2)dn, (e5,F3)dn"), parse_cf("(f2,r3)ps")))
     robots, frames = t2._robots_of(c)
@@ -307,3 +311,78 @@ def _inside(q, P) -> bool:
     d = np.roll(P, -1, axis=0) - P
     cross = d[:, 0] * (q[1] - P[:, 1]) - d[:, 1] * (q[0] - P[:, 0])
     return bool((cross >= -1e-12).all() or (cross <= 1e-12).all())
+
+
+def _tilt_window_generators(theta: float):
+    """floor-box's box (0.6 × 0.4 × 0.8, centre of mass at 0) tilted by ``theta`` about its
+    bottom edge e5 (x = 0.3, z = −0.4, along y), the −x side raised; one pusher at the centre of
+    f6 (x = −0.3) pushing along f6's inward normal.  Written out here in the object frame, from
+    the box's dimensions, not from tier2.py or cover.py."""
+    from gclosure.closure import Generators
+
+    c, s = np.cos(theta), np.sin(theta)
+    up = np.array([-s, 0.0, c])          # the floor's normal, seen from the object
+    g = Generators()
+    for y in (-0.2, 0.2):
+        g.add_cone(np.array([0.3, y, -0.4]), up, 0.5, 0.8)
+    g.add_ray(np.zeros(3), -up, 0.8)     # gravity
+    g.add_ray(np.array([-0.3, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), 0.8)
+    return g
+
+
+def _in_tilt_window(theta: float) -> bool:
+    """The analytic window: torques about the edge give the push λ = (hx cos θ − hz sin θ)/hz
+    (in units of the weight), positive while the centre of mass is behind the edge
+    (tan θ < hx/hz = 0.3/0.4); the floor's reaction (−λ cos θ, 1 + λ sin θ) must lie strictly
+    inside its friction cone, μ = 0.5."""
+    lam = (0.3 * np.cos(theta) - 0.4 * np.sin(theta)) / 0.4
+    return bool(lam > 0 and lam * np.cos(theta) < 0.5 * (1 + lam * np.sin(theta)))
+
+
+def test_the_tilt_window_of_a_fixed_pusher_is_the_analytic_one():
+    """With the pusher fixed at the centre of f6 on its normal, the box on e5 is held exactly
+    for the tilts of the analytic window (about 10.5°–36.9°): closed inside (strictly interior
+    multipliers), certified not closed outside (a separating wrench that re-checks)."""
+    from gclosure.closure import separates
+
+    thetas = np.radians(np.arange(1.0, 89.0, 0.5))
+    lo = np.degrees(min(t for t in thetas if _in_tilt_window(t)))
+    hi = np.degrees(max(t for t in thetas if _in_tilt_window(t)))
+    assert 10 < lo < 11 and 36 < hi < 37  # friction below, the centre of mass over e5 above
+    for t in thetas:
+        deg = np.degrees(t)
+        if min(abs(deg - lo), abs(deg - hi)) < 0.6:
+            continue  # too near a boundary for a strict margin either way
+        g = _tilt_window_generators(t)
+        v = closure(g)
+        if _in_tilt_window(t):
+            assert v.status == "closed" and v.margin > 0, deg
+        else:
+            assert v.status == "not-closed", deg
+            assert v.certificate is not None and separates(g, v.certificate[None])[0], deg
+
+
+def test_the_mode_is_wider_than_the_fixed_pusher_window():
+    """With its point and axis free the pusher holds the box on e5 beyond the fixed window:
+    the certified search closes the mode; its configuration re-checks."""
+    sc = load_scenario("floor-box")
+    t2, mg = _tier2(sc)
+    e, c = mg.locate(Mode(parse_cf("(e5,F1)st"), parse_cf("(f6,r1)ac")))
+    v = t2.decide(e, c)
+    assert v.status == Status.CLOSED
+    assert closure(v.config["generators"]).status == "closed"
+
+
+@pytest.mark.parametrize("rcf", ["(f6,r1)ac", "(f1,r1)ac"])
+def test_a_sliding_edge_with_one_pusher_is_ruled_out_by_the_rank_bound(rcf):
+    """The box sliding on its edge e5: two normal rays at the edge's ends, gravity and one
+    pusher ray — four generators, rank at most 4 < 6, so no configuration closes.  The rank
+    bound is tier 1's (dim W^ps + dim W^ac = 2 + 2 < 7): the combination never reaches tier 2,
+    and the independent sampler finds no closing configuration either."""
+    from gclosure.errors import LabelError
+
+    sc = load_scenario("floor-box")
+    mg = ModeGraph(ModeSpace(sc))
+    with pytest.raises(LabelError, match=r"tier 1: dim W\^ps \+ dim W\^ac = 2 \+ 2 < 7"):
+        mg.locate(Mode(parse_cf("(e5,F1)dn"), parse_cf(rcf)))
+    assert find_closing(sc, "{(e5,F1)dn}", f"{{{rcf}}}", n=500) is None
