@@ -158,8 +158,8 @@ def test_every_command_line_error_is_one_line_with_status_2(argv, capsys):
 
 
 def test_progress_bars_only_on_request(capsys):
-    """Bars go to standard error for stages over a second, and never when it is not a terminal
-    (as under pytest) or with --quiet."""
+    """Bars go to standard error for stages over a second; when it is not a terminal (as under
+    pytest) a short run prints nothing (plain lines are for long stages only)."""
     import time
 
     from gclosure.progress import reporting, stage
@@ -194,3 +194,43 @@ def test_describe_shows_a_crate_face_and_edge_at_the_centre_of_their_corners(tmp
     edge = [s for s in lines if "edge" in s and "at (+1, +0, +0.5)" in s]
     assert len(edge) == 1 and "direction (+0, " in edge[0], lines
     assert any("(unbounded)" in s and "of floor" in s for s in lines)
+
+
+def test_progress_lines_when_standard_error_is_not_a_terminal(capsys, monkeypatch):
+    """Not a terminal (a log file, CI): one plain line when a long stage ends and one every
+    LINE_EVERY seconds while it runs — here both thresholds are 0 so that every stage of a
+    short run counts as long; --quiet prints none."""
+    import gclosure.progress as progress
+
+    monkeypatch.setattr(progress, "LINE_AFTER", 0.0)
+    monkeypatch.setattr(progress, "LINE_EVERY", 0.0)
+    assert main(["run", "floor-box", "--no-checkpoint", "--tier2", "sampled"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err and all(line.startswith("gclosure: ") for line in err)
+    assert any(line.startswith("gclosure: tier 2: done, ") and " ECF " in line for line in err)
+    assert any(line.startswith("gclosure: tier 2: ") and " of " in line for line in err)
+    assert main(["run", "floor-box", "--no-checkpoint", "--tier2", "sampled", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_bounds_and_interruptions_are_one_line(capsys, monkeypatch):
+    """--workers far beyond the machine (local processes), --no-figures without --out: one
+    line, exit 2, before any work; Ctrl-C exits 130, as shells expect."""
+    import gclosure.cli as cli
+
+    assert main(["run", "floor-box", "--workers", "100000"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("gclosure: --workers 100000 is more than 4 "
+                                               "processes per core")
+    assert main(["run", "floor-box", "--workers", "100000", "--scheduler", "local"]) == 2
+    capsys.readouterr()
+    assert main(["run", "floor-box", "--no-figures"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "gclosure: --no-figures needs --out DIR (figures are only drawn there)"]
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_run", interrupted)
+    assert main(["count", "floor-box"]) == 130
+    assert capsys.readouterr().err == "gclosure: interrupted\n"

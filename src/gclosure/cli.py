@@ -107,6 +107,10 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: --workers beyond this many processes per core is refused (local processes only)
+MAX_WORKERS_PER_CORE = 4
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -114,9 +118,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GClosureError as exc:
         sys.stderr.write(f"gclosure: {exc}\n")
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # the shell convention: 128 + SIGINT
         sys.stderr.write("gclosure: interrupted\n")
-        return 1
+        return 130
     except BrokenPipeError:  # e.g. `gclosure count corner | head`: the reader left, say nothing
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
@@ -199,8 +203,12 @@ def _run(args: argparse.Namespace) -> int:
     raise AssertionError(args.command)
 
 
-def _progress(args: argparse.Namespace) -> bool:
-    return not args.quiet and sys.stderr.isatty()
+def _progress(args: argparse.Namespace) -> bool | str:
+    """Bars on a terminal, plain lines for long stages otherwise (a log, CI), none with
+    --quiet."""
+    if args.quiet:
+        return False
+    return True if sys.stderr.isatty() else "lines"
 
 
 def _defaults(args: argparse.Namespace, sc) -> None:
@@ -228,6 +236,13 @@ def _check_ints(args: argparse.Namespace) -> None:
         raise GClosureError(f"--paths must be >= 0, got {args.paths}")
     if getattr(args, "workers", 1) < 1:
         raise GClosureError(f"--workers must be >= 1, got {args.workers}")
+    cap = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if getattr(args, "workers", 1) > cap and getattr(args, "scheduler", None) in (None, "local"):
+        raise GClosureError(f"--workers {args.workers} is more than {MAX_WORKERS_PER_CORE} "
+                            f"processes per core of this machine ({os.cpu_count() or 1} cores: "
+                            f"at most {cap}); use --scheduler for a cluster")
+    if getattr(args, "no_figures", False) and not getattr(args, "out", None):
+        raise GClosureError("--no-figures needs --out DIR (figures are only drawn there)")
 
 
 def _emit(report: dict, json_path: str | None, dumps, fmt) -> None:

@@ -68,7 +68,7 @@ def check_task(sc: Scenario, res: ECFEnumeration) -> None:
 def count_report(sc: Scenario, settings: EnumerationSettings | None = None,
                  timer: Timer | None = None, tier1: Tier1Settings | None = None,
                  paths: int = 3, costs: Costs | None = None, searching: bool = True,
-                 progress: bool = False, workers: int = 1, scheduler: str | None = None
+                 progress: bool | str = False, workers: int = 1, scheduler: str | None = None
                  ) -> tuple[dict[str, Any], ModeGraph]:
     """ECFs, RCFs, tier 1, the mode graph's transitions and the least-cost search of ``sc``:
     the report of ``gclosure count``.  ``progress`` shows tqdm bars on standard error;
@@ -140,7 +140,7 @@ class Run:
 
 def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                tier2: bool = True, method: str = "socp", workers: int = 1,
-               progress: bool = False, costs: Costs | None = None,
+               progress: bool | str = False, costs: Costs | None = None,
                scheduler: str | None = None, checkpoint: str | None = None,
                tier2_filter: str = "certified", budget: int = 60) -> dict[str, Any]:
     """The report of the whole pipeline (``gclosure run``); see :func:`run_pipeline`."""
@@ -150,7 +150,7 @@ def run_report(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
 
 def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                  tier2: bool = True, method: str = "socp", workers: int = 1,
-                 progress: bool = False, costs: Costs | None = None,
+                 progress: bool | str = False, costs: Costs | None = None,
                  scheduler: str | None = None, checkpoint: str | None = None,
                  tier2_filter: str = "certified", budget: int = 60,
                  certificates: bool = False) -> Run:
@@ -216,7 +216,10 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
                 report["search"] = {"tier": 2, "least_cost": None, "steps": None,
                                     "least_cost_paths": 0, "paths": [],
                                     "reason": f"the task's {which} mode is pruned by tier 2 "
-                                              "(no sampled configuration is gravity-closed)"}
+                                              + ("(certified: no configuration of it is "
+                                                 "gravity-closed)" if tier2_filter == "certified"
+                                                 else "(no sampled configuration is "
+                                                 "gravity-closed)")}
                 break
         else:
             with timer.stage("search"), reporting(progress), stage("search, tier 2"):
