@@ -314,8 +314,9 @@ def test_run_command_report(tmp_path, capsys):
 
 
 def test_check_reports_tier2(capsys):
-    """`check` gives, for one labelled mode, the verdict of its class: a pruned class of
-    floor-box reports not-closed, the corner's goal closed with a positive margin."""
+    """`check` gives, for one labelled mode, the verdict of its class: a class of floor-box the
+    sampled filter prunes reports not-closed with --tier2 sampled, the corner's goal closed
+    with a positive margin (the certified default)."""
     sc = load_scenario("floor-box")
     mg = ModeGraph(ModeSpace(sc))
     res = Tier2(mg, Tier2Settings(filter="sampled", samples=6)).run()
@@ -323,7 +324,8 @@ def test_check_reports_tier2(capsys):
     rcf = next(mg.ms.robots.expand(mg.ms.robots.classes[c]))
     ecf = mg.ms.ecf_list[e]
     assert main(["check", "floor-box", "--ecf", ", ".join(ecf.strings()) or "∅",
-                 "--rcf", ", ".join(rcf.strings()) or "∅", "--json", "-"]) == 0
+                 "--rcf", ", ".join(rcf.strings()) or "∅", "--tier2", "sampled",
+                 "--json", "-"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["tier1"]["pass"] and rep["tier2"]["status"] == "not-closed"
     assert rep["tier2"]["samples"] == 6 and rep["tier2"]["margin"] == 0

@@ -294,7 +294,8 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
         if tier2_filter == "certified":
             mv = t2s.decide(e, c)
             t2 = {"filter": "certified", "status": str(mv.status), "margin": round(mv.margin, 9),
-                  "method": method, "why": mv.reason, "cells": mv.cells, "solves": mv.solves,
+                  "samples": samples, "method": method, "why": mv.reason, "cells": mv.cells,
+                  "solves": mv.solves,
                   "reused_certificates": mv.reused, "certified_cells": len(mv.certified),
                   "largest_radius_rad": round(mv.largest_radius, 6),
                   "unresolved_share": round(mv.unresolved, 6)}
