@@ -140,3 +140,47 @@ def test_python_m_entry_point_exit_status(tmp_path):
     r = subprocess.run([sys.executable, "-m", "gclosure", "describe", str(p)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+def test_a_byte_order_mark_is_read_as_utf8(tmp_path):
+    """Some editors start UTF-8 files with a byte-order mark; it is not part of the TOML."""
+    text = (Path(__file__).parent.parent / "src/gclosure/scenarios/floor-box.toml").read_text(
+        encoding="utf-8")
+    p = tmp_path / "bom.toml"
+    p.write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    sc = load_scenario(str(p))
+    assert sc.obj.n_faces == 6 and sc.initial is not None
+
+
+MESH_AT = """
+[object]
+mesh = "{mesh}"
+mass = 1.0
+
+[[environment.solid]]
+faces = [{{ normal = [0, 0, 1], point = [0, 0, 0], mu = 0.5 }}]
+"""
+
+
+def test_mesh_messages_say_what_is_wrong(tmp_path, capsys, monkeypatch):
+    """A directory given as the mesh, and a file that makes trimesh reach for a decoder that is
+    not installed: one located line that says so, not "does not exist" or "No module named"."""
+    import trimesh
+
+    (tmp_path / "dir.toml").write_text(MESH_AT.format(mesh="."), encoding="utf-8")
+    assert main(["describe", str(tmp_path / "dir.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a directory, not a mesh file" in err, err
+
+    (tmp_path / "odd.stl").write_bytes(b"solid odd\n")
+    (tmp_path / "odd.toml").write_text(MESH_AT.format(mesh="odd.stl"), encoding="utf-8")
+
+    def load(*args, **kwargs):
+        raise ModuleNotFoundError("No module named 'charset_normalizer'")
+
+    monkeypatch.setattr(trimesh, "load", load)
+    assert main(["describe", str(tmp_path / "odd.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "charset_normalizer" not in err, err
+    assert "odd.toml: object.mesh: cannot read mesh 'odd.stl': not a mesh file trimesh can " \
+           "read" in err, err

@@ -133,6 +133,8 @@ class ConvexObject:
             raise GeometryError(f"{place}: cannot open mesh file '{path}' "
                                 f"({getattr(exc, 'strerror', None) or exc})") from None
         if not found:
+            if p.is_dir():
+                raise GeometryError(f"{place}: mesh '{path}' is a directory, not a mesh file")
             raise GeometryError(f"{place}: mesh file '{path}' does not exist")
         # trimesh warns (numpy RuntimeWarnings) on degenerate meshes; the checks below say
         # what is wrong in one line, and a warning would add lines to the error output
@@ -142,6 +144,8 @@ class ConvexObject:
                 mesh = trimesh.load(p, force="mesh", process=True)
             except Exception as exc:  # trimesh raises many types on bad files
                 why = " ".join(str(exc).split()) or type(exc).__name__
+                if isinstance(exc, ImportError):  # an optional decoder trimesh reached for
+                    why = "not a mesh file trimesh can read (STL, PLY, OBJ, OFF, ...)"
                 raise GeometryError(f"{place}: cannot read mesh '{p.name}': {why}") from None
             if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
                 raise GeometryError(f"{place}: mesh '{p.name}' has no triangles")

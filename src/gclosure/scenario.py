@@ -136,7 +136,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if not _ok(p.is_file):
             raise ScenarioError(f"{src}: no such scenario file")
         try:
-            text = p.read_text(encoding="utf-8")
+            text = p.read_text(encoding="utf-8-sig")  # a byte-order mark some editors write
         except (OSError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"{src}: cannot read the file ({exc})") from None
         where = p.name
