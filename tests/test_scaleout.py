@@ -275,3 +275,27 @@ def test_corner_small_report_is_the_same_everywhere():
     base = _canonical(run_pipeline(sc, checkpoint=None).report)
     for where in ({"workers": 2}, {"workers": 4}, {"workers": 2, "scheduler": "local"}):
         assert _canonical(run_pipeline(sc, checkpoint=None, **where).report) == base, where
+
+
+def test_a_resumed_run_says_what_it_read_back(tmp_path, capsys):
+    """The second run with the same checkpoint reads every ECF back: it says so on standard
+    error (one line, with the checkpoint's path) and in the report's timings, which are the one
+    part of the report allowed to differ from an uninterrupted run's."""
+    ck = tmp_path / "ck"
+    args = ["run", "floor-box", "--checkpoint", str(ck), "--tier2", "sampled"]
+    assert main([*args, "--json", str(tmp_path / "a.json")]) == 0
+    first = json.loads((tmp_path / "a.json").read_text())
+    assert "tier2_resumed_ecfs" not in first["timings_s"]
+    capsys.readouterr()
+    assert main([*args, "--json", str(tmp_path / "b.json")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    [path] = list(ck.iterdir())
+    lines = [x for x in err if "resumed" in x]
+    assert len(lines) == 1 and lines[0].startswith("gclosure: tier 2: resumed ")
+    n = int(lines[0].split("resumed ")[1].split(" of ")[0])
+    assert n > 0 and f" of {n} ECFs from checkpoint {path}" in lines[0]
+    second = json.loads((tmp_path / "b.json").read_text())
+    assert second["timings_s"]["tier2_resumed_ecfs"] == n
+    assert _canonical(first) == _canonical(second)
+    assert main([*args, "--quiet"]) == 0
+    assert "resumed" not in capsys.readouterr().err

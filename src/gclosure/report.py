@@ -189,7 +189,9 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
         with reporting(progress), stage("tier 2", total=mg1.M.shape[0], unit="ECF") as tick:
             res = t2.run(progress=tick, workers=workers, scheduler=scheduler, checkpoint=ck)
         if ck is not None and t2.resumed:
-            log(f"tier 2: {t2.resumed} ECFs read back from checkpoint {ck.path}", progress)
+            n_ecfs = int(mg1.M.any(axis=1).sum())
+            log(f"tier 2: resumed {t2.resumed} of {n_ecfs} ECFs from checkpoint {ck.path}",
+                progress)
     mult = ms.mult
     n1 = report["counts"]["modes_tier1"]
     kept = _labelled(res.keep, mult)
@@ -225,6 +227,8 @@ def run_pipeline(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3,
             with timer.stage("search"), reporting(progress), stage("search, tier 2"):
                 report["search"] = search(mg2, sc.initial, sc.goal, k=paths, tier=2).to_json()
     report["timings_s"] = timer.total()
+    if t2.resumed:  # tier 2's time is then only the part not read back
+        report["timings_s"]["tier2_resumed_ecfs"] = t2.resumed
     return Run(report, mg1, t2, res, mg2)
 
 
