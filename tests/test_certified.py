@@ -386,3 +386,63 @@ def test_a_sliding_edge_with_one_pusher_is_ruled_out_by_the_rank_bound(rcf):
     with pytest.raises(LabelError, match=r"tier 1: dim W\^ps \+ dim W\^ac = 2 \+ 2 < 7"):
         mg.locate(Mode(parse_cf("(e5,F1)dn"), parse_cf(rcf)))
     assert find_closing(sc, "{(e5,F1)dn}", f"{{{rcf}}}", n=500) is None
+
+
+def test_a_cell_straddling_the_window_boundary_is_split_then_resolved():
+    """The box on e5 with the pusher held (tiny point and axis boxes) at the centre of f6 on
+    its normal: over tilts 36°–45° the window ends at 36.87° (the centre of mass over e5).  The
+    root cell straddles it: its outer relaxation closes, yet its centre does not.  Split along
+    the tilt, every cell is resolved — certified (a separating wrench that also separates the
+    explicit configurations of _tilt_window_generators sampled inside it) or closed at its
+    centre's explicit configuration (a class is closed once one configuration is) — any slivers
+    left at 36.87° itself shrink with the depth."""
+    from gclosure.closure import separates
+    from gclosure.cover import ArcUp, AxisBox, Cell, PointBox
+
+    sc = load_scenario("floor-box")
+    t2, mg = _tier2(sc)
+    e, c = mg.locate(Mode(parse_cf("(e5,F1)st"), parse_cf("(f6,r1)ac")))
+    roots, model, _ = t2._cover_of(e)
+    robots, frames = t2._robots_of(c)
+    (arc,) = roots
+    # the up vector seen from the box tilted by θ is (−sin θ, 0, cos θ): the arc's angle is θ
+    assert np.allclose(arc.a, [0, 0, 1]) and np.allclose(arc.b, [-1, 0, 0])
+    eps, depth = 1e-4, 9
+    root = Cell(ArcUp(arc.a, arc.b, np.radians(36), np.radians(45), 0, arc.span),
+                (PointBox(-eps, eps, -eps, eps),), (AxisBox(-eps, eps, -eps, eps),))
+    edge = np.arctan2(0.3, 0.4)
+    certified, closed, unresolved = [], [], []
+    splits = 0
+    queue = [root]
+    while queue:
+        cell = queue.pop()
+        lo, hi = cell.up.p0, cell.up.p1
+        g, _ = model.outer_generators(cell, robots, frames)
+        v = closure(g)
+        if v.status == "not-closed" and v.certificate is not None:
+            y = v.certificate
+            assert separates(g, y[None])[0]
+            for th in np.linspace(lo, hi, 5):  # the explicit configurations inside
+                assert separates(_tilt_window_generators(th), y[None])[0], np.degrees(th)
+            certified.append((lo, hi))
+            continue
+        if cell is root:
+            assert v.status == "closed"  # the hull over the straddling cell balances
+        mid = (lo + hi) / 2
+        if closure(_tilt_window_generators(mid)).status == "closed":
+            closed.append((lo, hi))
+            continue
+        if cell.up.depth >= depth:
+            unresolved.append((lo, hi))
+            continue
+        splits += 1
+        queue += list(cell.split_along("up", -1))
+    assert splits >= 3 and certified and closed  # the root was split, then resolved
+    assert all(lo >= edge - 1e-9 for lo, _ in certified)        # nothing inside is certified
+    assert all((lo + hi) / 2 < edge for lo, hi in closed)       # closed where the window is
+    width = np.radians(9) / 2 ** depth
+    assert all(lo - width <= edge <= hi + width for lo, hi in unresolved)
+    assert sum(hi - lo for lo, hi in unresolved) <= 2 * width
+    covered = sorted(certified + closed + unresolved)
+    assert np.isclose(covered[0][0], np.radians(36)) and np.isclose(covered[-1][1], np.radians(45))
+    assert all(np.isclose(a[1], b[0]) for a, b in zip(covered, covered[1:]))  # no gaps
