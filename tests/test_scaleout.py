@@ -299,3 +299,15 @@ def test_a_resumed_run_says_what_it_read_back(tmp_path, capsys):
     assert _canonical(first) == _canonical(second)
     assert main([*args, "--quiet"]) == 0
     assert "resumed" not in capsys.readouterr().err
+
+
+def test_a_checkpoint_path_that_is_a_file_is_one_line(tmp_path, capsys):
+    """--checkpoint FILE (or a directory under a file): one line that says so, not the
+    operating system's "File exists"."""
+    f = tmp_path / "notes.txt"
+    f.write_text("not a directory\n")
+    for where in (f, f / "sub"):
+        assert main(["run", "floor-box", "--checkpoint", str(where), "--quiet"]) == 2
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 1 and f"{f} is a file, not a directory" in err[0], err
+        assert "File exists" not in err[0]

@@ -116,6 +116,12 @@ class Checkpoint:
     # ------------------------------------------------------------------ file handling
     def open(self) -> dict[int, Record]:
         """Lock the file (creating it) and return the records it holds."""
+        d = self.path.parent
+        blocker = next((q for q in (d, *d.parents) if q.exists() and not q.is_dir()), None)
+        if blocker is not None:
+            raise CheckpointError(f"checkpoint directory {d}: {blocker} is a file, not a "
+                                  "directory; choose another --checkpoint DIR or use "
+                                  "--no-checkpoint")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             fh = open(self.path, "a+", encoding="utf-8")
