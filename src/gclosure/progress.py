@@ -18,7 +18,7 @@ from typing import Any
 __all__ = ["LINE_AFTER", "LINE_EVERY", "reporting", "stage"]
 
 #: plain-line progress: a line when a stage that took at least this many seconds ends
-LINE_AFTER = 5.0
+LINE_AFTER = 30.0
 #: plain-line progress: a line this often (seconds) while a stage runs
 LINE_EVERY = 60.0
 

@@ -328,7 +328,8 @@ def check_report(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0
                                         f"{t2['unresolved_share']:.1%} of the cover unresolved "
                                         f"after {t2['cells']} cells"}[t2["status"]]
             else:
-                why += {"closed": f"; tier 2: gravity-closed in sample {t2['samples']}",
+                why += {"closed": f"; tier 2: gravity-closed at sample {t2['samples'] - 1} "
+                                  "(counted from 0, as --sample and the figures)",
                         "not-closed": f"; tier 2: pruned, no gravity closure in {t2['samples']} "
                                       "samples",
                         "undetermined": "; tier 2: undetermined (kept)"}[t2["status"]]
