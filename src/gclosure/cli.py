@@ -167,6 +167,8 @@ def _run(args: argparse.Namespace) -> int:
         _defaults(args, sc)
         if args.no_checkpoint and args.checkpoint:
             raise GClosureError("--checkpoint and --no-checkpoint exclude each other")
+        if args.no_figures and not args.out:
+            raise GClosureError("--no-figures needs --out DIR (figures are only drawn there)")
         ck = None if args.no_checkpoint else (args.checkpoint or str(default_dir()))
         run = run_pipeline(sc, seed=args.seed, samples=args.samples, paths=args.paths,
                            tier2=not args.no_tier2, method=args.method, workers=args.workers,
@@ -241,8 +243,6 @@ def _check_ints(args: argparse.Namespace) -> None:
         raise GClosureError(f"--workers {args.workers} is more than {MAX_WORKERS_PER_CORE} "
                             f"processes per core of this machine ({os.cpu_count() or 1} cores: "
                             f"at most {cap}); use --scheduler for a cluster")
-    if getattr(args, "no_figures", False) and not getattr(args, "out", None):
-        raise GClosureError("--no-figures needs --out DIR (figures are only drawn there)")
 
 
 def _emit(report: dict, json_path: str | None, dumps, fmt) -> None:

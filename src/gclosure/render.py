@@ -295,6 +295,9 @@ def _lift(ctx, pose: Pose, L: float) -> tuple[Pose, float]:
     return pose, 0.0
 
 
+# ============================================================================ geometry helpers
+
+
 def _plane_axes(n: FloatArray) -> tuple[FloatArray, FloatArray]:
     a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
     u = np.cross(n, a)

@@ -115,7 +115,8 @@ class ModeVerdict:
     largest_radius: float
 
 
-#: cells the certified filter examines for a class before its random search (cheap certificates)
+#: cells of branch and bound the certified filter spends on a class before its random search:
+#: 0, so only the counting certificate on the root cells (no conic program)
 _QUICK_CELLS = 0
 
 #: object poses settled together when an ECF's pose pool grows (any size gives the same pool)
@@ -789,26 +790,25 @@ class Tier2:
                 return (gv, conf), solves
             if not act and not joints:
                 return None, solves
-            if not act:
-                conf = None
-            else:  # axes free: a friction cone at each actuator's point
+            if act:  # axes free: a friction cone at each actuator's point
                 conf = self.configuration(e, pose, robots, frames, rob, free="axis")
-            gv = closure(conf["generators"], "socp") if conf is not None else None
-            solves += conf is not None
-            if gv is not None and gv.status == "closed" and gv.multipliers is not None:
-                lam = gv.multipliers
-                for j in act:
-                    k = conf["index"][j][0]
-                    fn, f1, f2 = lam[3 * k: 3 * k + 3]
-                    if fn > 0:
-                        rs = robots[j]
-                        # the cone's tangents are the face frame's (both wrenches.tangents of n)
-                        rob[j] = (rob[j][0], np.array([f1, f2]) / (rs.mu * fn))
-                conf = self.configuration(e, pose, robots, frames, rob)
-                gv = closure(conf["generators"], self.st.method, self.st.pyramid)
+                gv = closure(conf["generators"], "socp")
                 solves += 1
-                if gv.status == "closed":
-                    return (gv, conf), solves
+                if gv.status == "closed" and gv.multipliers is not None:
+                    lam = gv.multipliers
+                    for j in act:
+                        k = conf["index"][j][0]
+                        fn, f1, f2 = lam[3 * k: 3 * k + 3]
+                        if fn > 0:
+                            rs = robots[j]
+                            # the cone's tangents are the face frame's (both wrenches.tangents
+                            # of n)
+                            rob[j] = (rob[j][0], np.array([f1, f2]) / (rs.mu * fn))
+                    conf = self.configuration(e, pose, robots, frames, rob)
+                    gv = closure(conf["generators"], self.st.method, self.st.pyramid)
+                    solves += 1
+                    if gv.status == "closed":
+                        return (gv, conf), solves
             # points free: rays (an actuator's, its axis fixed) or friction cones (a universal
             # joint's) at the shrunk polygon's vertices; the normal forces weigh the new point
             conf = self.configuration(e, pose, robots, frames, rob, free="point", cell=cell)
@@ -1003,13 +1003,11 @@ class Tier2:
                     how[c] = ("by", int(sub[int(np.argmax(below))]))
                     out["implied"] += 1
                     continue
-            # the cheap certificates first (the counting one, a wrench that separates a root
-            # cell): most classes that are not closed anywhere are decided here
+            # the cheap certificate first (counting, on every root cell; no conic program):
+            # most classes that are not closed anywhere are decided here
             v = self.certify(e, c, pool, budget=_QUICK_CELLS, inner=0)
-            out["solves"] += v.solves
-            out["cells"] += v.cells
-            out["reused"] += v.reused
             if v.status == "not-closed":
+                out["cells"] += v.cells  # else the full certify below counts them
                 pruned.append(c)
                 how[c] = ("cover", v.certified)
                 continue
