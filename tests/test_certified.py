@@ -266,17 +266,37 @@ def test_the_pose_pool_does_not_depend_on_who_grew_it():
         int(ms.ecf_pcf[b])] for p in fresh)
 
 
-def test_a_transporter_point_is_moved_by_the_block_step():
-    """A universal joint's point step: friction cones at the shrunk corners of its face; the
-    normal forces weigh the new point.  Started at a corner of f2, where the box tilted on e5
-    (sliding on the floor) is not held, the step finds a point that holds it on some of the
-    first poses; every configuration it returns re-checks, its point inside f2."""
+def test_a_pose_pool_grown_far_ahead_gives_no_more_than_a_fresh_one(corner_small_no_gcr):
+    """An edge on a frictionless wall of corner-small: its first 12 draws settle no pose, later
+    ones do.  A pool grown far ahead (48 of 384 draws) must still answer a call for one pose
+    with none — as a fresh pool does — or a class's verdict would depend on which class (or
+    ECF) of its contact formation was decided first."""
+    mg = corner_small_no_gcr
+    e = mg.ms.ecf_list.index(parse_cf("(e9,F2)dn"))
+    fresh = Tier2(mg, Tier2Settings(filter="certified")).pose_pool(e, 1)
+    grown = Tier2(mg, Tier2Settings(filter="certified"))
+    assert len(grown.pose_pool(e, 8, 32)) > 0   # later draws do give poses
+    assert fresh == [] and grown.pose_pool(e, 1) == []
+
+
+@pytest.fixture(scope="module")
+def corner_small_no_gcr():
+    """corner-small's mode graph without GCR edges: tier 2 then draws from each contact
+    formation's own witnesses (no 30 s GCR search for tests that do not need it)."""
     import networkx as nx
 
     ms = ModeSpace(load_scenario("corner-small"))
     gcr = nx.Graph()
-    gcr.add_nodes_from(ms.pcf_list)  # no GCR edges needed: the poses come from the CF's own
-    mg = ModeGraph(ms, gcr)
+    gcr.add_nodes_from(ms.pcf_list)
+    return ModeGraph(ms, gcr)
+
+
+def test_a_transporter_point_is_moved_by_the_block_step(corner_small_no_gcr):
+    """A universal joint's point step: friction cones at the shrunk corners of its face; the
+    normal forces weigh the new point.  Started at a corner of f2, where the box tilted on e5
+    (sliding on the floor) is not held, the step finds a point that holds it on some of the
+    first poses; every configuration it returns re-checks, its point inside f2."""
+    mg = corner_small_no_gcr
     t2 = Tier2(mg, Tier2Settings(filter="certified"))
     e, c = mg.locate(Mode(parse_cf("(f1,F2)dn, (e5,F3)dn"), parse_cf("(f2,r3)ps")))
     robots, frames = t2._robots_of(c)
