@@ -54,8 +54,8 @@ def compare(name: str, workers: int, budget: int) -> None:
         mg2 = ModeGraph(ms, mg1.gcr, keep=res.keep)
         n2 = mg2.transitions()
         r2 = None
-        if (sc.initial and sc.goal and mg2._loc(sc.initial) is not None
-                and mg2._loc(sc.goal) is not None):
+        if (sc.initial and sc.goal and mg2.find(sc.initial) is not None
+                and mg2.find(sc.goal) is not None):
             r2 = search(mg2, sc.initial, sc.goal, k=0)
         row(name, what, labelled(res.keep, ms.mult), n2, r2, secs,
             f"undetermined {labelled(res.undetermined, ms.mult):,}; {res.solves:,} solves, "

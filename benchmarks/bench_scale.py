@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from gclosure.ecf import EnumerationSettings
-from gclosure.report import count_report
+from gclosure.pipeline import count
 from gclosure.scenario import load_scenario
 from gclosure.tier1 import Tier1Settings
 from gclosure.tier2 import Tier2, Tier2Settings
@@ -33,8 +33,8 @@ def main() -> None:
     a = ap.parse_args()
     sc = load_scenario(a.scenario)
     t = time.perf_counter()
-    _, mg = count_report(sc, EnumerationSettings(seed=0),
-                         tier1=Tier1Settings(samples=a.samples, seed=0), searching=False)
+    mg = count(sc, EnumerationSettings(seed=0),
+                         tier1=Tier1Settings(samples=a.samples, seed=0), searching=False).mode_graph
     print(f"{a.scenario}: tier-1 mode graph {time.perf_counter() - t:.1f} s; "
           f"{int(mg.M.sum())} mode classes over {int(mg.M.any(axis=1).sum())} ECFs")
     layouts = [("1 process", {})]

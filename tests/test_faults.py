@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import gclosure.closure as t2mod
-from gclosure.report import run_pipeline
+from gclosure.pipeline import run
 from gclosure.scenario import load_scenario
 
 
 def _run(tier2_filter: str = "sampled"):
-    return run_pipeline(load_scenario("floor-box"), samples=4, seed=0, checkpoint=None,
+    return run(load_scenario("floor-box"), samples=4, seed=0, checkpoint=None,
                         tier2_filter=tier2_filter)
 
 

@@ -54,3 +54,20 @@ def test_corner_examples():
     # face -> vertex tilts are direct
     flat = parse_cf("(f2,F3)")
     assert _witness(ctx, flat, res.witnesses[flat], parse_cf("(v1,F3)"), rng) is not None
+
+
+def test_gcr_into_is_the_whole_graph_around_one_cf():
+    """gclosure check's partial graph: for every primitive CF of the box on the floor, the edges
+    into it from the CFs it relaxes — exactly the whole graph's, with the same witnesses."""
+    from gclosure.gcr import gcr_into
+
+    sc = load_scenario("floor-box")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    G = gcr_graph(res, seed=3)
+    for target in [EMPTY, *res.primitive_cfs]:  # ∅: the edges from every CF
+        part = gcr_into(res, target, seed=3)
+        assert set(part.nodes) == set(G.nodes)
+        into = {a for a in G.neighbors(target) if a != EMPTY and relaxes(res, a, target)}
+        assert {frozenset(e) for e in part.edges} == {frozenset((a, target)) for a in into}
+        for a in into:
+            assert part.edges[a, target]["witness"] == G.edges[a, target]["witness"]

@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from gclosure.ecf import enumerate_ecfs
 from gclosure.geometry import ConvexObject, Environment, Solid
-from gclosure.report import count_report
+from gclosure.pipeline import count
 from gclosure.scenario import load_scenario
 
 SCENE = """name = "floor-wall"
@@ -63,7 +63,7 @@ def scene(tmp_path, name, R=None, t=None, k=1.0, back="f6"):
                         n2=vec(R @ [1.0, 0, 0]), p2=vec(R @ [-0.5 * k, 0, 0] + t), back=back)
     p = tmp_path / f"{name}.toml"
     p.write_text(text, encoding="utf-8")
-    return count_report(load_scenario(p))[0]
+    return count(load_scenario(p)).report
 
 
 def answer(rep):
@@ -175,5 +175,5 @@ def test_every_shipped_scenario_turned_about_the_vertical_and_moved(name, tmp_pa
     moved = tmp_path / f"{name}-moved.toml"
     moved.write_text(_moved_text(text, R, np.array([2.3, -1.1, 0.4])), encoding="utf-8")
     assert moved.read_text(encoding="utf-8") != text
-    assert answer(count_report(load_scenario(moved))[0]) == \
-        answer(count_report(load_scenario(name))[0])
+    assert answer(count(load_scenario(moved)).report) == \
+        answer(count(load_scenario(name)).report)

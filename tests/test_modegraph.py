@@ -15,6 +15,7 @@ from collections import Counter
 from pathlib import Path
 
 import networkx as nx
+import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -22,7 +23,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import oracle_modegraph as o
 from gclosure import load_scenario
 from gclosure.cli import main
-from gclosure.contacts import Mode, parse_cf
+from gclosure.contacts import EMPTY, Mode, parse_cf
 from gclosure.errors import GClosureError, LabelError, ScenarioError
 from gclosure.gcr import gcr_graph
 from gclosure.modegraph import RULES, Costs, ModeGraph
@@ -260,7 +261,7 @@ def test_the_active_robot_conditions(corner):
 
 def is_edge_raw(mg: ModeGraph, a: Mode, b: Mode) -> str | None:
     """Like is_edge, for a mode set that the test has edited by hand."""
-    assert mg._loc(a) is not None and mg._loc(b) is not None
+    assert mg.find(a) is not None and mg.find(b) is not None
     rules = {ed.mode: ed.rule for ed in mg.neighbours(a)}
     assert rules.get(b) == {ed.mode: ed.rule for ed in mg.neighbours(b)}.get(a)
     return rules.get(b)
@@ -343,3 +344,31 @@ def test_costs_are_a_setting(tmp_path):
                      extra="[settings.costs]\n\"1a\" = -1\n")
     with pytest.raises(ScenarioError, match=r"settings\.costs\.1a: must be >= 0"):
         load_scenario(p)
+
+
+def test_check_reads_the_same_gcr_edges_and_verdicts_as_the_whole_graph(corner):
+    """check builds only the GCR edges into the mode's primitive CF (gcr_into); on the corner they
+    are the whole graph's, witnesses included, and tier 2 decides the mode as it does with the
+    whole graph."""
+    from gclosure.gcr import gcr_into, relaxes
+    from gclosure.pipeline import check
+    from gclosure.tier2 import Tier2, Tier2Settings
+
+    sc, ms, mg = corner
+    res = ms.res
+    prims = res.primitive_cfs
+    rng = np.random.default_rng(7)
+    for target in [EMPTY, *(prims[int(i)] for i in rng.choice(len(prims), size=12,
+                                                              replace=False))]:
+        part = gcr_into(res, target)
+        into = {a for a in mg.gcr.neighbors(target) if a != EMPTY and relaxes(res, a, target)}
+        assert {frozenset(e) for e in part.edges} == {frozenset((a, target)) for a in into}
+        assert all(part.edges[a, target]["witness"] == mg.gcr.edges[a, target]["witness"]
+                   for a in into)
+    full = Tier2(mg, Tier2Settings(filter="certified"))
+    for ecf, rcf in (("(e5,F3)st", "(f1,r1)ac"), ("(f1,F2)dn, (f2,F3)st, (f6,F1)dn", "(f5,r1)ac"),
+                     ("∅", "(f2,r7)ps, (f2,r8)ps, (f2,r9)ps")):
+        mode = Mode(parse_cf(ecf), parse_cf(rcf))
+        mv = full.decide(*mg.locate(mode))
+        got = check(sc, mode.ecf, mode.rcf)
+        assert (got.status, got.report["tier2"]["why"]) == (str(mv.status), mv.reason)

@@ -100,16 +100,16 @@ def _strip_figure(rep, path):
     """Re-draw the strip through the public API from the report alone."""
     if "t2" not in _T2:
         from gclosure.ecf import EnumerationSettings
-        from gclosure.report import count_report
+        from gclosure.pipeline import count
         from gclosure.scenario import load_scenario
         from gclosure.tier1 import Tier1Settings
         from gclosure.tier2 import Tier2, Tier2Settings
 
         sc = load_scenario(rep["scenario"])
         st = rep["settings"]
-        _, mg = count_report(sc, EnumerationSettings(seed=st["seed"]),
+        mg = count(sc, EnumerationSettings(seed=st["seed"]),
                              tier1=Tier1Settings(samples=st["samples"], seed=st["seed"]),
-                             searching=False)
+                             searching=False).mode_graph
         _T2["t2"] = Tier2(mg, Tier2Settings(filter="sampled", samples=st["samples"], seed=st["seed"]))
     return render.path_figure(_T2["t2"], [_mode(s) for s in path],
                               costs=[s["cost"] for s in path], rules=[s.get("rule", "") for s in path])

@@ -24,7 +24,7 @@ from matplotlib.image import imread  # noqa: E402
 from gclosure import render  # noqa: E402
 from gclosure.contacts import Mode, parse_cf  # noqa: E402
 from gclosure.errors import GClosureError, LabelError  # noqa: E402
-from gclosure.report import count_report  # noqa: E402
+from gclosure.pipeline import count  # noqa: E402
 from gclosure.scenario import load_scenario  # noqa: E402
 from gclosure.tier2 import Tier2, Tier2Settings  # noqa: E402
 
@@ -67,7 +67,8 @@ def M(ecf: str, rcf: str) -> Mode:
 
 @pytest.fixture(scope="module")
 def floor_box():
-    report, mg = count_report(load_scenario("floor-box"), paths=3)
+    _counted = count(load_scenario("floor-box"), paths=3)
+    report, mg = _counted.report, _counted.mode_graph
     return report, Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
 
 
@@ -75,7 +76,7 @@ def floor_box():
 def lifted(tmp_path_factory):
     path = tmp_path_factory.mktemp("scenario") / "lifted.toml"
     path.write_text(LIFTED, encoding="utf-8")
-    _, mg = count_report(load_scenario(path), paths=1, searching=False)
+    mg = count(load_scenario(path), paths=1, searching=False).mode_graph
     return Tier2(mg, Tier2Settings(filter="sampled", samples=6, seed=0))
 
 

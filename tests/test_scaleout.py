@@ -19,7 +19,8 @@ from gclosure.checkpoint import Checkpoint, tier2_key
 from gclosure.cli import main
 from gclosure.ecf import EnumerationSettings
 from gclosure.errors import CheckpointError, ClusterError
-from gclosure.report import count_report, dumps, run_pipeline
+from gclosure.pipeline import count, run
+from gclosure.report import dumps
 from gclosure.scenario import load_scenario
 from gclosure.tier1 import Tier1Settings
 from gclosure.tier2 import Tier2, Tier2Settings
@@ -36,21 +37,21 @@ def _canonical(report: dict) -> str:
 @pytest.fixture(scope="module")
 def floor_graph():
     sc = load_scenario("floor-box")
-    _, mg = count_report(sc, EnumerationSettings(seed=0), tier1=Tier1Settings(samples=6, seed=0),
-                         searching=False)
+    mg = count(sc, EnumerationSettings(seed=0), tier1=Tier1Settings(samples=6, seed=0),
+                         searching=False).mode_graph
     return sc, mg
 
 
 @pytest.fixture(scope="module")
 def serial(floor_graph):
     sc, _ = floor_graph
-    return run_pipeline(sc, samples=6, seed=0, checkpoint=None)
+    return run(sc, samples=6, seed=0, checkpoint=None)
 
 
 @pytest.mark.parametrize("workers", [2, 4])
 def test_local_processes_give_the_same_report(serial, floor_graph, workers):
     sc, _ = floor_graph
-    other = run_pipeline(sc, samples=6, seed=0, workers=workers, checkpoint=None)
+    other = run(sc, samples=6, seed=0, workers=workers, checkpoint=None)
     assert _canonical(other.report) == _canonical(serial.report)
     assert np.array_equal(other.verdicts.closed, serial.verdicts.closed)
     assert np.array_equal(other.verdicts.undetermined, serial.verdicts.undetermined)
@@ -59,7 +60,7 @@ def test_local_processes_give_the_same_report(serial, floor_graph, workers):
 def test_dask_local_cluster_gives_the_same_report(serial, floor_graph):
     pytest.importorskip("distributed")
     sc, _ = floor_graph
-    other = run_pipeline(sc, samples=6, seed=0, workers=2, scheduler="local", checkpoint=None)
+    other = run(sc, samples=6, seed=0, workers=2, scheduler="local", checkpoint=None)
     assert _canonical(other.report) == _canonical(serial.report)
 
 
@@ -69,7 +70,7 @@ def test_existing_dask_cluster_by_address(serial, floor_graph):
     sc, _ = floor_graph
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        other = run_pipeline(sc, samples=6, seed=0, scheduler=cluster.scheduler_address,
+        other = run(sc, samples=6, seed=0, scheduler=cluster.scheduler_address,
                              checkpoint=None)
     assert _canonical(other.report) == _canonical(serial.report)
 
@@ -238,8 +239,8 @@ def test_killed_run_resumes_to_the_same_report(tmp_path):
     # the resumed run appended only what was missing: one record per ECF with modes, none twice
     records = [json.loads(x)["e"] for x in path.read_text().splitlines()[1:]]
     sc = load_scenario("floor-box")
-    _, mg = count_report(sc, EnumerationSettings(seed=0), tier1=Tier1Settings(samples=6, seed=0),
-                         searching=False)
+    mg = count(sc, EnumerationSettings(seed=0), tier1=Tier1Settings(samples=6, seed=0),
+                         searching=False).mode_graph
     assert sorted(records) == [e for e in range(mg.M.shape[0]) if mg.M[e].any()]
 
 
@@ -272,9 +273,9 @@ def test_corner_small_report_is_the_same_everywhere():
     corner-small has enough for every layout to split the work differently)."""
     pytest.importorskip("distributed")
     sc = load_scenario("corner-small")
-    base = _canonical(run_pipeline(sc, checkpoint=None).report)
+    base = _canonical(run(sc, checkpoint=None).report)
     for where in ({"workers": 2}, {"workers": 4}, {"workers": 2, "scheduler": "local"}):
-        assert _canonical(run_pipeline(sc, checkpoint=None, **where).report) == base, where
+        assert _canonical(run(sc, checkpoint=None, **where).report) == base, where
 
 
 def test_a_resumed_run_says_what_it_read_back(tmp_path, capsys):

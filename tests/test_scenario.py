@@ -184,3 +184,21 @@ def test_mesh_messages_say_what_is_wrong(tmp_path, capsys, monkeypatch):
     assert err.count("\n") == 1 and "charset_normalizer" not in err, err
     assert "odd.toml: object.mesh: cannot read mesh 'odd.stl': not a mesh file trimesh can " \
            "read" in err, err
+
+
+@pytest.mark.parametrize("ext", ["stl", "ply"])
+def test_a_nan_vertex_is_called_what_it_is(tmp_path, capsys, ext):
+    """Not 'not watertight' (trimesh's processing drops the vertex and opens the mesh)."""
+    import numpy as np
+    import trimesh
+
+    box = trimesh.creation.box()
+    v = box.vertices.copy()
+    v[3] = [np.nan, 0.0, 0.5]
+    trimesh.Trimesh(v, box.faces, process=False).export(tmp_path / f"nan.{ext}")
+    (tmp_path / "nan.toml").write_text(MESH_AT.format(mesh=f"nan.{ext}"), encoding="utf-8")
+    assert main(["describe", str(tmp_path / "nan.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "watertight" not in err, err
+    assert f"nan.toml: object.mesh: mesh 'nan.{ext}' has coordinates that are not finite " \
+           "numbers (NaN or infinite)" in err, err

@@ -265,7 +265,7 @@ def test_the_shipped_stl_drum_has_every_contact_and_its_task_reads_by_direction(
     """hex-drum ships a single-precision STL off its CAD origin: F + E + V primitive CFs on the
     floor (8 + 18 + 12), the task's f-z is the face whose normal is -z, and re-exporting the mesh
     turned about its axis changes the labels but not what the task means."""
-    from gclosure.report import count_report
+    from gclosure.pipeline import count
     from gclosure.scenario import load_scenario
 
     sc = load_scenario("hex-drum")
@@ -286,5 +286,5 @@ def test_the_shipped_stl_drum_has_every_contact_and_its_task_reads_by_direction(
     (tmp_path / "drum.toml").write_text(text.replace("meshes/hex-drum.stl", "drum.stl"), "utf-8")
     other = load_scenario(tmp_path / "drum.toml")
     assert other.obj.resolve("f-z") != bottom  # the labels moved with the export ...
-    a, b = count_report(sc)[0]["counts"], count_report(other)[0]["counts"]
+    a, b = count(sc).report["counts"], count(other).report["counts"]
     assert a == b and a["primitive_cfs"] == 38  # ... the answer did not

@@ -77,7 +77,7 @@ def test_every_labelled_combination_matches_brute_force(corner_small):
     table = O.brute_force_table("corner-small")
     seen = 0
     for e, ecf in enumerate(ms.ecf_list):
-        mask = ms._access_mask(e)
+        mask = ms.access_mask(e)
         for c in np.flatnonzero(mask):
             for rcf in ms.robots.expand(ms.robots.classes[c]):
                 key = (str(ecf), str(rcf))

@@ -11,10 +11,14 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
 from .errors import GClosureError
+
+if TYPE_CHECKING:  # the pipeline is imported when a command needs it: `gclosure list` is fast
+    from .model import Scenario
+    from .pipeline import CheckResult, CountResult
 
 __all__ = ["main"]
 
@@ -147,21 +151,19 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     if args.command == "count":
         from .ecf import EnumerationSettings
-        from .report import count_report, dumps, format_counts
-
+        from .pipeline import count
         from .tier1 import Tier1Settings
 
         sc = load_scenario(args.scenario)
         _defaults(args, sc)
-        report, _ = count_report(sc, EnumerationSettings(seed=args.seed),
-                                 tier1=Tier1Settings(samples=args.samples, seed=args.seed),
-                                 paths=args.paths, progress=_progress(args),
-                                 workers=args.workers)
-        _emit(report, args.json, dumps, format_counts)
+        counted = count(sc, EnumerationSettings(seed=args.seed),
+                        tier1=Tier1Settings(samples=args.samples, seed=args.seed),
+                        paths=args.paths, progress=_progress(args), workers=args.workers)
+        _emit(counted, args.json)
         return 0
     if args.command == "run":
         from .checkpoint import default_dir
-        from .report import dumps, format_counts, run_pipeline
+        from .pipeline import run
 
         sc = load_scenario(args.scenario)
         _defaults(args, sc)
@@ -170,18 +172,18 @@ def _run(args: argparse.Namespace) -> int:
         if args.no_figures and not args.out:
             raise GClosureError("--no-figures needs --out DIR (figures are only drawn there)")
         ck = None if args.no_checkpoint else (args.checkpoint or str(default_dir()))
-        run = run_pipeline(sc, seed=args.seed, samples=args.samples, paths=args.paths,
-                           tier2=not args.no_tier2, method=args.method, workers=args.workers,
-                           progress=_progress(args), scheduler=args.scheduler, checkpoint=ck,
-                           tier2_filter=args.tier2_filter, budget=args.budget,
-                           certificates=bool(args.out))
+        result = run(sc, seed=args.seed, samples=args.samples, paths=args.paths,
+                     tier2=not args.no_tier2, method=args.method, workers=args.workers,
+                     progress=_progress(args), scheduler=args.scheduler, checkpoint=ck,
+                     tier2_filter=args.tier2_filter, budget=args.budget,
+                     certificates=bool(args.out))
         if args.out:
             from .output import write_out
             from .progress import reporting
 
             with reporting(_progress(args)):
-                write_out(run, args.out, figures=not args.no_figures)
-        _emit(run.report, args.json, dumps, format_counts)
+                write_out(result, args.out, figures=not args.no_figures)
+        _emit(result, args.json)
         return 0
     if args.command == "verify":
         from .certificates import verify_dir
@@ -192,15 +194,15 @@ def _run(args: argparse.Namespace) -> int:
         return code
     if args.command == "check":
         from .contacts import parse_cf
-        from .report import check_report, dumps, format_check
+        from .pipeline import check
 
         sc = load_scenario(args.scenario)
         _defaults(args, sc)
         ecf = parse_cf(args.ecf, "--ecf", sc.obj.resolve)
         rcf = parse_cf(args.rcf, "--rcf", sc.obj.resolve)
-        rep = check_report(sc, ecf, rcf, samples=args.samples, seed=args.seed,
-                           tier2_filter=args.tier2_filter, budget=args.budget)
-        _emit(rep, args.json, dumps, format_check)
+        checked = check(sc, ecf, rcf, samples=args.samples, seed=args.seed,
+                        tier2_filter=args.tier2_filter, budget=args.budget)
+        _emit(checked, args.json)
         return 0
     raise AssertionError(args.command)
 
@@ -213,7 +215,7 @@ def _progress(args: argparse.Namespace) -> bool | str:
     return True if sys.stderr.isatty() else "lines"
 
 
-def _defaults(args: argparse.Namespace, sc) -> None:
+def _defaults(args: argparse.Namespace, sc: Scenario) -> None:
     """Options not given on the command line come from the scenario's [settings], then the
     built-in defaults; then they are checked."""
     if args.seed is None:
@@ -245,19 +247,19 @@ def _check_ints(args: argparse.Namespace) -> None:
                             f"at most {cap}); use --scheduler for a cluster")
 
 
-def _emit(report: dict, json_path: str | None, dumps, fmt) -> None:
+def _emit(result: CountResult | CheckResult, json_path: str | None) -> None:
     if json_path == "-":
-        sys.stdout.write(dumps(report))
+        sys.stdout.write(result.to_json())
         return
-    print(fmt(report))
+    print(result.format())
     if json_path:
         try:
-            Path(json_path).write_text(dumps(report), encoding="utf-8")
+            Path(json_path).write_text(result.to_json(), encoding="utf-8")
         except OSError as exc:
             raise GClosureError(f"--json {json_path}: cannot write ({exc.strerror})") from None
 
 
-def _describe(sc) -> str:
+def _describe(sc: Scenario) -> str:
     import numpy as np
 
     def fmt(v) -> str:

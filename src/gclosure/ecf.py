@@ -28,7 +28,9 @@ How completeness is reached (the full argument is in ``docs/ecf.md``):
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -85,6 +87,15 @@ class ECFEnumeration:
     orientations: int = 0
     cells: int = 0
     settings: EnumerationSettings = field(default_factory=EnumerationSettings)
+    #: results derived from this enumeration alone (e.g. the GCR graph per seed); see memo
+    _memo: dict[Any, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def memo(self, key: Any, build: Callable[[], Any]) -> Any:
+        """``build()``, computed once per ``key`` for this enumeration (callers treat the value
+        as read-only): how later stages keep what depends on the enumeration only."""
+        if key not in self._memo:
+            self._memo[key] = build()
+        return self._memo[key]
 
     @property
     def primitive_cfs(self) -> list[CF]:

@@ -72,7 +72,8 @@ def write_classes(mg: Any, path: str | Path, verdicts: Any = None, scenario: str
         for s, k in cls.counts:
             counts[i, sidx[s]] = k
     cols["class_counts"] = counts
-    cols["class_strings"] = _strings([str(cls) for cls in classes])
+    names = [rt.name for rt in ms.sc.robot_types]
+    cols["class_strings"] = _strings([cls.describe(names) for cls in classes])
     cols["slot_type"] = _strings([ms.sc.robot_types[s.type].name for s in slots])
     cols["slot_primitive"] = _strings([s.prim for s in slots])
     cols["slot_state"] = _strings([s.state for s in slots])

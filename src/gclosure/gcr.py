@@ -28,7 +28,7 @@ from .scene import Pose, Scene, alignments, contact_planes, contact_planes_many,
 from .so3 import project_rotations
 from .tolerances import TOL
 
-__all__ = ["relaxes", "gcr_graph"]
+__all__ = ["gcr_graph", "gcr_into", "relaxes"]
 
 #: Step sizes (fractions of the scene scale, and radians) of the witness walk; each must succeed.
 WITNESS_STEPS = (1e-2, 1e-4)
@@ -121,10 +121,30 @@ def gcr_graph(res: ECFEnumeration, seed: int = 0, workers: int = 1,
     Dask cluster at ``scheduler`` share them (:func:`gclosure.parallel.map_chunks`), and the
     graph is the same whichever runs them.  Memoised on ``res`` per seed (treat the returned
     graph as read-only)."""
-    cache = res.__dict__.setdefault("_gcr_cache", {})
-    if seed not in cache:
-        cache[seed] = _build(res, seed, workers, scheduler)
-    return cache[seed]
+    graph: nx.Graph = res.memo(("gcr", seed), lambda: _build(res, seed, workers, scheduler))
+    return graph
+
+
+def gcr_into(res: ECFEnumeration, target: CF, seed: int = 0) -> nx.Graph:
+    """The part of :func:`gcr_graph` that tier 2 reads for one primitive CF ``target``: every
+    node, and the edges from the CFs that ``target`` relaxes, with the same witnesses (each
+    pair has its own random stream, so searching one pair alone finds what the whole graph
+    does).  What ``gclosure check`` needs, without the whole graph's searches."""
+    prims = res.primitive_cfs
+    nodes = [EMPTY, *prims]
+    G = nx.Graph()
+    G.add_nodes_from(nodes)
+    if target != EMPTY and target not in res.witnesses:
+        return G
+    ctx = Scene(res.obj, res.env)
+    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
+    index = {cf: i for i, cf in enumerate(nodes)}
+    for ia, a in enumerate(prims):
+        if a != target and relaxes(res, a, target):
+            for ib, w in _edges_from(res, ctx, ia, a, valid, valid_pcs, index, seed,
+                                     only=target):
+                G.add_edge(a, nodes[ib], witness=w)
+    return G
 
 
 def _build(res: ECFEnumeration, seed: int, workers: int = 1,
@@ -176,15 +196,17 @@ def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
 
 
 def _edges_from(res: ECFEnumeration, ctx: Scene, ia: int, a: CF, valid: set,
-                valid_pcs: set[PC], index: dict, seed: int) -> list[tuple[int, Pose]]:
-    """The relaxations of ``a`` with a witness: (node index, witness pose), each CF once."""
+                valid_pcs: set[PC], index: dict, seed: int, only: CF | None = None
+                ) -> list[tuple[int, Pose]]:
+    """The relaxations of ``a`` with a witness: (node index, witness pose), each CF once
+    (``only``: that relaxation alone)."""
     pcs = a.sorted()
     options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
     tried: set[CF] = set()
     out: list[tuple[int, Pose]] = []
     for combo in itertools.product(*options):
         b = CF(q for q in combo if q is not None)
-        if b == a or b not in valid or b in tried:
+        if b == a or b not in valid or b in tried or (only is not None and b != only):
             continue
         tried.add(b)
         # one random stream per pair: the graph depends on neither the order of work nor

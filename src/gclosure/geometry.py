@@ -141,7 +141,19 @@ class ConvexObject:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                mesh = trimesh.load(p, force="mesh", process=True)
+                # unprocessed first: processing drops non-finite vertices, and the mesh would
+                # then be called open rather than what it is
+                mesh = trimesh.load(p, force="mesh", process=False)
+                if isinstance(mesh, trimesh.Trimesh) and len(mesh.vertices):
+                    bad = ~np.isfinite(np.asarray(mesh.vertices, dtype=float)).all(axis=1)
+                    if bad.any():
+                        raise GeometryError(
+                            f"{place}: mesh '{p.name}' has coordinates that are not finite "
+                            f"numbers (NaN or infinite), the first at vertex "
+                            f"{int(np.flatnonzero(bad)[0])} of the file")
+                    mesh.process()
+            except GeometryError:
+                raise
             except Exception as exc:  # trimesh raises many types on bad files
                 why = " ".join(str(exc).split()) or type(exc).__name__
                 if isinstance(exc, ImportError):  # an optional decoder trimesh reached for

@@ -29,8 +29,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -128,15 +129,23 @@ class ModeGraph:
         self.nE, self.nC = nE, nC
         M = np.zeros((nE, nC), bool)
         for e in range(nE):
-            M[e] = ms._mode_mask(e)
+            M[e] = ms.mode_mask(e)
         if keep is not None:
             M &= keep
         self.M = M
         #: dim W^ps < 6 per (ECF, class)
         self.low = ms.dps[:, ms.cls_psig] < 6
         self.has_active = ms.has_active
+        self._memo: dict[Any, Any] = {}
         self._ecf_pairs()
         self._class_pairs()
+
+    def memo(self, key: Any, build: Callable[[], Any]) -> Any:
+        """``build()``, computed once per ``key`` for this graph (callers treat the value as
+        read-only): how the search keeps its weighted graph between queries."""
+        if key not in self._memo:
+            self._memo[key] = build()
+        return self._memo[key]
 
     # ------------------------------------------------------------------ structure
     def _ecf_pairs(self) -> None:
@@ -307,15 +316,17 @@ class ModeGraph:
 
     def locate(self, mode: Mode) -> tuple[int, int]:
         """(ECF index, class index) of a mode; LabelError if it is not a mode of this graph."""
-        e = self.ms._ecf_id(mode.ecf)
-        self.ms._class_id(mode.rcf)  # validates labels and capacities with a clear message
+        e = self.ms.ecf_id(mode.ecf)
+        self.ms.class_id(mode.rcf)  # validates labels and capacities with a clear message
         c = self._class_index(mode.rcf)
         if not self.M[e, c]:
             raise LabelError(f"{mode} is not a mode of this scenario ({self._why_not(e, c)})")
         return e, c
 
-    def _loc(self, mode: Mode) -> tuple[int, int] | None:
-        """(ECF, class) of a labelled mode, without validation; None when it is not a mode."""
+    def find(self, mode: Mode) -> tuple[int, int] | None:
+        """(ECF index, class index) of a labelled mode, or None when it is not a mode of this
+        graph; unlike :meth:`locate`, labels are not validated (for modes known to be
+        well-formed, e.g. a search's own)."""
         e = self.ms.ecf_index.get(mode.ecf)
         if e is None:
             return None
@@ -324,7 +335,7 @@ class ModeGraph:
 
     def _why_not(self, e: int, c: int) -> str:
         ms = self.ms
-        if not ms._access_mask(e)[c]:
+        if not ms.access_mask(e)[c]:
             return "a robot touches an object primitive the environment covers"
         dps, dac = int(ms.dps[e, ms.cls_psig[c]]), int(ms.dac[ms.ecf_pcf[e], ms.cls_asig[c]])
         if dps + dac < 7:

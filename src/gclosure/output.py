@@ -7,10 +7,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .contacts import Mode, parse_cf
 from .errors import GClosureError
 from .progress import stage
-from .report import Run, dumps
+from .pipeline import RunResult
 
 __all__ = ["GRAPHML_LIMIT", "format_summary", "write_out"]
 
@@ -19,7 +18,7 @@ __all__ = ["GRAPHML_LIMIT", "format_summary", "write_out"]
 GRAPHML_LIMIT = 20_000
 
 
-def write_out(run: Run, directory: str | Path, figures: bool = True) -> list[Path]:
+def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> list[Path]:
     """Write every output of a run into ``directory`` (created if needed); returns the files."""
     from .export import write_classes, write_graphml
 
@@ -31,16 +30,16 @@ def write_out(run: Run, directory: str | Path, figures: bool = True) -> list[Pat
                             f"({exc.strerror})") from None
     rep = run.report
     notes: dict[str, str] = {}
-    files = [_write(out / "report.json", dumps(rep))]
-    files.append(write_classes(run.mg1, out / "classes.npz", run.verdicts, rep["scenario"]))
+    files = [_write(out / "report.json", run.to_json())]
+    files.append(write_classes(run.mode_graph, out / "classes.npz", run.verdicts, rep["scenario"]))
     certs = getattr(run.verdicts, "certificates", None)
     if certs is not None:
         from .certificates import write_certificates
 
         with stage("certificates"):
-            files.append(write_certificates(out / "certificates.json", run.mg1.ms.sc,
+            files.append(write_certificates(out / "certificates.json", run.mode_graph.ms.sc,
                                             rep["settings"], certs))
-    mg = run.mg if run.mg is not None else run.mg1
+    mg = run.searched_graph if run.searched_graph is not None else run.mode_graph
     n = mg.count_modes()
     if n <= GRAPHML_LIMIT:
         files.append(write_graphml(mg, out / "graph.graphml", limit=GRAPHML_LIMIT))
@@ -73,35 +72,27 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def _mode(step: dict[str, Any]) -> Mode:
-    return Mode(parse_cf(", ".join(step["ecf"]), "ecf"), parse_cf(", ".join(step["rcf"]), "rcf"))
-
-
-def _figures(run: Run, d: Path) -> list[str]:
+def _figures(run: RunResult, d: Path) -> list[str]:
     from . import render
-    from .tier2 import Tier2, Tier2Settings
 
     rep = run.report
-    t2 = run.tier2
-    if t2 is None:  # --no-tier2: the same configurations, for drawing only
-        st = rep["settings"]
-        t2 = Tier2(run.mg1, Tier2Settings(filter="sampled", samples=st["samples"], seed=st["seed"]))
+    t2 = run.evaluator()
     names = []
-    found = rep.get("search") or {}
-    paths = found.get("paths") or []
+    found = run.search
+    paths = found.paths if found is not None else []
     with stage("figures", total=1 + len(paths) + 2 * bool(paths), unit="figure") as tick:
         render.save(render.counts_figure(rep), d / "counts.png")
         names.append("figures/counts.png")
         tick(1)
         if paths:
             for which, step in (("initial", paths[0][0]), ("goal", paths[0][-1])):
-                render.save(render.mode_figure(t2, _mode(step), title=f"{which} mode"),
+                render.save(render.mode_figure(t2, step[0], title=f"{which} mode"),
                             d / f"{which}.png")
                 names.append(f"figures/{which}.png")
                 tick(1)
         for i, p in enumerate(paths, 1):
-            fig = render.path_figure(t2, [_mode(s) for s in p], costs=[s["cost"] for s in p],
-                                     rules=[s.get("rule", "") for s in p])
+            fig = render.path_figure(t2, [m for m, _, _ in p], costs=[c for _, c, _ in p],
+                                     rules=[r or "" for _, _, r in p])
             render.save(fig, d / f"path-{i}.png")
             names.append(f"figures/path-{i}.png")
             tick(1)

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, contextmanager
 from typing import Any
 
-__all__ = ["LINE_AFTER", "LINE_EVERY", "reporting", "stage"]
+__all__ = ["LINE_AFTER", "LINE_EVERY", "note", "reporting", "stage"]
 
 #: plain-line progress: a line when a stage that took at least this many seconds ends
 LINE_AFTER = 30.0
@@ -38,6 +38,13 @@ def stage(desc: str, total: int | None = None, unit: str = "it") -> Iterator[Tic
         return
     with _REPORTER(desc, total, unit) as tick:
         yield tick
+
+
+def note(msg: str) -> None:
+    """A line of information on standard error, shown only while progress is (as bars or
+    lines): e.g. what a run read back from a checkpoint."""
+    if _REPORTER is not None:
+        sys.stderr.write(f"gclosure: {msg}\n")
 
 
 @contextmanager

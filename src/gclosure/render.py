@@ -954,11 +954,10 @@ def mode_figure(t2: Tier2, mode: Mode, sample: int | None = None, title: str | N
 
     Examples
     --------
-    >>> from gclosure.scenario import load_scenario
-    >>> from gclosure.report import count_report
+    >>> from gclosure import count, load_scenario
     >>> from gclosure.tier2 import Tier2
     >>> from gclosure.contacts import Mode, parse_cf
-    >>> _, mg = count_report(load_scenario("floor-box"))
+    >>> mg = count(load_scenario("floor-box")).mode_graph
     >>> fig = mode_figure(Tier2(mg), Mode(parse_cf("(f2,F1)st"), parse_cf("")))
     >>> save(fig, "/tmp/floor-box-rest.png")  # doctest: +SKIP
     """
@@ -1046,8 +1045,8 @@ def path_figure(t2: Tier2, path: Sequence[Mode], costs: Sequence[int] | None = N
 
     Examples
     --------
-    >>> rep, mg = count_report(load_scenario("floor-box"))  # doctest: +SKIP
-    >>> fig = path_figure(Tier2(mg), rep["search"]["paths"][0])  # doctest: +SKIP
+    >>> counted = count(load_scenario("floor-box"))  # doctest: +SKIP
+    >>> fig = path_figure(Tier2(counted.mode_graph), counted.report["search"]["paths"][0])  # doctest: +SKIP
     >>> save(fig, "/tmp/floor-box-path.png")  # doctest: +SKIP
     """
     Figure, _ = _mpl()
@@ -1135,8 +1134,8 @@ def counts_figure(report: dict) -> Figure:
     Parameters
     ----------
     report : dict
-        A report of :func:`gclosure.report.count_report` or ``run_report`` (or its ``counts``
-        block alone).
+        The ``report`` of :func:`gclosure.pipeline.count` or :func:`gclosure.pipeline.run` (or
+        its ``counts`` block alone).
 
     Returns
     -------
@@ -1145,7 +1144,7 @@ def counts_figure(report: dict) -> Figure:
 
     Examples
     --------
-    >>> rep, _ = count_report(load_scenario("floor-box"))  # doctest: +SKIP
+    >>> rep = count(load_scenario("floor-box")).report  # doctest: +SKIP
     >>> save(counts_figure(rep), "/tmp/floor-box-counts.png")  # doctest: +SKIP
     """
     Figure, _ = _mpl()

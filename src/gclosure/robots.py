@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from .contacts import CF, PC
-from .scenario import RobotType, Scenario
+from .model import RobotType, Scenario
 
 __all__ = ["RCFClass", "RobotClasses", "Slot", "count_rcfs"]
 
@@ -51,9 +51,19 @@ class RCFClass:
         return sum(k for _, k in self.counts)
 
     def __str__(self) -> str:
+        return self.describe()
+
+    def describe(self, type_names: list[str] | None = None) -> str:
+        """Robots per slot, e.g. ``{2×(f2,transporter)ps}``; without ``type_names``, types by
+        their index (``type0``)."""
         if not self.counts:
             return "∅"
-        return "{" + ", ".join(f"{k}×({s.prim},type{s.type}){s.state}" for s, k in self.counts) + "}"
+
+        def name(t: int) -> str:
+            return type_names[t] if type_names is not None else f"type{t}"
+
+        return "{" + ", ".join(f"{k}×({s.prim},{name(s.type)}){s.state}"
+                               for s, k in self.counts) + "}"
 
 
 #: labelled RCFs of one scenario: tier 1 keeps multiplicities in int64 and the mode graph
@@ -129,7 +139,7 @@ class RobotClasses:
 
     def class_of(self, rcf: CF) -> RCFClass:
         """The class of a labelled RCF (validated against the scenario)."""
-        from .scenario import check_rcf
+        from .model import check_rcf
 
         check_rcf(self.sc, rcf, "rcf")
         tindex = {rt.name: i for i, rt in enumerate(self.types)}

@@ -1,117 +1,30 @@
 """Scenario files: the object, the environment, the robots and the task, in TOML.
 
-The schema is documented in ``docs/scenario-reference.md``.  Every problem is reported as a
-:class:`~gclosure.errors.ScenarioError` whose message starts with the file and the key, e.g.
+The schema is documented in ``docs/scenario-reference.md``.  This module only reads: it fills
+the domain types of :mod:`gclosure.model`, which apply the rules shared with scenarios built in
+Python.  Every problem is reported as a :class:`~gclosure.errors.ScenarioError` whose message
+starts with the file and the key, e.g.
 ``corner.toml: environment.solid[2].faces[1].mu: friction must be >= 0, got -0.2``.
 Files are data: they are parsed with :mod:`tomllib`, never evaluated; mesh paths are resolved
-relative to the scenario file.
+relative to the scenario file (or to ``base`` for :func:`loads_scenario` and
+:func:`scenario_from_dict`).
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
-from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from .contacts import CF, PC, Mode, parse_cf
-from .errors import GClosureError, LabelError, ScenarioError
+from .errors import GClosureError, ScenarioError
 from .geometry import ConvexObject, Environment, Solid
+from .model import (DEFAULT_PAD, MAX_ROBOTS, MODELS, ROLES, RobotType, Scenario, check_settings,
+                    finite_number, mode_from, resolve_primitives)
 
-__all__ = [
-    "MODELS",
-    "ROLES",
-    "Robot",
-    "RobotType",
-    "Scenario",
-    "load_scenario",
-    "shipped_scenarios",
-]
-
-#: robots in one scenario, all types together: labels r1..rN are built one by one, and the
-#: labelled counts (n!/(n-K)! per class) must stay exact in the 64-bit arrays of tier 1
-MAX_ROBOTS = 100
-#: a step cost; the search weighs a path as cost·B + steps in 64-bit integers and doubles
-MAX_COST = 10**6
-ROLES = ("active", "passive", "switchable")
-MODELS = ("actuator-line", "universal-joint", "six-axis")
-_PRIM_GROUPS = ("faces", "edges", "vertices", "all")
-
-
-@dataclass(frozen=True)
-class RobotType:
-    """A kind of robot (method.md §4).  ``labels`` are its individuals ``r…`` in scenario order."""
-
-    name: str
-    role: str
-    model: str
-    count: int
-    primitives: tuple[str, ...]
-    max_per_primitive: int
-    mu: float
-    pad: tuple[float, float] = (0.0, 0.0)
-    labels: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        where = f"robot type '{self.name}'"
-        if self.role not in ROLES:
-            raise ScenarioError(f"{where}: role '{self.role}' is not one of {', '.join(ROLES)}")
-        if self.model not in MODELS:
-            raise ScenarioError(f"{where}: model '{self.model}' is not one of {', '.join(MODELS)}")
-        for k in ("count", "max_per_primitive"):
-            v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ScenarioError(f"{where}: {k} must be a whole number >= 1, got {v!r}")
-        if self.count > MAX_ROBOTS:
-            raise ScenarioError(f"{where}: count {self.count} is more than {MAX_ROBOTS} robots")
-        if not _finite(self.mu) or self.mu < 0:
-            raise ScenarioError(f"{where}: friction must be a finite number >= 0, got {self.mu!r}")
-        if self.labels and len(self.labels) != self.count:
-            raise ScenarioError(f"{where}: {len(self.labels)} labels for {self.count} robots")
-        # No more than `count` robots of a type can share a primitive: a larger bound means
-        # the same and would only make the class enumeration loop over impossible numbers.
-        object.__setattr__(self, "max_per_primitive", min(self.max_per_primitive, self.count))
-
-
-@dataclass(frozen=True)
-class Robot:
-    label: str
-    type: RobotType
-
-
-@dataclass
-class Scenario:
-    """A loaded, validated scenario."""
-
-    name: str
-    source: str
-    description: str
-    obj: ConvexObject
-    env: Environment
-    robot_types: list[RobotType]
-    initial: Mode | None = None
-    goal: Mode | None = None
-    settings: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def robots(self) -> list[Robot]:
-        return [Robot(lab, rt) for rt in self.robot_types for lab in rt.labels]
-
-    def robot(self, label: str) -> Robot:
-        for rt in self.robot_types:
-            if label in rt.labels:
-                return Robot(label, rt)
-        from .errors import LabelError
-
-        n = len(self.robots)
-        raise LabelError(f"unknown robot '{label}' (this scenario has r1..r{n})" if n else
-                         f"unknown robot '{label}' (this scenario has no robots)")
-
+__all__ = ["load_scenario", "loads_scenario", "scenario_from_dict", "shipped_scenarios"]
 
 def shipped_scenarios() -> dict[str, str]:
     """Name → one-line description of every scenario shipped with gclosure."""
@@ -151,12 +64,38 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         known = ", ".join(shipped_scenarios())
         raise ScenarioError(
             f"{src}: no such scenario (shipped: {known}; or give the path of a .toml file)")
+    return _parse(text, where, base, name_default, src)
+
+
+def loads_scenario(text: str, base: str | Path = ".", name: str = "scenario",
+                   where: str = "<string>") -> Scenario:
+    """A scenario from TOML text, with the file's rules and messages (``where`` names it in
+    them); mesh paths are relative to ``base``."""
+    if not isinstance(text, str):
+        raise ScenarioError(f"{where}: the scenario text must be a str, got "
+                            f"{type(text).__name__}")
+    return _parse(text.removeprefix("\ufeff"), where, Path(base).resolve(), name, where)
+
+
+def scenario_from_dict(data: dict[str, Any], base: str | Path = ".", name: str = "scenario",
+                       where: str = "<dict>") -> Scenario:
+    """A scenario from a mapping shaped like a scenario file's TOML (what :mod:`tomllib`
+    returns for one), with the file's rules and messages; mesh paths are relative to
+    ``base``."""
+    return _fill(data, where, Path(base).resolve(), name, where)
+
+
+def _parse(text: str, where: str, base: Path, name_default: str, src: str) -> Scenario:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{where}: not valid TOML: {exc}") from None
+    return _fill(data, where, base, name_default, src)
+
+
+def _fill(data: Any, where: str, base: Path, name_default: str, src: str) -> Scenario:
     try:
-        return _build(data, where, base, name_default, src)
+        return _build(_Ctx(where).table(data, ""), where, base, name_default, src)
     except ScenarioError:
         raise
     except GClosureError as exc:
@@ -173,14 +112,6 @@ def _ok(test: Any) -> bool:
     try:
         return bool(test())
     except (OSError, ValueError):
-        return False
-
-
-def _finite(x: int | float) -> bool:
-    """A finite number that fits a float (TOML integers are unbounded: 2**70 is one)."""
-    try:
-        return math.isfinite(float(x))
-    except OverflowError:
         return False
 
 
@@ -213,7 +144,7 @@ class _Ctx:
                 raise self.err(_join(key, k), "is required")
             return default
         v = d[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not finite_number(v):
             raise self.err(_join(key, k), f"must be a finite number, got {v!r}")
         if minimum is not None and (v < minimum or (strict and v <= minimum)):
             what = ">" if strict else ">="
@@ -245,7 +176,7 @@ class _Ctx:
         v = d[k]
         if (not isinstance(v, list) or len(v) != n
                 or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v)
-                or not all(_finite(x) for x in v)):
+                or not all(finite_number(x) for x in v)):
             raise self.err(_join(key, k), f"must be a list of {n} numbers, got {v!r}")
         return np.array(v, float)
 
@@ -276,27 +207,16 @@ def _build(data: dict[str, Any], where: str, base: Path, name_default: str, src:
                        if "environment" in data else _missing(c, "environment"), base)
     robot_types = _robots(c, data.get("robots", []), obj)
     settings = c.table(data.get("settings", {}), "settings")
-    c.keys(settings, "settings", {"samples", "seed", "paths", "workers", "costs"})
-    for k in ("samples", "workers"):
-        if k in settings:
-            c.integer(settings, k, "settings", minimum=1)
-    if "paths" in settings:
-        c.integer(settings, "paths", "settings", minimum=0)
-    if "costs" in settings:
-        costs = c.table(settings["costs"], "settings.costs")
-        c.keys(costs, "settings.costs", {"1a", "1b", "2a", "2b", "2c"})
-        for k in costs:
-            c.integer(costs, k, "settings.costs", minimum=0, maximum=MAX_COST)
-    if "seed" in settings:
-        c.integer(settings, "seed", "settings", minimum=0)
-    sc = Scenario(name, src, desc, obj, env, robot_types, settings=dict(settings))
-    if "task" in data:
-        task = c.table(data["task"], "task")
-        c.keys(task, "task", {"initial", "goal"})
-        if "initial" in task:
-            sc.initial = _mode(c, task["initial"], "task.initial", sc)
-        if "goal" in task:
-            sc.goal = _mode(c, task["goal"], "task.goal", sc)
+    check_settings(settings, c.err, "settings")
+    task = c.table(data.get("task", {}), "task")
+    c.keys(task, "task", {"initial", "goal"})
+    sc = Scenario(obj, env, robot_types, name=name, description=desc, settings=dict(settings),
+                  source=src)
+    # the task is read against the scenario (its robots and primitives), with the file's keys
+    for which in ("initial", "goal"):
+        if which in task:
+            c.table(task[which], f"task.{which}")
+            setattr(sc, which, mode_from(sc, task[which], f"task.{which}", where))
     return sc
 
 
@@ -444,118 +364,22 @@ def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
         mu = c.number(rd, "mu", key, default=0.5, minimum=0.0)
         pad = (0.0, 0.0)
         if model == "six-axis":
-            pv = c.vector(rd, "pad", key, n=2, default=[0.1, 0.1])
+            pv = c.vector(rd, "pad", key, n=2, default=list(DEFAULT_PAD))
             if (pv <= 0).any():
                 raise c.err(f"{key}.pad", f"pad side lengths must be > 0, got {pv.tolist()}")
             pad = (float(pv[0]), float(pv[1]))
         elif "pad" in rd:
             raise c.err(f"{key}.pad", "only six-axis robots have a pad")
         prims = rd.get("primitives", "faces")
-        if isinstance(prims, str):
-            if prims not in _PRIM_GROUPS:
-                raise c.err(f"{key}.primitives",
-                            f"'{prims}' is not one of {', '.join(_PRIM_GROUPS)} or a list of labels")
-            kinds = {"faces": ("face",), "edges": ("edge",), "vertices": ("vertex",),
-                     "all": ("face", "edge", "vertex")}[prims]
-            labels = tuple(p.label for p in obj.primitives.values() if p.kind in kinds)
-        elif isinstance(prims, list) and prims and all(isinstance(x, str) for x in prims):
-            named = []
-            for lab in prims:
-                try:  # a label, or a direction name such as f-z
-                    named.append(obj.resolve(lab))
-                except LabelError as exc:
-                    raise c.err(f"{key}.primitives", str(exc) if "ambiguous" in str(exc) else
-                                f"'{lab}' is not a primitive of the object (it has "
-                                f"f1..f{obj.n_faces}, e1..e{obj.n_edges}, v1..v{obj.n_vertices}; "
-                                "or name one by direction, e.g. f-z)") from None
-            prims = named
-            if len(set(prims)) != len(prims):
-                raise c.err(f"{key}.primitives", "lists a primitive twice")
-            labels = tuple(prims)
-        else:
+        if not (isinstance(prims, str) or (isinstance(prims, list) and prims
+                                           and all(isinstance(x, str) for x in prims))):
             raise c.err(f"{key}.primitives", "must be 'faces', 'edges', 'vertices', 'all' or a "
                         "list of object primitive labels")
-        if model == "six-axis" and any(obj.primitives[x].kind != "face" for x in labels):
-            raise c.err(f"{key}.primitives", "a six-axis robot's pad touches faces only")
+        labels = resolve_primitives(obj, prims if isinstance(prims, str) else tuple(prims),
+                                    model, lambda msg, k=key: c.err(f"{k}.primitives", msg))
         rl = tuple(f"r{n + j + 1}" for j in range(count))
         n += count
         out.append(RobotType(name, role, model, count, labels, mpp, mu, pad, rl))
     return out
 
 
-def _mode(c: _Ctx, raw: Any, key: str, sc: Scenario) -> Mode:
-    d = c.table(raw, key)
-    c.keys(d, key, {"ecf", "rcf"})
-    ecf = _cf(c, d.get("ecf", []), f"{key}.ecf", sc.obj.resolve)
-    rcf = _cf(c, d.get("rcf", []), f"{key}.rcf", sc.obj.resolve)
-    check_ecf(sc, ecf, f"{c.where}: {key}.ecf")
-    check_rcf(sc, rcf, f"{c.where}: {key}.rcf")
-    return Mode(ecf, rcf)
-
-
-def _cf(c: _Ctx, raw: Any, key: str, resolve: Callable[[str], str]) -> CF:
-    if isinstance(raw, str):
-        return parse_cf(raw, f"{c.where}: {key}", resolve)
-    if not isinstance(raw, list) or not all(isinstance(x, str) for x in raw):
-        raise c.err(key, "must be a list of principal-contact strings such as \"(f2,F3)st\"")
-    return parse_cf(raw, f"{c.where}: {key}", resolve)
-
-
-def check_ecf(sc: Scenario, ecf: CF, where: str) -> None:
-    """Labels and states of an environment CF: known primitives, st/dn, dn on frictionless."""
-    from .errors import LabelError
-
-    seen_solids: dict[int, PC] = {}
-    for pc in ecf:
-        if pc.obj not in sc.obj.primitives:
-            raise LabelError(f"{where}: {pc}: unknown object primitive '{pc.obj}' (the object has "
-                             f"f1..f{sc.obj.n_faces}, e1..e{sc.obj.n_edges}, "
-                             f"v1..v{sc.obj.n_vertices})")
-        if pc.other not in sc.env.features:
-            raise LabelError(f"{where}: {pc}: unknown environment primitive '{pc.other}' "
-                             f"(known: {', '.join(sc.env.labels())})")
-        if pc.state not in ("st", "dn"):
-            raise LabelError(f"{where}: {pc}: an environment contact is 'st' or 'dn'")
-        f = sc.env.features[pc.other]
-        if pc.state == "st" and f.mu == 0:
-            raise LabelError(f"{where}: {pc}: {pc.other} is frictionless, so the contact can only "
-                             "be dynamic (dn)")
-        if f.solid in seen_solids:
-            raise LabelError(f"{where}: {pc} and {seen_solids[f.solid]} touch the same convex "
-                             "solid; a convex object meets a convex solid in one contact")
-        seen_solids[f.solid] = pc
-
-
-def check_rcf(sc: Scenario, rcf: CF, where: str) -> None:
-    """Labels and states of a robot CF: known robots and primitives, roles, allowed primitives,
-    one contact per robot, max_per_primitive."""
-    from .errors import LabelError
-
-    used: dict[str, PC] = {}
-    per: dict[tuple[str, str], int] = {}
-    for pc in rcf:
-        if pc.obj not in sc.obj.primitives:
-            raise LabelError(f"{where}: {pc}: unknown object primitive '{pc.obj}'")
-        try:
-            robot = sc.robot(pc.other)
-        except LabelError as exc:
-            raise LabelError(f"{where}: {pc}: {exc}") from None
-        rt = robot.type
-        if pc.state not in ("ac", "ps"):
-            raise LabelError(f"{where}: {pc}: a robot contact is 'ac' or 'ps'")
-        if rt.role != "switchable" and pc.state != ("ac" if rt.role == "active" else "ps"):
-            raise LabelError(f"{where}: {pc}: {pc.other} is {'an' if rt.role[0] in 'aeiou' else 'a'} "
-                             f"{rt.role} {rt.name}; its contact is "
-                             f"'{'ac' if rt.role == 'active' else 'ps'}'")
-        if pc.obj not in rt.primitives:
-            raise LabelError(f"{where}: {pc}: a {rt.name} may not touch {pc.obj} (allowed: "
-                             f"{', '.join(rt.primitives)})")
-        if pc.other in used:
-            raise LabelError(f"{where}: {pc}: robot {pc.other} already touches "
-                             f"{used[pc.other].obj}")
-        used[pc.other] = pc
-        key = (rt.name, pc.obj)
-        per[key] = per.get(key, 0) + 1
-        if per[key] > rt.max_per_primitive:
-            raise LabelError(f"{where}: {pc}: more than {rt.max_per_primitive} {rt.name}(s) on "
-                             f"{pc.obj}")

@@ -90,18 +90,18 @@ def search(mg: ModeGraph, initial: Mode, goal: Mode, k: int = 3, tier: int = 1) 
 
 
 def _graph(mg: ModeGraph) -> tuple[csr_matrix, np.ndarray, Any, int]:
-    cache = mg.__dict__.get("_search_graph")
-    if cache is not None:
-        return cache
+    out: tuple[csr_matrix, np.ndarray, Any, int] = mg.memo("search graph", lambda: _build(mg))
+    return out
+
+
+def _build(mg: ModeGraph) -> tuple[csr_matrix, np.ndarray, Any, int]:
     ce = mg.class_edges()
     n = int(mg.M.sum())
     B = n + 1
     cost = np.array([mg.costs.of(r) for r in RULES], dtype=np.int64)[ce.rule]
     w = cost * B + 1
     A = csr_matrix((w.astype(np.float64), (ce.src, ce.dst)), shape=(n, n))
-    out = (A, w, ce, B)
-    mg.__dict__["_search_graph"] = out
-    return out
+    return (A, w, ce, B)
 
 
 def _class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[int, int],
@@ -151,7 +151,7 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
         return []
 
     def dist(m: Mode) -> int:
-        loc = mg._loc(m)
+        loc = mg.find(m)
         return -1 if loc is None else int(D[ids[loc]])
 
     def wt(c: int) -> int:

@@ -34,7 +34,7 @@ from .scene import Scene
 from .guards import check_mode_space
 from .errors import LabelError
 from .robots import RCFClass, RobotClasses, Slot
-from .scenario import Scenario, check_ecf, check_rcf
+from .model import Scenario, check_ecf, check_rcf
 from .wrenches import RANK_TOL, env_contacts, point_bases, rank, robot_bases
 
 __all__ = ["BLOCKING", "ModeSpace", "Tier1Settings"]
@@ -80,8 +80,14 @@ class ModeSpace:
 
     def __init__(self, sc: Scenario, ecfs: ECFEnumeration | None = None,
                  settings: Tier1Settings | None = None,
-                 ecf_settings: EnumerationSettings | None = None) -> None:
+                 ecf_settings: EnumerationSettings | None = None,
+                 only: CF | None = None) -> None:
+        """``only`` (a primitive CF) restricts tier 1 to the ECFs of that primitive CF: the
+        others are then not modes, and :meth:`counts` refuses.  What ``gclosure check`` needs
+        for one mode; each (ECF, class) it does evaluate gets the dimensions of the full mode
+        space (the same samples)."""
         self.sc = sc
+        self.only = only
         self.settings = settings or Tier1Settings()
         self.res = ecfs or enumerate_ecfs(sc.obj, sc.env, ecf_settings)
         self.ctx = Scene(sc.obj, sc.env)
@@ -160,12 +166,16 @@ class ModeSpace:
         # environment bases per (primitive CF, sample), static/dynamic per PC
         geo: dict[tuple[int, int], list] = {}
         for i, pcf in enumerate(self.pcf_list):
+            if self.only is not None and pcf != self.only:
+                continue
             for s in range(S):
                 geo[(i, s)] = env_contacts(self.ctx, pcf, self._poses[i][s]) if pcf else []
         rows_P = [[self._robot_rows(sig, s, 1000 + j) for s in range(S)]
                   for j, sig in enumerate(self.psigs)]
         for e, ecf in enumerate(self.ecf_list):
             pi = int(self.ecf_pcf[e])
+            if self.only is not None and self.pcf_list[pi] != self.only:
+                continue  # zero: not a mode
             order = self.pcf_list[pi].sorted()
             state = {pc.primitive(): pc.state for pc in ecf}
             Es = []
@@ -210,7 +220,8 @@ class ModeSpace:
         return out
 
     # ------------------------------------------------------------------ queries
-    def _ecf_id(self, ecf: CF) -> int:
+    def ecf_id(self, ecf: CF) -> int:
+        """The index of an ECF in ``ecf_list``; LabelError (located) when it is not one."""
         try:
             return self.ecf_index[ecf]
         except KeyError:
@@ -218,34 +229,38 @@ class ModeSpace:
             raise LabelError(f"{ecf} is not a geometrically valid contact formation of this "
                              "object in this environment") from None
 
-    def _class_id(self, rcf: CF) -> int:
+    def class_id(self, rcf: CF) -> int:
+        """The index of a labelled RCF's class in ``robots``; LabelError when it is not an RCF
+        of this scenario."""
         check_rcf(self.sc, rcf, "rcf")
         return self.robots.index[self.robots.class_of(rcf)]
 
     def accessible(self, ecf: CF, rcf: CF) -> bool:
-        e, c = self._ecf_id(ecf), self._class_id(rcf)
+        e, c = self.ecf_id(ecf), self.class_id(rcf)
         return not (self.blocked[e] & self.uses[c]).any()
 
     def dims(self, ecf: CF, rcf: CF) -> tuple[int, int]:
         """(dim W^ps, dim W^ac) of a combination (maximised over the samples)."""
-        e, c = self._ecf_id(ecf), self._class_id(rcf)
+        e, c = self.ecf_id(ecf), self.class_id(rcf)
         return int(self.dps[e, self.cls_psig[c]]), int(self.dac[self.ecf_pcf[e], self.cls_asig[c]])
 
     def is_mode(self, mode: Mode) -> bool:
-        e, c = self._ecf_id(mode.ecf), self._class_id(mode.rcf)
-        return bool(self._mode_mask(e)[c])
+        e, c = self.ecf_id(mode.ecf), self.class_id(mode.rcf)
+        return bool(self.mode_mask(e)[c])
 
-    def _access_mask(self, e: int) -> NDArray[np.bool_]:
+    def access_mask(self, e: int) -> NDArray[np.bool_]:
+        """Per RCF class: does it pass accessibility with ECF ``e``."""
         return ~(self.uses & self.blocked[e]).any(axis=1)
 
-    def _mode_mask(self, e: int) -> NDArray[np.bool_]:
+    def mode_mask(self, e: int) -> NDArray[np.bool_]:
+        """Per RCF class: is (ECF ``e``, class) a mode (accessibility and tier 1)."""
         d = self.dps[e, self.cls_psig] + self.dac[self.ecf_pcf[e], self.cls_asig]
-        return self._access_mask(e) & (d >= 7)
+        return self.access_mask(e) & (d >= 7)
 
     def mode_classes(self) -> Iterator[tuple[CF, RCFClass, int]]:
         """(ECF, RCF class, number of labelled modes) of every class that passes tier 1."""
         for e, ecf in enumerate(self.ecf_list):
-            for c in np.flatnonzero(self._mode_mask(e)):
+            for c in np.flatnonzero(self.mode_mask(e)):
                 yield ecf, self.robots.classes[c], int(self.mult[c])
 
     def modes(self) -> Iterator[Mode]:
@@ -256,11 +271,13 @@ class ModeSpace:
 
     def counts(self) -> dict[str, int]:
         """The exact figures of method.md §10 that tier 1 determines."""
+        if self.only is not None:
+            raise ValueError("counts() of a mode space restricted to one primitive CF")
         comb = 0
         modes = 0
         for e in range(len(self.ecf_list)):
-            comb += int(self.mult[self._access_mask(e)].sum())
-            modes += int(self.mult[self._mode_mask(e)].sum())
+            comb += int(self.mult[self.access_mask(e)].sum())
+            modes += int(self.mult[self.mode_mask(e)].sum())
         return {
             "rcfs": self.robots.total_rcfs(),
             "combinations": comb,
