@@ -34,7 +34,7 @@ import hashlib
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -93,8 +93,8 @@ def ecf_entries(t2: Any, e: int, how: dict, closed: Any) -> list[dict]:
     ms = t2.ms
     label = str(ms.ecf_list[e])
     out = []
-    for c in np.flatnonzero(t2.mg.M[e]):
-        c = int(c)
+    for ci in np.flatnonzero(t2.mg.M[e]):
+        c = int(ci)
         h = how.get(c)
         if h is None:
             continue  # undetermined: no claim
@@ -159,6 +159,11 @@ class Unreadable(Exception):
     """A file that is not a certificates file (exit 2)."""
 
 
+def _number(v: Any) -> TypeGuard[float]:
+    """Whether ``v`` is exactly an int or a float (not a bool or another subclass)."""
+    return type(v) in (int, float)
+
+
 def _vec(v: Any, n: int, what: str) -> np.ndarray:
     a = np.asarray(v, float) if isinstance(v, list) else None
     if a is None or a.shape != (n,) or not np.isfinite(a).all():
@@ -176,7 +181,7 @@ class _Checker:
         self.L = float(sc.obj.scale)
         self.ctx = Scene(sc.obj, sc.env)
         self.types = {rt.name: rt for rt in sc.robot_types}
-        self.done: dict[tuple, bool] = {}
+        self.done: dict[int, bool] = {}  # entry index -> checked
 
     # ---------------------------------------------------------------- class names
     def robots(self, spec: Any, where: str) -> tuple:
@@ -237,7 +242,7 @@ class _Checker:
             d = _vec(s.get("direction"), 3, f"{w} direction")
             f = _vec(s.get("force"), 3, f"{w} force")
             mu = s.get("mu")
-            if type(mu) not in (int, float) or not math.isfinite(mu) or mu < 0:
+            if not _number(mu) or not math.isfinite(mu) or mu < 0:
                 raise Unreadable(f"{w}: mu must be a number >= 0")
             if abs(np.linalg.norm(d) - 1) > 1e-9:
                 raise Failed(f"{w}: the direction is not a unit vector")

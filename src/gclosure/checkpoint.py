@@ -23,7 +23,7 @@ import os
 import re
 from collections.abc import Iterable
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, TypeGuard
 
 import numpy as np
 
@@ -217,22 +217,22 @@ def _record(d: Any, nE: int, nC: int) -> Record | None:
     e, cl, un, ns, ni, st = (d.get(k) for k in ("e", "closed", "undetermined", "solves", "implied",
                                                  "stats"))
 
-    def idx(v: Any, n: int) -> bool:
+    def idx(v: Any, n: int) -> TypeGuard[int]:
         return type(v) is int and 0 <= v < n
 
-    def ids(v: Any) -> bool:
+    def ids(v: Any) -> TypeGuard[list[int]]:
         return isinstance(v, list) and all(idx(x, nC) for x in v)
 
-    def count(v: Any) -> bool:
+    def count(v: Any) -> TypeGuard[int]:
         return type(v) is int and v >= 0
 
-    def stats(v: Any) -> bool:
+    def stats(v: Any) -> TypeGuard[list[float]]:
         return (isinstance(v, list) and len(v) == 3
                 and all(type(x) in (int, float) and x >= 0 for x in v))
 
     if not (idx(e, nE) and ids(cl) and ids(un) and count(ns) and count(ni) and stats(st)):
         return None
-    rec = (int(e), list(cl), list(un), int(ns), int(ni), [float(x) for x in st])
+    rec: Record = (int(e), list(cl), list(un), int(ns), int(ni), [float(x) for x in st])
     if "certificates" in d:
         # their contents are re-checked by gclosure verify, never trusted
         cs = d["certificates"]

@@ -410,10 +410,14 @@ def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str) ->
             return Verdict(Status.UNDETERMINED, 0.0, f"{what}: the multipliers do not re-check")
         y = _separating(gens, z) if sep else None
         bound = _check_dual(shape, data, z)
-        if y is not None or (bound is not None and bound * N <= MARGIN_TOL):
-            return Verdict(Status.NOT_CLOSED, 0.0, f"{what}: no strictly interior balance "
-                           + ("(separating wrench)" if y is not None else
-                              f"(dual bound {bound * N:.2g})"), certificate=y)
+        why = None
+        if y is not None:
+            why = "(separating wrench)"
+        elif bound is not None and bound * N <= MARGIN_TOL:
+            why = f"(dual bound {bound * N:.2g})"
+        if why is not None:
+            return Verdict(Status.NOT_CLOSED, 0.0, f"{what}: no strictly interior balance {why}",
+                           certificate=y)
         return Verdict(Status.UNDETERMINED, 0.0, f"{what}: margin ~0 without a checked certificate")
     # PrimalInfeasible
     if _check_infeasible(shape, data, z):

@@ -243,7 +243,7 @@ def up_roots(cons: list[UpConstraint], obj, env, cf: CF) -> list:
             break
         if a.kind == "face" and abs(n[2]) < 1e-12:  # a face on a wall: u ⊥ the face normal
             f = obj.face_normals[next(iter(a.faces))]
-            e1 = cross(f, [1.0, 0, 0] if abs(f[0]) < 0.9 else [0, 1.0, 0])
+            e1 = cross(f, np.array([1.0, 0, 0] if abs(f[0]) < 0.9 else [0, 1.0, 0]))
             e1 /= np.linalg.norm(e1)
             e2 = cross(f, e1)
             roots = [ArcUp(_tup(e1), _tup(e2), i * math.pi / 2, (i + 1) * math.pi / 2, 0,
@@ -699,8 +699,11 @@ class OuterModel:
         # world normal), every other wall normal is a turn of: Rᵀn = cos α w + sin α (u × w).
         walls = [i for i, p in enumerate(self.pcs) if p[8]]
         faces = [i for i in walls if self.pcs[i][0] == "face"]
-        edges = [i for i in walls if self.pcs[i][0] == "edge"
-                 and not _may_be_up(self.pcs[i][5], roots)]
+        edges = []
+        for i in walls:
+            d = self.pcs[i][5]  # set exactly for the edge contacts
+            if self.pcs[i][0] == "edge" and d is not None and not _may_be_up(d, roots):
+                edges.append(i)
         #: how w is known: "face" (body-fixed), "edge" (±d × u), "cell" (a normal cell), or None
         self.yaw: str | None = None
         self.ref = -1
@@ -803,7 +806,7 @@ class OuterModel:
         if self.yaw == "face":
             W = -K0[:1]
         else:
-            W = self.edge_normals(d0, K0, U) if ka == "edge" else None
+            W = self.edge_normals(d0, K0, U) if ka == "edge" and d0 is not None else None
             if W is None and self.yaw == "cell" and cell.normals:
                 W = self.free_normals(-K0, up, cell.normals[0])
             if W is None:
@@ -817,6 +820,7 @@ class OuterModel:
                 out[i] = -K[:1]
                 continue
             if ka == "edge":
+                assert d is not None  # every edge contact has its direction
                 C = self.edge_normals(d, K, U)
                 if C is not None:
                     out[i] = C
@@ -824,6 +828,7 @@ class OuterModel:
             if W is None:
                 out[i] = self.env_normals(ka, kb, nb, K, d, up)
                 continue
+            assert h is not None and nb is not None  # both are walls: face contacts
             ca, sa = float(h @ nb), float(cross(h, nb)[2])
             rows = [ca * W]
             if abs(sa) > 1e-12:

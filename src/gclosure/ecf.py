@@ -28,6 +28,7 @@ How completeness is reached (the full argument is in ``docs/ecf.md``):
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -193,7 +194,7 @@ def _alignment_circles(ctx: Scene) -> _Circles:
     DF = _unique_dirs(ctx.FN)
     faces_of_dir = []
     for d in DE:
-        fs = set()
+        fs: set[int] = set()
         for e in range(len(ctx.E)):
             if abs(abs(float(ctx.E[e] @ d)) - 1) < TOL.same_axis:
                 fs.update(ctx.obj.edge_faces[e])
@@ -210,14 +211,21 @@ def _alignment_circles(ctx: Scene) -> _Circles:
 
     for w in WF:
         g = gid(w)
-        for d, fs in zip(DE, faces_of_dir):
-            W.append(w), D.append(d), group.append(g), kind.append("face"), dfaces.append(fs)
+        for d, fd in zip(DE, faces_of_dir):
+            W.append(w)
+            D.append(d)
+            group.append(g)
+            kind.append("face")
+            dfaces.append(fd)
     for w in WE:
         g = gid(w)
         for d in DF:
             if any(group[i] == g and abs(abs(float(D[i] @ d)) - 1) < TOL.same_axis for i in range(len(W))):
                 continue
-            W.append(w), D.append(d), group.append(g), kind.append("edge")
+            W.append(w)
+            D.append(d)
+            group.append(g)
+            kind.append("edge")
             dfaces.append(frozenset())
     return _Circles(np.array(W).reshape(-1, 3), np.array(D).reshape(-1, 3),
                     np.array(group, dtype=np.int64), kind, dfaces)
@@ -310,7 +318,7 @@ def _point_solutions(C: _Circles, grid: int = 720) -> tuple[FloatArray, list[tup
             for br in (0, 1):
                 gv, ok, _, _ = g_of(P, br)
                 # a third constraint that holds along the whole curve adds no point: skip it
-                ident = (np.where(ok, np.abs(gv), 0.0) < TOL.curve_identity).all(axis=1)
+                ident = np.all(np.where(ok, np.abs(gv), 0.0) < TOL.curve_identity, axis=1)
                 gv = np.where(np.abs(gv) < TOL.grid_zero, TOL.grid_zero, gv)  # grid hits count once
                 s = np.sign(gv)
                 brk = ok[:, :-1] & ok[:, 1:] & (s[:, :-1] * s[:, 1:] < 0) & ~ident[:, None]
@@ -350,7 +358,7 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     out = [Rotation.random(st.generic, random_state=rng).as_matrix()] if st.generic else []
     radii = st.radii
 
-    def run(subsets: list[tuple[int, ...]], starts: int) -> tuple[FloatArray, list]:
+    def run(subsets: Sequence[tuple[int, ...]], starts: int) -> tuple[FloatArray, list]:
         if not subsets:
             return np.zeros((0, 3, 3)), []
         idx = np.repeat(np.array(subsets), starts, axis=0)
@@ -474,6 +482,7 @@ def _co_planes(ctx: Scene, R: FloatArray) -> list[_Plane]:
     RN = ctx.FN @ R.T
     RE = ctx.E @ R.T
     planes: list[_Plane] = []
+    feat: EnvFeature | None
     for si, S in enumerate(ctx.env.solids):
         cand: list[FloatArray] = [S.A[k] for k in range(len(S.b))]
         cand.extend(-RN)
@@ -737,8 +746,9 @@ def _analyse_group(ctx: Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int
     order = np.argsort(first_inv, kind="stable")  # hits of every tight set, in order
     starts = np.searchsorted(first_inv[order], np.arange(len(uniq) + 1))
     cells = 0
+    named = {j: p for j, p in enumerate(pcs) if p is not None}  # the tight planes of ok rows
     for ui in np.flatnonzero(ok):
-        cf = frozenset(pcs[j] for j in np.flatnonzero(bits[ui]))  # type: ignore[misc]
+        cf = frozenset(named[int(j)] for j in np.flatnonzero(bits[ui]))
         hits = order[starts[ui]:starts[ui + 1]]
         cells += len(hits)
         lst = found.setdefault(cf, [])

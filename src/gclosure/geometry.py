@@ -615,6 +615,7 @@ class Environment:
     def _build(self, edge_labels: dict[str, tuple[str, str]],
                vertex_labels: dict[str, tuple[str, ...]]) -> None:
         # 1. faces: numbered in the order listed, unless labelled
+        lab: str | None
         given = [lab for s in self.solids for lab in s.face_labels if lab is not None]
         for lab, head in ([(x, "F") for x in given] + [(x, "E") for x in edge_labels]
                           + [(x, "V") for x in vertex_labels]):
@@ -658,10 +659,10 @@ class Environment:
             explicit_edges[(sa, frozenset([ka, kb]))] = elab
         explicit_vertices = {}
         for vlab, fs in vertex_labels.items():
-            keys = [label_to_face.get(f) for f in fs]
-            if any(k is None for k in keys) or len({k[0] for k in keys if k}) != 1:
+            keys = [label_to_face[f] for f in fs if f in label_to_face]
+            if len(keys) != len(fs) or len({k[0] for k in keys}) != 1:
                 raise GeometryError(f"{self.where}: vertex label {vlab} must name faces of one solid")
-            explicit_vertices[(keys[0][0], frozenset(k[1] for k in keys if k))] = vlab
+            explicit_vertices[(keys[0][0], frozenset(k[1] for k in keys))] = vlab
 
         finite_pts = []
         pending_edges = []
@@ -823,10 +824,10 @@ def _face_lattice(A: FloatArray, b: FloatArray, big: float, where: str):
                 x0 + np.linalg.lstsq(M, np.array([b[k], b[l]]) - M @ x0, rcond=None)[0])
         edges[frozenset([k, l])] = (point, d, not at_inf[ids].any())
     verts = {}
-    for i in np.flatnonzero(~at_inf):
-        planes = frozenset(int(k) for k in np.flatnonzero(tight[i, :m]))
+    for iv in np.flatnonzero(~at_inf):
+        planes = frozenset(int(k) for k in np.flatnonzero(tight[iv, :m]))
         if len(planes) >= 3:
-            verts[planes] = pts[i]
+            verts[planes] = pts[iv]
     finite = pts[~at_inf]
     return facets, edges, verts, finite
 

@@ -57,8 +57,10 @@ from .errors import GClosureError
 from .scene import clip_halfspace  # the convex-polygon clip the pose check uses
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
-    from matplotlib.axes import Axes
+    from matplotlib.artist import Artist
     from matplotlib.figure import Figure
+    from matplotlib.path import Path as MPath
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
 
     from .scene import Pose
     from .tier2 import Tier2, Verdict
@@ -136,7 +138,7 @@ class _Config:
     mode: Mode
     e: int
     c: int
-    s: int
+    s: int | None             # the structured sample drawn; None: found by the certified filter
     samples: int
     pose: Pose
     posed: bool               # False when tier 2 has no pose for this ECF (drawn at rest)
@@ -163,7 +165,7 @@ def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
     with the sampled filter the first closed sample (else sample 0), or the sample asked for —
     every generator read from the configuration's sources and tagged with its contact, and
     (when closed) the forces of the closure verdict."""
-    from .closure import Generators, Verdict, closure
+    from .closure import Generators, Status, Verdict, closure
     from .scene import Pose
     from .wrenches import tangents
 
@@ -180,7 +182,7 @@ def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
                 conf, verdict, found = mv.config, mv.verdict, mv.reason
                 s = None
             else:
-                verdict, s = Verdict(str(mv.status), 0.0, mv.reason), 0
+                verdict, s = Verdict(mv.status, 0.0, mv.reason), 0
         else:
             verdict, used = t2.check(e, c)
             s = used - 1 if verdict.status == "closed" else 0
@@ -192,17 +194,21 @@ def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
         s = int(sample)
         verdict = None
     if conf is None:
+        assert s is not None  # s is None only with the configuration the certified filter found
         conf = t2.sample_configuration(e, c, s)
         if verdict is None:
-            verdict = (Verdict("undetermined", 0.0, "no configuration of this ECF") if conf is None
+            verdict = (Verdict(Status.UNDETERMINED, 0.0, "no configuration of this ECF")
+                       if conf is None
                        else closure(conf["generators"], t2.st.method, t2.st.pyramid))
+    assert verdict is not None  # a found configuration comes with its verdict
     L = t2.L
     obj = sc.obj
     posed = conf is not None
-    if posed:
+    if conf is not None:
         pose = conf["pose"]
         sources = list(conf["sources"])
     else:  # no witness at all (tier 2 calls this undetermined): the object at rest above z = 0
+        assert s is not None  # the sample that has no configuration
         low = float((obj.vertices - obj.center_of_mass)[:, 2].min())
         pose = Pose.of(np.eye(3), np.array([0.0, 0.0, 0.5 * L - low]) - obj.center_of_mass)
         sources = [("gravity", np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]), 0.0,
@@ -260,7 +266,7 @@ def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
         else:
             mine.add_ray(p, d, L)
             rays.append(g)
-    if robot_i != len(owners) or (posed and (
+    if robot_i != len(owners) or (conf is not None and (
             mine.matrix().shape != conf["generators"].matrix().shape
             or not np.allclose(mine.matrix(), conf["generators"].matrix(), atol=1e-9))):
         raise GClosureError(f"render: the generators of {mode} do not match their sources")
@@ -506,7 +512,7 @@ class _Painter:
     """Draws one frame into a 3-D axes (computed_zorder off: layers environment < object <
     cones < arrows < labels, so nothing of the mode hides behind a translucent face)."""
 
-    def __init__(self, ax: Axes, t2: Tier2, lo: FloatArray, hi: FloatArray, elev: float,
+    def __init__(self, ax: Axes3D, t2: Tier2, lo: FloatArray, hi: FloatArray, elev: float,
                  azim: float, robot_colour: dict[str, str], compact: bool) -> None:
         _, self.Poly = _mpl()
         self.ax, self.t2, self.lo, self.hi = ax, t2, lo, hi
@@ -516,7 +522,7 @@ class _Painter:
         self.compact = compact
         self.force_arrows = 0
         self.placed: list[FloatArray] = []   # screen points of labels placed so far
-        self.hull = None                      # the object's screen outline
+        self.hull: MPath | None = None        # the object's screen outline
         self.scale2d = 1.0
         self.axis_arrows = 0
         self.cones = 0
@@ -614,7 +620,7 @@ class _Painter:
         return best
 
     # ------------------------------------------------------------------ scene parts
-    def environment(self, contact_feats: dict[str, str]) -> None:
+    def environment(self, contact_feats: dict[str, str | None]) -> None:
         env = self.t2.ms.sc.env
         box = _box_halfspaces(self.lo, self.hi)
         for si, S in enumerate(env.solids):
@@ -755,6 +761,7 @@ class _Painter:
             p = com + R @ g.point
             d = R @ g.direction
             if g.source == "env":
+                assert g.pc is not None  # an environment generator carries its PC
                 col = _state_colour(g.pc.state)
                 self.ax.scatter(*p, color=col, s=16, zorder=5, depthshade=False)
                 if g.kind == "cone":
@@ -765,6 +772,7 @@ class _Painter:
                     applied.append((str(g.pc), p, R @ g.force))
                     self._force(p, R @ g.force, _darker(col), lw=1.4)
             elif g.source == "robot":
+                assert g.robot is not None  # a robot generator carries its robot
                 byrobot.setdefault(g.robot, []).append(g)
             elif g.source == "gravity" and g.force is not None:
                 applied.append(("gravity", com, R @ g.force))
@@ -782,6 +790,7 @@ class _Painter:
             self.line([tail, centre - 0.015 * self.L * axis], col, lw=5.0, z=5.0, alpha=0.75)
             self.ax.scatter(*tail, color=col, s=30, marker="s", zorder=5.1, depthshade=False)
             pc = gs[0].pc
+            assert pc is not None  # a robot generator carries its PC
             self.text(tail - 0.14 * self.L * axis, f"{r} {pc.state}", colour=col,
                       size=7.5 if self.compact else 9, bold=True)
             if model == "six-axis":
@@ -790,10 +799,11 @@ class _Painter:
             for g, p, d in zip(gs, P, D):
                 if g.kind == "cone":
                     self.cone(p, d, g.mu, col, h=0.13 if model == "six-axis" else None)
-            if closed and all(g.force is not None for g in gs):
-                for g, p in zip(gs, P):
-                    applied.append((str(pc), p, R @ g.force))
-                    self._force(p, R @ g.force, _darker(col), lw=2.4)
+            forces = [g.force for g in gs if g.force is not None]
+            if closed and len(forces) == len(gs):
+                for f, p in zip(forces, P):
+                    applied.append((str(pc), p, R @ f))
+                    self._force(p, R @ f, _darker(col), lw=2.4)
             else:  # no multipliers: the robot's axis (normal) at its contact (pad) centre
                 self.arrow(centre, 0.26 * self.L * axis, col, lw=1.5, z=6.0, alpha=0.9)
                 self.axis_arrows += 1
@@ -839,7 +849,8 @@ def _unit(v: FloatArray) -> FloatArray:
 def _shaded(colour: str, k: float) -> tuple[float, float, float]:
     from matplotlib.colors import to_rgb
 
-    return tuple(float(min(1.0, max(0.0, c * k))) for c in to_rgb(colour))  # type: ignore
+    r, g, b = (float(min(1.0, max(0.0, c * k))) for c in to_rgb(colour))
+    return (r, g, b)
 
 
 def _darker(colour: str, k: float = 0.72) -> tuple[float, float, float]:
@@ -883,12 +894,12 @@ def _draw_frame(ax, t2: Tier2, cfg: _Config, lo, hi, elev, azim, rc, compact) ->
     forces: dict[str, FloatArray] = {}
     for key, _p, f in applied:
         forces[key] = forces.get(key, np.zeros(3)) + f
-    env_g = [g for g in cfg.gens if g.source == "env"]
+    env_pcs = [g.pc for g in cfg.gens if g.source == "env" and g.pc is not None]  # all of them
     return FrameInfo(
         mode=cfg.mode, status=cfg.verdict.status, margin=float(cfg.verdict.margin), sample=cfg.s,
-        samples=cfg.samples, env_points=len(env_g),
-        sticking_points=sum(1 for g in env_g if g.pc.state == "st"),
-        sliding_points=sum(1 for g in env_g if g.pc.state != "st"),
+        samples=cfg.samples, env_points=len(env_pcs),
+        sticking_points=sum(1 for pc in env_pcs if pc.state == "st"),
+        sliding_points=sum(1 for pc in env_pcs if pc.state != "st"),
         robots=tuple(sorted({pc.other for pc in cfg.mode.rcf}, key=label_key)),
         force_arrows=pt.force_arrows, axis_arrows=pt.axis_arrows, cones=pt.cones,
         forces={k: float(np.linalg.norm(v)) for k, v in forces.items()},
@@ -902,7 +913,7 @@ def _legend_handles(closed: bool, has_dn: bool, has_st: bool, robots: Sequence[s
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    h = []
+    h: list[Artist] = []
     if has_st:
         h.append(Patch(facecolor=_STICK, alpha=0.5, label="sticking contact (st): friction cone"))
     if has_dn:
@@ -1021,8 +1032,9 @@ def mode_figure(t2: Tier2, mode: Mode, sample: int | None = None, title: str | N
     return fig
 
 
-def path_figure(t2: Tier2, path: Sequence[Mode], costs: Sequence[int] | None = None,
-                rules: Sequence[str] | None = None) -> Figure:
+def path_figure(t2: Tier2, path: Sequence[Mode | Mapping[str, Any]],
+                costs: Sequence[int] | None = None, rules: Sequence[str] | None = None
+                ) -> Figure:
     """A manipulation path as a strip of mode frames, like the paper's Tables 2 and 4.
 
     One 3-D subplot per step, labelled ``s1, s2, …, sG`` with the step's cost and rule, the same
@@ -1056,10 +1068,11 @@ def path_figure(t2: Tier2, path: Sequence[Mode], costs: Sequence[int] | None = N
     steps = list(path)
     if not steps:
         raise GClosureError("render: a path needs at least one mode")
-    if costs is None and all(isinstance(s, Mapping) for s in steps):
-        costs = [int(s.get("cost", 0)) for s in steps]
-    if rules is None and all(isinstance(s, Mapping) for s in steps):
-        rules = [str(s.get("rule", "")) for s in steps]
+    maps = [s for s in steps if isinstance(s, Mapping)]
+    if costs is None and len(maps) == len(steps):
+        costs = [int(s.get("cost", 0)) for s in maps]
+    if rules is None and len(maps) == len(steps):
+        rules = [str(s.get("rule", "")) for s in maps]
     for name, seq in (("costs", costs), ("rules", rules)):
         if seq is not None and len(seq) != len(steps):
             raise GClosureError(f"render: {len(steps)} modes but {len(seq)} {name}")

@@ -280,13 +280,13 @@ def solid_contact(ctx: Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float
     else:
         U = support_axes(ctx, S, R)
         feats = exposed_many(S, U)
-        sel = [i for i, f in enumerate(feats) if f is not None]
-        if sel:
-            Us = U[sel]
-            P = np.array([feats[i].point for i in sel], float)
+        hit = [(i, f) for i, f in enumerate(feats) if f is not None]
+        if hit:
+            Us = U[[i for i, _ in hit]]
+            P = np.array([f.point for _, f in hit], float)
             g = (X @ Us.T).min(axis=0) - np.einsum("ij,ij->i", Us, P)
             gaps = g.tolist()
-            pairs = [(Us[j], feats[i]) for j, i in enumerate(sel)]
+            pairs = [(Us[j], f) for j, (_, f) in enumerate(hit)]
     if not gaps or max(gaps) > tol:
         return None
     if max(gaps) < -tol:

@@ -14,13 +14,16 @@ and runs the filter over every tier-1 mode class:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .closure import MARGIN_TOL, Generators, Status, Verdict, closure, closure_cvxpy
 from .wrenches import tangents
+
+if TYPE_CHECKING:
+    from .checkpoint import Record
 
 __all__ = ["MARGIN_TOL", "Generators", "ModeVerdict", "Status", "Tier2", "Tier2Result",
            "Tier2Settings", "Verdict", "closure", "closure_cvxpy"]
@@ -388,7 +391,7 @@ class Tier2:
                         pcf_list=ms.pcf_list, robots=_Lite(classes=ms.robots.classes))
         return d
 
-    def _one(self, e: int) -> tuple[int, list[int], list[int], int, int, list[float]]:
+    def _one(self, e: int) -> Record:
         size = self.CV.sum(axis=1)
         cls = np.flatnonzero(self.mg.M[e])
         cls = cls[np.argsort(size[cls], kind="stable")]
@@ -403,8 +406,8 @@ class Tier2:
             ns += cert["solves"]
             ni += cert["implied"]
             stats = [float(cert["cells"]), float(cert["reused"]), float(cert["unresolved"])]
-        rec = (e, np.flatnonzero(closed[e]).tolist(), np.flatnonzero(undet[e]).tolist(), ns, ni,
-               stats)
+        rec: Record = (e, np.flatnonzero(closed[e]).tolist(), np.flatnonzero(undet[e]).tolist(),
+                       ns, ni, stats)
         if self.st.filter == "certified" and self.st.certificates:
             from .certificates import ecf_entries
 
@@ -604,6 +607,7 @@ class Tier2:
                     key = (max(score, default=-1.0), sum(score))
                     if best is None or key < best[0]:
                         best = (key, (ch, kids))
+                assert best is not None  # options is not empty
                 chosen = best[1]
             else:
                 chosen = options[0]
@@ -738,7 +742,7 @@ class Tier2:
             if len(got) <= i:
                 break
             pose = got[i]
-            rob = []
+            rob: list[tuple[FloatArray, FloatArray | None]] = []
             for j, rs in enumerate(robots):
                 fr = frames[j]
                 if fr is None:
@@ -1040,23 +1044,23 @@ class Tier2:
                 out["unresolved"] += v.unresolved
         # a class examined before one of its sub-classes closed is closed too (monotonicity)
         sub = np.flatnonzero(closed[e])
-        for c in np.flatnonzero(undet[e]):
+        for c in map(int, np.flatnonzero(undet[e])):
             if len(sub):
                 below = (CV[sub] <= CV[c]).all(axis=1)
                 if below.any():
                     undet[e, c] = False
                     closed[e, c] = True
-                    how[int(c)] = ("by", int(sub[int(np.argmax(below))]))
+                    how[c] = ("by", int(sub[int(np.argmax(below))]))
         return out
 
     def check(self, e: int, c: int) -> tuple[Verdict, int]:
         """The verdict of one mode class: the first closed sample's, else the best reason."""
-        last = Verdict("not-closed", 0.0, "no sample")
+        last = Verdict(Status.NOT_CLOSED, 0.0, "no sample")
         und = None
         for s in range(self.st.samples):
             env = self.env_generators(e, s)
             if env is None:
-                return Verdict("undetermined", 0.0, "no configuration of this ECF"), s
+                return Verdict(Status.UNDETERMINED, 0.0, "no configuration of this ECF"), s
             v = closure(env.extend(self.robot_generators(c, s)), self.st.method, self.st.pyramid)
             if v.status == "closed":
                 return v, s + 1

@@ -144,7 +144,7 @@ def _pick_points(K: FloatArray, akind: str, bkind: str, all_points: bool = False
         off = K - K[i]
         dist = np.linalg.norm(off - np.outer(off @ d, d), axis=1)
         k = int(np.argmax(dist))
-        return K[[i, j, k]]
+        return K[[int(i), int(j), k]]
     return K[[i, j]]
 
 
