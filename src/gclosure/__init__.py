@@ -34,6 +34,7 @@ __all__ = [
     "LabelError",
     "Mode",
     "Pose",
+    "Robot",
     "RobotType",
     "RunResult",
     "Scenario",
