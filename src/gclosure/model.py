@@ -186,9 +186,10 @@ class Scenario:
                 raise ScenarioError(f"{w}: {key}.labels: robots are numbered in scenario order, "
                                     f"so this type's are {labels[0]}..{labels[-1]}, not "
                                     f"{', '.join(rt.labels)}")
-            prims = resolve_primitives(self.obj, rt.primitives, rt.model,
-                                       lambda msg, k=key: ScenarioError(
-                                           f"{w}: {k}.primitives: {msg}"))
+            def located(msg: str, k: str = key) -> Exception:
+                return ScenarioError(f"{w}: {k}.primitives: {msg}")
+
+            prims = resolve_primitives(self.obj, rt.primitives, rt.model, located)
             types.append(replace(rt, primitives=prims, labels=labels))
             n += rt.count
         self.robot_types = types

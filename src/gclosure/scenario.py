@@ -308,9 +308,9 @@ def _environment(c: _Ctx, d: dict[str, Any], base: Path) -> Environment:
                 # exactly upright on an exact floor
                 hull = ConvexObject.from_mesh(path, where=f"{c.where}: {key}.mesh",
                                               anchors=np.eye(3))
-            A = hull.face_normals
-            solids.append(Solid(name, A, hull.face_offsets.copy(), [mu] * len(A),
-                                [None] * len(A)))
+            normals = hull.face_normals
+            solids.append(Solid(name, normals, hull.face_offsets.copy(), [mu] * len(normals),
+                                [None] * len(normals)))
     edges = c.table(d.get("edges", {}), "environment.edges")
     elabels = {}
     for lab, pair in edges.items():
@@ -375,8 +375,11 @@ def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
                                            and all(isinstance(x, str) for x in prims))):
             raise c.err(f"{key}.primitives", "must be 'faces', 'edges', 'vertices', 'all' or a "
                         "list of object primitive labels")
+        def located(msg: str, k: str = key) -> Exception:
+            return c.err(f"{k}.primitives", msg)
+
         labels = resolve_primitives(obj, prims if isinstance(prims, str) else tuple(prims),
-                                    model, lambda msg, k=key: c.err(f"{k}.primitives", msg))
+                                    model, located)
         rl = tuple(f"r{n + j + 1}" for j in range(count))
         n += count
         out.append(RobotType(name, role, model, count, labels, mpp, mu, pad, rl))

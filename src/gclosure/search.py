@@ -79,7 +79,8 @@ def search(mg: ModeGraph, initial: Mode, goal: Mode, k: int = 3, tier: int = 1) 
     e0, c0 = mg.locate(initial)
     eg, cg = mg.locate(goal)
     if initial == goal:
-        return SearchResult(initial, goal, tier, 0, 0, 1, [[(initial, 0, None)]][:k])
+        only: list[tuple[Mode, int, str | None]] = [(initial, 0, None)]
+        return SearchResult(initial, goal, tier, 0, 0, 1, [only][:k])
     mult = mg.ms.mult
     if mult[c0] == 1 or mult[cg] == 1:
         return _class_search(mg, initial, goal, (e0, c0), (eg, cg), k, tier)
