@@ -10,13 +10,14 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from .errors import GClosureError
 
 if TYPE_CHECKING:  # the pipeline is imported when a command needs it: `gclosure list` is fast
+    from .guards import WorkEstimate
     from .model import Scenario
     from .pipeline import CheckResult, CountResult
 
@@ -51,6 +52,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="local processes for the GCR graph's witness searches (default: "
                    "[settings], else 1)")
     c.add_argument("--quiet", action="store_true", help="no progress bars")
+    c.add_argument("--verbose", action="store_true", help="before tier 1, print the size of the "
+                   "work (ECFs, RCF classes, labelled modes) and its estimated time")
     r = sub.add_parser("run", help="the whole pipeline: count, then tier 2 (sampled gravity "
                        "closure), transitions and search on the tier-2 modes")
     r.add_argument("scenario", help="a shipped scenario name or a scenario file")
@@ -89,6 +92,8 @@ def _parser() -> argparse.ArgumentParser:
                    "scenarios) and figures/ into DIR")
     r.add_argument("--no-figures", action="store_true", help="with --out: no figures")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
+    r.add_argument("--verbose", action="store_true", help="before tier 1, print the size of the "
+                   "work (ECFs, RCF classes, labelled modes) and its estimated time per stage")
     k = sub.add_parser("check", help="one combination: accessibility, tier-1 dimensions, "
                        "tier-2 status and margin, why")
     k.add_argument("scenario", help="a shipped scenario name or a scenario file")
@@ -158,7 +163,8 @@ def _run(args: argparse.Namespace) -> int:
         _defaults(args, sc)
         counted = count(sc, EnumerationSettings(seed=args.seed),
                         tier1=Tier1Settings(samples=args.samples, seed=args.seed),
-                        paths=args.paths, progress=_progress(args), workers=args.workers)
+                        paths=args.paths, progress=_progress(args), workers=args.workers,
+                        on_estimate=_estimate_printer(args))
         _emit(counted, args.json)
         return 0
     if args.command == "run":
@@ -176,7 +182,7 @@ def _run(args: argparse.Namespace) -> int:
                      tier2=not args.no_tier2, method=args.method, workers=args.workers,
                      progress=_progress(args), scheduler=args.scheduler, checkpoint=ck,
                      tier2_filter=args.tier2_filter, budget=args.budget,
-                     certificates=bool(args.out))
+                     certificates=bool(args.out), on_estimate=_estimate_printer(args))
         if args.out:
             from .output import write_out
             from .progress import reporting
@@ -213,6 +219,18 @@ def _progress(args: argparse.Namespace) -> bool | str:
     if args.quiet:
         return False
     return True if sys.stderr.isatty() else "lines"
+
+
+def _estimate_printer(args: argparse.Namespace) -> Callable[[WorkEstimate], None] | None:
+    """--verbose: the work estimate, one line on standard error, before tier 1 starts."""
+    if not args.verbose:
+        return None
+
+    def show(est: WorkEstimate) -> None:
+        sys.stderr.write(f"gclosure: {est.describe()}\n")
+        sys.stderr.flush()
+
+    return show
 
 
 def _defaults(args: argparse.Namespace, sc: Scenario) -> None:

@@ -21,6 +21,7 @@ module only computes.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,6 +31,7 @@ from .contacts import CF, Mode
 from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs
 from .errors import GClosureError, ScenarioError
 from .gcr import gcr_graph, gcr_into
+from .guards import WorkEstimate, check_mode_space, check_work, estimate_work
 from .model import Scenario, check_ecf, check_rcf
 from .modegraph import Costs, ModeGraph
 from .progress import note, reporting, stage
@@ -99,12 +101,13 @@ class _Result:
 
 @dataclass
 class CountResult(_Result):
-    """What :func:`count` computed: the report, the tier-1 mode graph and the search (``None``
-    without a task, or when not searched)."""
+    """What :func:`count` computed: the report, the tier-1 mode graph, the search (``None``
+    without a task, or when not searched) and the size and time estimated before tier 1."""
 
     report: dict[str, Any]
     mode_graph: ModeGraph
     search: SearchResult | None = None
+    work: WorkEstimate | None = None
 
     @property
     def counts(self) -> Counts:
@@ -179,18 +182,29 @@ class CheckResult(_Result):
 def count(sc: Scenario, settings: EnumerationSettings | None = None,
           timer: Timer | None = None, tier1: Tier1Settings | None = None, paths: int = 3,
           costs: Costs | None = None, searching: bool = True, progress: bool | str = False,
-          workers: int = 1, scheduler: str | None = None) -> CountResult:
+          workers: int = 1, scheduler: str | None = None,
+          on_estimate: Callable[[WorkEstimate], None] | None = None,
+          tier2_filter: str | None = None) -> CountResult:
     """ECFs, RCFs, tier 1, the mode graph's transitions and the least-cost search of ``sc``.
     ``progress`` shows the stages on standard error (see :mod:`gclosure.progress`);
     ``workers``/``scheduler`` share the GCR graph's witness searches (the result does not
-    depend on them)."""
+    depend on them).
+
+    Before tier 1 the work is sized and its time estimated (:func:`gclosure.guards.
+    estimate_work`, including tier 2 with ``tier2_filter``): ``on_estimate`` receives the
+    estimate (``gclosure --verbose`` prints it), and work estimated beyond
+    ``GCLOSURE_TIME_LIMIT`` (24 h) is refused with a :class:`~gclosure.errors.ResourceError`
+    that names the setting to lower."""
     with reporting(progress):
-        return _count(sc, settings, timer, tier1, paths, costs, searching, workers, scheduler)
+        return _count(sc, settings, timer, tier1, paths, costs, searching, workers, scheduler,
+                      on_estimate, tier2_filter)
 
 
 def _count(sc: Scenario, settings: EnumerationSettings | None, timer: Timer | None,
            tier1: Tier1Settings | None, paths: int, costs: Costs | None, searching: bool,
-           workers: int = 1, scheduler: str | None = None) -> CountResult:
+           workers: int = 1, scheduler: str | None = None,
+           on_estimate: Callable[[WorkEstimate], None] | None = None,
+           tier2_filter: str | None = None) -> CountResult:
     timer = timer or Timer()
     st = settings or EnumerationSettings()
     t1 = tier1 or Tier1Settings(seed=st.seed)
@@ -198,6 +212,13 @@ def _count(sc: Scenario, settings: EnumerationSettings | None, timer: Timer | No
     with timer.stage("ecfs"):
         res = enumerate_ecfs(sc.obj, sc.env, st)
     _check_task(sc, res)
+    n_ecfs = res.count_ecfs()
+    check_mode_space(sc, n_ecfs)  # memory first: its message is the more specific
+    work = estimate_work(sc, n_ecfs, len(res.witnesses), t1.samples, tier2_filter,
+                         workers if scheduler is None else 1)
+    if on_estimate is not None:
+        on_estimate(work)
+    check_work(sc, work)
     with timer.stage("tier1"), stage("tier 1"):
         ms = ModeSpace(sc, res, t1)
         c = ms.counts()
@@ -217,7 +238,7 @@ def _count(sc: Scenario, settings: EnumerationSettings | None, timer: Timer | No
                      "costs": costs.as_dict()},
         "counts": {
             "primitive_cfs": len(res.witnesses),
-            "ecfs": res.count_ecfs(),
+            "ecfs": n_ecfs,
             "rcfs": c["rcfs"],
             "combinations": c["combinations"],
             "modes_tier1": c["modes_tier1"],
@@ -230,7 +251,7 @@ def _count(sc: Scenario, settings: EnumerationSettings | None, timer: Timer | No
         "search": found.to_json() if found is not None else None,
         "timings_s": timer.total(),
     }
-    return CountResult(report, mg, found)
+    return CountResult(report, mg, found, work)
 
 
 # ---------------------------------------------------------------------------- run
@@ -240,7 +261,8 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
         method: str = "socp", workers: int = 1, progress: bool | str = False,
         costs: Costs | None = None, scheduler: str | None = None,
         checkpoint: str | None = None, tier2_filter: str = "certified", budget: int = 60,
-        certificates: bool = False) -> RunResult:
+        certificates: bool = False,
+        on_estimate: Callable[[WorkEstimate], None] | None = None) -> RunResult:
     """:func:`count`, then tier 2 over every tier-1 mode class, the mode graph and the search
     on the tier-2 mode set.  ``tier2_filter`` is ``sampled`` or ``certified``
     (:class:`~gclosure.tier2.Tier2Settings`), ``budget`` the certified filter's cells per class;
@@ -249,19 +271,21 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
 
     ``workers``/``scheduler`` say where tier 2 runs (:mod:`gclosure.parallel`); ``checkpoint``
     is a directory for resumable tier-2 results (:mod:`gclosure.checkpoint`), ``None`` for
-    none.  Neither changes the report."""
+    none.  Neither changes the report.  ``on_estimate`` and the time limit are as in
+    :func:`count`, with tier 2 in the estimate."""
     timer = Timer()
     st = EnumerationSettings(seed=seed)
     counted = count(sc, st, timer, Tier1Settings(samples=samples, seed=seed), paths=paths,
                     costs=costs, searching=not tier2, progress=progress, workers=workers,
-                    scheduler=scheduler)
+                    scheduler=scheduler, on_estimate=on_estimate,
+                    tier2_filter=tier2_filter if tier2 else None)
     report, mg1 = counted.report, counted.mode_graph
     report["settings"]["tier2"] = ({"method": method, "filter": tier2_filter,
                                     **({"budget": budget} if tier2_filter == "certified" else {})}
                                    if tier2 else None)
     if not tier2:
         report["timings_s"] = timer.total()
-        return RunResult(report, mg1, counted.search, searched_graph=mg1)
+        return RunResult(report, mg1, counted.search, counted.work, searched_graph=mg1)
     from .tier2 import Tier2, Tier2Settings
 
     ms, gcr = mg1.ms, mg1.gcr
@@ -319,7 +343,7 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
     report["timings_s"] = timer.total()
     if t2.resumed:  # tier 2's time is then only the part not read back
         report["timings_s"]["tier2_resumed_ecfs"] = t2.resumed
-    return RunResult(report, mg1, found, t2, res, mg2)
+    return RunResult(report, mg1, found, counted.work, t2, res, mg2)
 
 
 def _labelled(mask: Any, mult: Any) -> int:

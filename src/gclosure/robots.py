@@ -84,7 +84,7 @@ class RobotClasses:
         self.sc = sc
         self.types = sc.robot_types
         n = rcf_class_count(self.types)  # counted before they are built (docs/scale-out.md)
-        require(n * CLASS_BYTES, f"{sc.source}: {n if n < 10**9 else f'{n:.2e}'} RCF classes",
+        require(n * CLASS_BYTES, f"{sc.where}: {n if n < 10**9 else f'{n:.2e}'} RCF classes",
                 "use fewer robots (robots.count), fewer primitives per robot type "
                 "(robots.primitives) or a lower robots.max_per_primitive")
         per_type = [list(self._type_vectors(i, rt)) for i, rt in enumerate(self.types)]
@@ -104,7 +104,7 @@ class RobotClasses:
             from .errors import ResourceError
 
             raise ResourceError(
-                f"{sc.source}: robots: {total:.3e} labelled RCFs, more than the 2^53 that tier 1 "
+                f"{sc.where}: robots: {total:.3e} labelled RCFs, more than the 2^53 that tier 1 "
                 "and the mode graph count exactly; use fewer robots (robots.count) or fewer "
                 "primitives per robot type (robots.primitives)")
 
