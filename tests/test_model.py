@@ -184,9 +184,18 @@ def test_results_are_typed_and_serialise_as_the_command_does(capsys):
     def untimed(text: str) -> list[str]:
         return [x for x in text.strip().splitlines() if not x.startswith("  time ")]
 
-    assert untimed(capsys.readouterr().out) == untimed(c.format())
+    out = capsys.readouterr().out
+    assert untimed(out) == untimed(c.format())
+    # the text opens with the two-line legend of the notation it uses
+    from gclosure.report import LEGEND
+
+    legend = LEGEND.splitlines()
+    assert out.splitlines()[:2] == legend and len(legend) == 2
+    for word in ("f/e/v", "F/E/V", "st", "dn", "ac", "ps", "C(combinations, 2)"):
+        assert word in LEGEND
     r = run(sc, samples=4, tier2_filter="sampled", checkpoint=None, paths=1)
     assert isinstance(r, RunResult) and r.counts.modes_tier2 == r.searched_graph.count_modes()
+    assert r.format().splitlines()[:2] == legend
     assert r.search is not None and r.search.to_json() == r.report["search"]
     k = check(sc, sc.goal.ecf, parse_cf("(f1,r1)ac"), tier2_filter="sampled")
     assert isinstance(k, CheckResult) and k.is_mode and k.status == k.report["tier2"]["status"]
