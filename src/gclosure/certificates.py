@@ -521,8 +521,24 @@ def verify_dir(directory: str | Path, scenario: str | None = None) -> tuple[int,
         return 1, f"certificate does not hold: {exc}"
     except GClosureError as exc:
         return 1, f"certificate does not hold: {exc}"
-    return 0, (f"all {len(entries)} certificates hold: {closed} closed classes, {pruned} pruned "
-               f"classes ({sc.name})")
+    msg = (f"all {len(entries)} certificates hold: {closed} closed classes, {pruned} pruned "
+           f"classes ({sc.name})")
+    plans = Path(directory) / "plans"
+    if Path(directory).is_dir() and plans.is_dir():
+        from .plans import check_plan
+
+        files = sorted(plans.glob("path-*.json"))
+        for p in files:
+            try:
+                plan = json.loads(p.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                return 2, f"{p}: cannot read the plan ({exc})"
+            bad = check_plan(plan, sc)
+            if bad:
+                return 1, f"plan does not hold: {p.name}: {bad[0]}"
+        msg += (f"; {len(files)} plans hold (force and torque balance, friction cones, "
+                "contact points on their features)")
+    return 0, msg
 
 
 def _check_entry(ck: _Checker, entries: list, index: dict, n: int, seen: set) -> None:

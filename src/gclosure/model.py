@@ -68,7 +68,8 @@ class RobotType:
     default, ``"edges"``, ``"vertices"``, ``"all"``); a :class:`Scenario` resolves group names
     and direction names (``f-z``) against its object.  ``pad`` is a six-axis robot's pad
     (default 0.1 × 0.1 m; other models have none).  ``labels`` are the individuals ``r…`` in
-    scenario order, assigned by the scenario.
+    scenario order, assigned by the scenario.  ``max_force`` (N, optional) bounds each robot's
+    force in the plans (:mod:`gclosure.forces`).
     """
 
     name: str
@@ -80,6 +81,8 @@ class RobotType:
     mu: float = 0.5
     pad: tuple[float, float] = (0.0, 0.0)
     labels: tuple[str, ...] = ()
+    #: the largest force one robot of this type applies (N); None: no limit
+    max_force: float | None = None
 
     def __post_init__(self) -> None:
         where = f"robot type '{self.name}'"
@@ -121,6 +124,11 @@ class RobotType:
             raise ScenarioError(f"{where}: only six-axis robots have a pad")
         object.__setattr__(self, "pad", (float(pad[0]), float(pad[1])))
         object.__setattr__(self, "mu", float(self.mu))
+        if self.max_force is not None:
+            if not finite_number(self.max_force) or self.max_force <= 0:
+                raise ScenarioError(f"{where}: max_force must be a finite number of newtons > 0, "
+                                    f"got {self.max_force!r}")
+            object.__setattr__(self, "max_force", float(self.max_force))
         labels = tuple(self.labels)
         if labels and len(labels) != self.count:
             raise ScenarioError(f"{where}: {len(labels)} labels for {self.count} robots")

@@ -39,6 +39,11 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
         with stage("certificates"):
             files.append(write_certificates(out / "certificates.json", run.mode_graph.ms.sc,
                                             rep["settings"], certs))
+    if run.search is not None and run.search.paths:
+        from .plans import write_plans
+
+        with stage("plans", total=len(run.search.paths), unit="path"):
+            files += write_plans(run, out)
     mg = run.searched_graph if run.searched_graph is not None else run.mode_graph
     n = mg.count_modes()
     if n <= GRAPHML_LIMIT:
@@ -57,8 +62,8 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
         else:
             figs = _figures(run, out / "figures")
             files += [out / f for f in figs]
-    files.append(_write(out / "summary.md", format_summary(rep, figs, notes,
-                                                           [f.name for f in files])))
+    names = [f.relative_to(out).as_posix() if f.is_relative_to(out) else f.name for f in files]
+    files.append(_write(out / "summary.md", format_summary(rep, figs, notes, names)))
     for msg in notes.values():
         sys.stderr.write(f"gclosure: {msg}\n")
     return files
@@ -183,9 +188,13 @@ def format_summary(rep: dict[str, Any], figures: list[str] | None = None,
                            "(docs/export.md; `numpy.load(..., allow_pickle=False)`)",
             "graph.graphml": "the explicit labelled mode graph (nodes: modes; edges: rule, cost)",
             "summary.md": "this page"}
+    plans = [f for f in (files or []) if f.startswith("plans/")]
     for f in [*(files or []), "summary.md"]:
         if f in desc:
             L.append(f"* `{f}` — {desc[f]}")
+    if plans:
+        L.append(f"* `plans/` — {', '.join(Path(f).name for f in plans)}: per step of each listed "
+                 "path the object pose, every contact and its force in newtons (docs/plans.md)")
     if figures:
         L.append(f"* `figures/` — {', '.join(Path(f).name for f in figures)}")
     for msg in notes.values():

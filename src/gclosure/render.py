@@ -52,8 +52,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .contacts import PC, Mode, label_key, parse_cf
+from .contacts import Mode, label_key
 from .errors import GClosureError
+from .configuration import Configuration, Generator, as_mode, configuration
 from .scene import clip_halfspace  # the convex-polygon clip the pose check uses
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -63,7 +64,7 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from mpl_toolkits.mplot3d.axes3d import Axes3D
 
     from .scene import Pose
-    from .tier2 import Tier2, Verdict
+    from .tier2 import Tier2
 
 __all__ = ["counts_figure", "mode_figure", "path_figure", "save"]
 
@@ -117,188 +118,6 @@ class FrameInfo:
 
 
 # ============================================================================ configuration
-
-
-@dataclass
-class _Gen:
-    """One tier-2 generator with where it comes from (object frame, centre of mass at 0)."""
-
-    kind: str                 # "cone" | "ray"
-    point: FloatArray
-    direction: FloatArray     # cone: the normal; ray: its unit direction
-    mu: float
-    source: str               # "env" | "gravity" | "robot"
-    pc: PC | None = None
-    robot: str | None = None
-    force: FloatArray | None = None   # object frame, in units of the weight (closed only)
-
-
-@dataclass
-class _Config:
-    mode: Mode
-    e: int
-    c: int
-    s: int | None             # the structured sample drawn; None: found by the certified filter
-    samples: int
-    pose: Pose
-    posed: bool               # False when tier 2 has no pose for this ECF (drawn at rest)
-    verdict: Verdict
-    gens: list[_Gen]
-    robot_model: dict[str, str]
-    lifted: float = 0.0       # raised by this many L for the picture (empty ECF only)
-    shift: FloatArray | None = None   # slid by this for the picture (contacts unchanged)
-    found: str | None = None  # certified filter: how the drawn configuration was found (s None)
-
-
-def _as_mode(mode: Any) -> Mode:
-    if isinstance(mode, Mode):
-        return mode
-    if isinstance(mode, Mapping) and "ecf" in mode and "rcf" in mode:
-        return Mode(parse_cf(mode["ecf"], "ecf"), parse_cf(mode["rcf"], "rcf"))
-    raise GClosureError(f"render: {mode!r} is not a mode (expected a Mode or a report step "
-                        "with 'ecf' and 'rcf')")
-
-
-def _configuration(t2: Tier2, mode: Mode, sample: int | None) -> _Config:
-    """The configuration tier 2 decided ``mode`` at — with the certified filter the one
-    :meth:`~gclosure.tier2.Tier2.decide` found (or structured sample 0 when it found none),
-    with the sampled filter the first closed sample (else sample 0), or the sample asked for —
-    every generator read from the configuration's sources and tagged with its contact, and
-    (when closed) the forces of the closure verdict."""
-    from .closure import Generators, Status, Verdict, closure
-    from .scene import Pose
-    from .wrenches import tangents
-
-    mg, ms = t2.mg, t2.ms
-    sc = ms.sc
-    e, c = mg.locate(mode)  # LabelError (a GClosureError) when it is not a mode of the graph
-    K = t2.st.samples
-    conf = None
-    found = None
-    if sample is None:
-        if t2.st.filter == "certified":
-            mv = t2.decide(e, c)
-            if mv.config is not None:
-                conf, verdict, found = mv.config, mv.verdict, mv.reason
-                s = None
-            else:
-                verdict, s = Verdict(mv.status, 0.0, mv.reason), 0
-        else:
-            verdict, used = t2.check(e, c)
-            s = used - 1 if verdict.status == "closed" else 0
-    else:
-        if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)) \
-                or not 0 <= int(sample) < K:
-            raise GClosureError(f"render: sample must be an integer in 0..{K - 1} (tier 2 draws "
-                                f"{K} configurations per mode), got {sample!r}")
-        s = int(sample)
-        verdict = None
-    if conf is None:
-        assert s is not None  # s is None only with the configuration the certified filter found
-        conf = t2.sample_configuration(e, c, s)
-        if verdict is None:
-            verdict = (Verdict(Status.UNDETERMINED, 0.0, "no configuration of this ECF")
-                       if conf is None
-                       else closure(conf["generators"], t2.st.method, t2.st.pyramid))
-    assert verdict is not None  # a found configuration comes with its verdict
-    L = t2.L
-    obj = sc.obj
-    posed = conf is not None
-    if conf is not None:
-        pose = conf["pose"]
-        sources = list(conf["sources"])
-    else:  # no witness at all (tier 2 calls this undetermined): the object at rest above z = 0
-        assert s is not None  # the sample that has no configuration
-        low = float((obj.vertices - obj.center_of_mass)[:, 2].min())
-        pose = Pose.of(np.eye(3), np.array([0.0, 0.0, 0.5 * L - low]) - obj.center_of_mass)
-        sources = [("gravity", np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]), 0.0,
-                    "ray")]
-        for slot, k in ms.robots.classes[c].counts:
-            for j in range(k):
-                sources += [(f"robot {slot.prim}", *x) for x in t2.robot_sources(slot, j, s)]
-    lifted = 0.0
-    if posed and not mode.ecf:
-        pose, lifted = _lift(ms.ctx, pose, L)
-
-    # which robot each robot source belongs to: slots in class order, robot j of a slot is the
-    # j-th of its labelled robots in natural order, a six-axis pad has four sources
-    cls = ms.robots.classes[c]
-    tindex = {rt.name: i for i, rt in enumerate(sc.robot_types)}
-    on_slot: dict[tuple[int, str, str], list[PC]] = {}
-    for pc in mode.rcf:
-        rt = sc.robot(pc.other).type
-        on_slot.setdefault((tindex[rt.name], pc.obj, pc.state or ""), []).append(pc)
-    for v in on_slot.values():
-        v.sort(key=lambda q: label_key(q.other))
-    owners: list[PC] = []
-    model: dict[str, str] = {}
-    for slot, k in cls.counts:
-        rt = sc.robot_types[slot.type]
-        pcs = on_slot.get((slot.type, slot.prim, slot.state), [])
-        if len(pcs) != k:
-            raise GClosureError(f"render: {mode.rcf} does not match its robot class {cls}")
-        for pc in pcs:
-            model[pc.other] = rt.model
-            owners += [pc] * (4 if rt.model == "six-axis" else 1)
-    env_pc = {str(pc): pc for pc in mode.ecf}
-
-    cones: list[_Gen] = []
-    rays: list[_Gen] = []
-    mine = Generators()
-    robot_i = 0
-    for label, p, d, mu, kind in sources:
-        p = np.asarray(p, float)
-        d = np.asarray(d, float) / np.linalg.norm(d)
-        if label == "gravity":
-            g = _Gen("ray", p, d, 0.0, "gravity")
-        elif label.startswith("robot "):
-            if robot_i >= len(owners):
-                raise GClosureError(f"render: the robot generators of {mode} do not match its "
-                                    "robot class")
-            pc = owners[robot_i]
-            robot_i += 1
-            g = _Gen(kind, p, d, float(mu) if kind == "cone" else 0.0, "robot", pc, pc.other)
-        else:
-            g = _Gen(kind, p, d, float(mu) if kind == "cone" else 0.0, "env", env_pc[label])
-        if kind == "cone":
-            mine.add_cone(p, d, float(mu), L)
-            cones.append(g)
-        else:
-            mine.add_ray(p, d, L)
-            rays.append(g)
-    if robot_i != len(owners) or (conf is not None and (
-            mine.matrix().shape != conf["generators"].matrix().shape
-            or not np.allclose(mine.matrix(), conf["generators"].matrix(), atol=1e-9))):
-        raise GClosureError(f"render: the generators of {mode} do not match their sources")
-    # the closure program's multipliers: every cone (3 each), then every ray, in source order
-    lam = verdict.multipliers if verdict.status == "closed" else None
-    if lam is not None and len(lam) == 3 * len(cones) + len(rays):
-        nc = len(cones)
-        gi = next(i for i, g in enumerate(rays) if g.source == "gravity")
-        g_lam = float(lam[3 * nc + gi])
-        if g_lam > 0:
-            for i, g in enumerate(cones):
-                t1, t2v = tangents(g.direction)
-                f = lam[3 * i] * g.direction + lam[3 * i + 1] * t1 + lam[3 * i + 2] * t2v
-                g.force = f / g_lam
-            for j, g in enumerate(rays):
-                g.force = lam[3 * nc + j] * g.direction / g_lam
-    return _Config(mode, e, c, s, K, pose, posed, verdict, cones + rays, model, lifted,
-                   found=found)
-
-
-def _lift(ctx, pose: Pose, L: float) -> tuple[Pose, float]:
-    """A pose of the empty ECF is free but tier 2's sits a hair above the contact it came from;
-    for the picture it is raised (a pure translation: the generators in the object frame do not
-    change) as long as it stays free of every solid."""
-    from .contacts import EMPTY
-    from .scene import Pose, pose_cf
-
-    for h in (0.3, 0.2, 0.1):
-        cand = Pose.of(pose.rotation, pose.translation + np.array([0.0, 0.0, h * L]))
-        if pose_cf(ctx, cand) == EMPTY:
-            return cand, h
-    return pose, 0.0
 
 
 # ============================================================================ geometry helpers
@@ -418,7 +237,7 @@ def _object_world(obj, pose: Pose) -> FloatArray:
     return obj.vertices @ pose.rotation.T + pose.translation
 
 
-def _view_box(t2: Tier2, cfgs: Sequence[_Config]) -> tuple[FloatArray, FloatArray]:
+def _view_box(t2: Tier2, cfgs: Sequence[Configuration]) -> tuple[FloatArray, FloatArray]:
     obj = t2.ms.sc.obj
     L = t2.L
     X = np.concatenate([_object_world(obj, c.pose) for c in cfgs])
@@ -427,7 +246,7 @@ def _view_box(t2: Tier2, cfgs: Sequence[_Config]) -> tuple[FloatArray, FloatArra
     return lo - pad, hi + pad
 
 
-def _align(t2: Tier2, cfgs: Sequence[_Config]) -> None:
+def _align(t2: Tier2, cfgs: Sequence[Configuration]) -> None:
     """Slide each frame towards the environment's centre (the mean of its finite vertices, else
     the origin: the corner of the walls, the foot of the step), so the object is drawn near the
     features that matter and stays in view from frame to frame of a path — tier 2's witness
@@ -685,7 +504,7 @@ class _Painter:
             self.arrow(o, d, "#777777", lw=0.9, z=5.0, head=0.3)
             self.text(o + 1.25 * d, name, colour="#777777", size=6)
 
-    def obj(self, cfg: _Config) -> None:
+    def obj(self, cfg: Configuration) -> None:
         obj = self.t2.ms.sc.obj
         R, t = cfg.pose.rotation, cfg.pose.translation
         X = _object_world(obj, cfg.pose)
@@ -748,7 +567,7 @@ class _Painter:
         self.text(com + 0.75 * g + 0.13 * self.L * right, "mg", colour=_GRAVITY, size=size,
                   bold=True)
 
-    def contacts(self, cfg: _Config) -> list[tuple[str, FloatArray, FloatArray]]:
+    def contacts(self, cfg: Configuration) -> list[tuple[str, FloatArray, FloatArray]]:
         """Draw the contacts and robots; returns the applied forces (contact or "gravity",
         world point, world force in units of mg) when the configuration is closed."""
         R, t = cfg.pose.rotation, cfg.pose.translation
@@ -756,7 +575,7 @@ class _Painter:
         com = R @ obj.center_of_mass + t
         applied: list[tuple[str, FloatArray, FloatArray]] = []
         closed = cfg.verdict.status == "closed"
-        byrobot: dict[str, list[_Gen]] = {}
+        byrobot: dict[str, list[Generator]] = {}
         for g in cfg.gens:
             p = com + R @ g.point
             d = R @ g.direction
@@ -869,7 +688,7 @@ def _robot_names(t2: Tier2) -> dict[str, str]:
     return {r.label: f"{r.type.name}, {r.type.role}" for r in t2.ms.sc.robots}
 
 
-def _status_line(cfg: _Config) -> str:
+def _status_line(cfg: Configuration) -> str:
     v = cfg.verdict
     K = cfg.samples
     if cfg.s is None:
@@ -882,7 +701,7 @@ def _status_line(cfg: _Config) -> str:
     return f"tier 2: undetermined (drawn: sample {cfg.s}): {v.reason}"
 
 
-def _draw_frame(ax, t2: Tier2, cfg: _Config, lo, hi, elev, azim, rc, compact) -> FrameInfo:
+def _draw_frame(ax, t2: Tier2, cfg: Configuration, lo, hi, elev, azim, rc, compact) -> FrameInfo:
     pt = _Painter(ax, t2, lo, hi, elev, azim, rc, compact)
     feats = {pc.other: pc.state for pc in cfg.mode.ecf}
     X = _object_world(t2.ms.sc.obj, cfg.pose)
@@ -975,8 +794,8 @@ def mode_figure(t2: Tier2, mode: Mode, sample: int | None = None, title: str | N
     Figure, _ = _mpl()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    mode = _as_mode(mode)
-    cfg = _configuration(t2, mode, sample)
+    mode = as_mode(mode)
+    cfg = configuration(t2, mode, sample)
     _align(t2, [cfg])
     lo, hi = _view_box(t2, [cfg])
     elev, azim = _camera(t2, lo, hi)
@@ -1075,8 +894,8 @@ def path_figure(t2: Tier2, path: Sequence[Mode | Mapping[str, Any]],
     for name, seq in (("costs", costs), ("rules", rules)):
         if seq is not None and len(seq) != len(steps):
             raise GClosureError(f"render: {len(steps)} modes but {len(seq)} {name}")
-    modes = [_as_mode(s) for s in steps]
-    cfgs = [_configuration(t2, m, None) for m in modes]
+    modes = [as_mode(s) for s in steps]
+    cfgs = [configuration(t2, m, None) for m in modes]
     _align(t2, cfgs)
     lo, hi = _view_box(t2, cfgs)
     elev, azim = _camera(t2, lo, hi)

@@ -350,7 +350,7 @@ def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
         key = f"robots[{i}]"
         rd = c.table(rd, key)
         c.keys(rd, key, {"name", "role", "model", "count", "primitives", "max_per_primitive",
-                         "mu", "pad"})
+                         "mu", "pad", "max_force"})
         name = c.string(rd, "name", key)
         if name in names:
             raise c.err(f"{key}.name", f"robot type '{name}' is defined twice")
@@ -382,7 +382,9 @@ def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
                                     model, located)
         rl = tuple(f"r{n + j + 1}" for j in range(count))
         n += count
-        out.append(RobotType(name, role, model, count, labels, mpp, mu, pad, rl))
+        fmax = (c.number(rd, "max_force", key, minimum=0.0, strict=True) if "max_force" in rd
+                else None)
+        out.append(RobotType(name, role, model, count, labels, mpp, mu, pad, rl, fmax))
     return out
 
 

@@ -1,0 +1,292 @@
+"""Plans a robot team can read: per step of a least-cost path, where the object is, where each
+robot touches it and every contact force in newtons (docs/plans.md).
+
+A plan is built from a run (:func:`gclosure.pipeline.run`): each step's mode at the
+configuration tier 2 decided it at (:func:`gclosure.configuration.configuration`), with the
+force distribution of :func:`gclosure.forces.distribute` (robot force limits from the robot
+types' ``max_force``).  :func:`plan_json` gives the documented JSON document of one path;
+:func:`write_plans` writes ``DIR/plans/path-K.json``; :func:`check_plan` re-checks one in plain
+numpy (what ``gclosure verify`` runs).
+
+World frame: z up, gravity along −z, metres and newtons.  The object's ``position`` is its
+centre of mass, ``quaternion`` its orientation (w, x, y, z; scalar first).  Every contact lists
+its contact points with the force at each, so balance can be re-checked exactly.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import GClosureError
+
+__all__ = ["FORMAT", "VERSION", "check_plan", "plan_json", "write_plans"]
+
+FORMAT = "gclosure-plan"
+VERSION = 1
+FloatArray = NDArray[np.float64]
+
+#: re-check tolerances: balance residual per unit of the weight; friction and feature distance
+BALANCE_TOL = 1e-6
+CONE_TOL = 1e-6
+POINT_TOL = 1e-6
+
+
+def _r(v: Any, nd: int = 9) -> Any:
+    if v is None:
+        return None
+    a = np.asarray(v, float)
+    if a.ndim == 0:
+        return round(float(a), nd) + 0.0
+    return [round(float(x), nd) + 0.0 for x in a.ravel()]
+
+
+def _quaternion(R: FloatArray) -> list[float]:
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    q = np.array([w, x, y, z])
+    if q[0] < 0:  # one of the two: scalar part non-negative
+        q = -q
+    return [round(float(v), 12) + 0.0 for v in q]
+
+
+def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> dict[str, Any]:
+    """One step: the mode, its configuration and its forces (world frame, N)."""
+    from .configuration import configuration
+    from .forces import distribute
+
+    sc = t2.ms.sc
+    cfg = configuration(t2, mode, None)
+    R, t = cfg.pose.rotation, cfg.pose.translation
+    com = sc.obj.center_of_mass
+
+    def world_point(p: Any) -> FloatArray:
+        return R @ (np.asarray(p, float) + com) + t
+
+    limits = {lab: rt.max_force for rt in sc.robot_types for lab in rt.labels
+              if getattr(rt, "max_force", None) is not None}
+    closed = str(cfg.verdict.status) == "closed" and cfg.posed
+    dist = distribute(cfg.gens, sc.obj.mass, limits) if closed else None
+    act = [g for g in cfg.gens if g.source != "gravity"]
+    per_gen = dist.generator_forces if dist is not None and dist.status == "balanced" else None
+    weight = sc.obj.mass * 9.81
+    contacts: list[dict[str, Any]] = []
+    groups: dict[tuple[str, str], list[int]] = {}
+    for i, g in enumerate(act):
+        key = ("robot", str(g.robot)) if g.source == "robot" else ("environment", str(g.pc))
+        groups.setdefault(key, []).append(i)
+    for (kind, name), idx in groups.items():
+        g0 = act[idx[0]]
+        pc = g0.pc
+        assert pc is not None  # every environment and robot generator carries its contact
+        pts = [world_point(act[i].point) for i in idx]
+        fs = [R @ per_gen[i] for i in idx] if per_gen is not None else None
+        total = sum(fs, np.zeros(3)) if fs is not None else None
+        entry: dict[str, Any] = {"kind": kind}
+        if kind == "environment":
+            n = R @ (np.asarray(g0.direction, float) / np.linalg.norm(g0.direction))
+            entry.update({"feature": pc.other, "primitive": pc.obj, "state": pc.state,
+                          "mu": _r(g0.mu if g0.kind == "cone" else 0.0)})
+        else:
+            rt = sc.robot(name).type
+            p, nrm, axis = cfg.placements.get(name, (g0.point, g0.direction, None))
+            n = R @ (np.asarray(nrm, float) / np.linalg.norm(nrm))
+            entry.update({"feature": name, "robot_type": rt.name, "model": rt.model,
+                          "primitive": pc.obj, "state": pc.state, "mu": _r(rt.mu),
+                          "axis": _r(None if axis is None else R @ np.asarray(axis, float))})
+        if fs is not None and total is not None:
+            fn = np.array([f @ n for f in fs])
+            cop = (sum((w * p for w, p in zip(fn, pts)), np.zeros(3)) / fn.sum()
+                   if fn.sum() > 1e-12 * weight else np.mean(pts, axis=0))
+        else:
+            cop = np.mean(pts, axis=0)
+        entry["point"] = _r(cop if kind == "environment" else
+                            world_point(cfg.placements[name][0]) if name in cfg.placements
+                            else cop)
+        entry["normal"] = _r(n)
+        entry["force"] = _r(total) if total is not None else None
+        if total is not None:
+            fnt = float(total @ n)
+            entry["normal_force"] = _r(fnt, 6)
+            entry["tangential_force"] = _r(float(np.linalg.norm(total - fnt * n)), 6)
+            if kind == "robot":
+                entry["force_mg"] = _r(float(np.linalg.norm(total)) / weight, 6)
+        entry["points"] = [{"point": _r(p), "force": _r(f) if fs is not None else None}
+                           for p, f in zip(pts, fs if fs is not None else [None] * len(pts))]
+        contacts.append(entry)
+    out: dict[str, Any] = {
+        "index": index,
+        "mode": {"ecf": mode.ecf.strings(), "rcf": mode.rcf.strings()},
+        "rule": rule,
+        "cost": cost,
+        "tier2": {"status": str(cfg.verdict.status), "margin": _r(cfg.verdict.margin, 9),
+                  "how": cfg.found if cfg.s is None else f"structured sample {cfg.s}"},
+        "object": {"position": _r(world_point(np.zeros(3))), "quaternion": _quaternion(R)},
+        "contacts": contacts,
+    }
+    if dist is None:
+        out["forces"] = {"status": "not-closed" if cfg.posed else "no-configuration"}
+    else:
+        out["forces"] = {"status": dist.status, "friction_margin": dist.friction_margin,
+                         **({"reason": dist.reason} if dist.reason else {})}
+        if dist.status == "balanced":
+            out["forces"].update({
+                "largest_robot_force": _r(dist.largest_robot_force, 6),
+                "largest_robot_force_mg": _r(dist.largest_robot_force / weight, 6),
+                "total_robot_force": _r(dist.total_robot_force, 6)})
+    return out
+
+
+def plan_json(result: Any, k: int) -> dict[str, Any]:
+    """The plan of listed path ``k`` (1-based) of a run."""
+    found = result.search
+    if found is None or not found.paths:
+        raise GClosureError("no least-cost path was found, so there is no plan")
+    if not 1 <= k <= len(found.paths):
+        raise GClosureError(f"path {k}: the run lists paths 1..{len(found.paths)}")
+    t2 = result.evaluator()
+    sc = t2.ms.sc
+    steps = [step_json(t2, m, c, r, i) for i, (m, c, r) in enumerate(found.paths[k - 1])]
+    return {"format": FORMAT, "version": VERSION, "scenario": sc.name, "path": k,
+            "least_cost": found.least_cost, "tier": found.tier,
+            "units": {"length": "m", "force": "N"}, "gravity": [0.0, 0.0, -9.81],
+            "mass": sc.obj.mass, "weight": _r(sc.obj.mass * 9.81, 9), "steps": steps}
+
+
+def write_plans(result: Any, directory: str | Path) -> list[Path]:
+    """``DIR/plans/path-K.json`` for every listed path."""
+    found = result.search
+    if found is None or not found.paths:
+        return []
+    d = Path(directory) / "plans"
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GClosureError(f"{d}: cannot create the directory ({exc.strerror})") from None
+    out = []
+    for k in range(1, len(found.paths) + 1):
+        p = d / f"path-{k}.json"
+        try:
+            p.write_text(json.dumps(plan_json(result, k), indent=2, ensure_ascii=False) + "\n",
+                         encoding="utf-8")
+        except OSError as exc:
+            raise GClosureError(f"{p}: cannot write ({exc.strerror})") from None
+        out.append(p)
+    return out
+
+
+# ---------------------------------------------------------------------------- re-checking
+
+
+def check_plan(doc: Any, sc: Any = None) -> list[str]:
+    """Problems of a plan document, re-checked in plain numpy (empty: it holds): the format;
+    per step with forces, force and torque balance with the weight at the centre of mass,
+    every environment contact force inside its friction cone (a sliding contact: along its
+    normal), robot forces within their limits, and — with the scenario ``sc`` — every contact
+    point on the object's primitive and the environment feature it names."""
+    bad: list[str] = []
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        return ["not a gclosure plan (format tag missing)"]
+    if doc.get("version") != VERSION:
+        return [f"plan version {doc.get('version')!r}, this gclosure reads {VERSION}"]
+    steps = doc.get("steps")
+    if not isinstance(steps, list) or not steps:
+        return ["no steps"]
+    weight = float(doc["weight"])
+    for st in steps:
+        where = f"step {st.get('index')}"
+        try:
+            bad += _check_step(st, weight, sc, where)
+        except (KeyError, TypeError, ValueError) as exc:
+            bad.append(f"{where}: malformed ({type(exc).__name__}: {exc})")
+    return bad
+
+
+def _check_step(st: dict[str, Any], weight: float, sc: Any, where: str) -> list[str]:
+    from scipy.spatial.transform import Rotation
+
+    bad: list[str] = []
+    if st["forces"]["status"] != "balanced":
+        return bad  # nothing to re-check: the step says it has no balance
+    com = np.asarray(st["object"]["position"], float)
+    q = np.asarray(st["object"]["quaternion"], float)
+    if abs(np.linalg.norm(q) - 1) > 1e-9:
+        bad.append(f"{where}: the quaternion is not a unit quaternion")
+    R = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()
+    F = np.array([0.0, 0.0, -weight])
+    M = np.zeros(3)
+    for c in st["contacts"]:
+        n = np.asarray(c["normal"], float)
+        mu = float(c["mu"])
+        for pt in c["points"]:
+            p, f = np.asarray(pt["point"], float), np.asarray(pt["force"], float)
+            F += f
+            M += np.cross(p - com, f)
+            if c["kind"] == "environment":
+                fn = float(f @ n)
+                ft = float(np.linalg.norm(f - fn * n))
+                if fn < -CONE_TOL * weight:
+                    bad.append(f"{where}: {c['feature']}: the environment pulls (f_n = {fn:.3g})")
+                elif c["state"] == "dn" and ft > CONE_TOL * weight:
+                    bad.append(f"{where}: {c['feature']}: a sliding contact carries friction")
+                elif ft > mu * fn + CONE_TOL * weight:
+                    bad.append(f"{where}: {c['feature']}: a force outside its friction cone")
+        if sc is not None:
+            bad += _check_points(sc, c, R, com, where)
+    scale = weight * max(1.0, float(np.abs(com).max()))
+    if np.linalg.norm(F) > BALANCE_TOL * weight:
+        bad.append(f"{where}: forces do not balance the weight (residual {np.linalg.norm(F):.3g} N)")
+    if np.linalg.norm(M) > BALANCE_TOL * scale:
+        bad.append(f"{where}: torques do not balance (residual {np.linalg.norm(M):.3g} N·m)")
+    if sc is not None:
+        for c in st["contacts"]:
+            if c["kind"] == "robot":
+                cap = getattr(sc.robot(c["feature"]).type, "max_force", None)
+                mag = float(np.linalg.norm(np.asarray(c["force"], float)))
+                if cap is not None and mag > cap * (1 + 1e-6):
+                    bad.append(f"{where}: {c['feature']}: {mag:.4g} N is above its limit {cap} N")
+    return bad
+
+
+def _check_points(sc: Any, c: dict[str, Any], R: FloatArray, com: FloatArray,
+                  where: str) -> list[str]:
+    """Every contact point on its object primitive (and, for the environment, its feature)."""
+    bad = []
+    obj = sc.obj
+    prim = obj.primitive(c["primitive"])
+    V = obj.vertices[list(prim.vertices)]
+    for pt in c["points"]:
+        x = R.T @ (np.asarray(pt["point"], float) - com) + obj.center_of_mass
+        if _distance_to_hull(x, V) > POINT_TOL * obj.scale:
+            bad.append(f"{where}: {c['feature']}: a contact point is off {c['primitive']}")
+            break
+        if c["kind"] == "environment":
+            f = sc.env.feature(c["feature"])
+            S = sc.env.solids[f.solid]
+            w = np.asarray(pt["point"], float)
+            planes = sorted(f.planes)
+            if (np.abs(S.A[planes] @ w - S.b[planes]).max() > POINT_TOL * obj.scale
+                    or (S.A @ w - S.b).max() > POINT_TOL * obj.scale):
+                bad.append(f"{where}: {c['feature']}: a contact point is off the feature")
+                break
+    return bad
+
+
+def _distance_to_hull(x: FloatArray, V: FloatArray) -> float:
+    """Distance from ``x`` to the convex hull of the rows of ``V`` (a point, segment or convex
+    polygon), by a small non-negative least-squares problem."""
+    from scipy.optimize import nnls
+
+    k = len(V)
+    A = np.vstack([V.T, 1e3 * np.ones((1, k))])
+    b = np.concatenate([x, [1e3]])
+    w, _ = nnls(A, b)
+    return float(np.linalg.norm(V.T @ w - x)) + abs(float(w.sum()) - 1) * float(
+        np.abs(V).max() + 1)
+
+
