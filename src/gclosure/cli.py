@@ -86,6 +86,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--budget", type=int, default=60, metavar="CELLS",
                    help="certified tier 2: cells examined per mode class before it is called "
                    "undetermined (default 60)")
+    r.add_argument("--transitions", choices=("verified", "unverified"), default="verified",
+                   help="search over transitions verified to link the two modes at one "
+                   "configuration (verified, default; lazily, on least-cost paths) or over every "
+                   "transition of the tier-2 mode graph (unverified)")
     r.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     r.add_argument("--out", metavar="DIR", default=None,
                    help="write report.json, summary.md, classes.npz, graph.graphml (small "
@@ -182,7 +186,8 @@ def _run(args: argparse.Namespace) -> int:
                      tier2=not args.no_tier2, method=args.method, workers=args.workers,
                      progress=_progress(args), scheduler=args.scheduler, checkpoint=ck,
                      tier2_filter=args.tier2_filter, budget=args.budget,
-                     certificates=bool(args.out), on_estimate=_estimate_printer(args))
+                     certificates=bool(args.out), on_estimate=_estimate_printer(args),
+                     transitions=args.transitions)
         if args.out:
             from .output import write_out
             from .progress import reporting

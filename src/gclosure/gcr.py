@@ -28,7 +28,7 @@ from .scene import Pose, Scene, alignments, contact_planes, contact_planes_many,
 from .so3 import project_rotations
 from .tolerances import TOL
 
-__all__ = ["gcr_graph", "gcr_into", "relaxes"]
+__all__ = ["gcr_graph", "gcr_into", "relaxes", "step_into"]
 
 #: Step sizes (fractions of the scene scale, and radians) of the witness walk; each must succeed.
 WITNESS_STEPS = (1e-2, 1e-4)
@@ -46,6 +46,14 @@ def relaxes(res: ECFEnumeration, a: CF, b: CF) -> bool:
         if not (obj.contains(big.obj, pc.obj) and env.contains(big.other, pc.other)):
             return False
     return True
+
+
+def step_into(ctx: Scene, a: CF, pose: Pose, b: CF, seed: int = 0) -> Pose | None:
+    """A pose of ``b`` (a relaxation of ``a``) next to ``pose`` (a pose of ``a``): the witness
+    walk of the GCR graph from that one pose, at every step size of WITNESS_STEPS (the last,
+    10⁻⁴ of the scale and 10⁻⁴ rad, is what is returned); None when the walk fails."""
+    rng = np.random.default_rng([seed, 29])
+    return _witness(ctx, a, [pose], b, rng)
 
 
 def _relaxations(res: ECFEnumeration, pc: PC, valid_pcs: set[PC]) -> list[PC | None]:

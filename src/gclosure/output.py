@@ -168,6 +168,15 @@ def format_summary(rep: dict[str, Any], figures: list[str] | None = None,
                  f"in {found['steps']} steps; {n:,} least-cost path{'s' if n != 1 else ''}, "
                  f"the first {len(found['paths'])} listed (the shape of the paper's Tables 2 "
                  "and 4).")
+        tr = found.get("transitions")
+        if tr:
+            u = tr["unverified"]
+            L.append("")
+            L.append(f"Only verified transitions were used (docs/plans.md): {tr['checked']:,} "
+                     f"transitions checked, {tr['rejected']:,} rejected (no configuration found "
+                     f"that links the two modes), in {tr['rounds']} rounds.  Without "
+                     f"verification the least cost is {_n(u['least_cost'])} with "
+                     f"{_n(u['least_cost_paths'])} least-cost paths.")
         for which in ("initial", "goal"):
             f = f"figures/{which}.png"
             if f in figures:

@@ -127,6 +127,8 @@ class RunResult(CountResult):
     tier2: Any = None
     verdicts: Any = None
     searched_graph: ModeGraph | None = None
+    #: the transition verifier of the search (None unless transitions were verified)
+    verifier: Any = None
 
     def format(self) -> str:
         """The text ``gclosure run`` prints."""
@@ -262,7 +264,8 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
         costs: Costs | None = None, scheduler: str | None = None,
         checkpoint: str | None = None, tier2_filter: str = "certified", budget: int = 60,
         certificates: bool = False,
-        on_estimate: Callable[[WorkEstimate], None] | None = None) -> RunResult:
+        on_estimate: Callable[[WorkEstimate], None] | None = None,
+        transitions: str = "verified") -> RunResult:
     """:func:`count`, then tier 2 over every tier-1 mode class, the mode graph and the search
     on the tier-2 mode set.  ``tier2_filter`` is ``sampled`` or ``certified``
     (:class:`~gclosure.tier2.Tier2Settings`), ``budget`` the certified filter's cells per class;
@@ -272,7 +275,14 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
     ``workers``/``scheduler`` say where tier 2 runs (:mod:`gclosure.parallel`); ``checkpoint``
     is a directory for resumable tier-2 results (:mod:`gclosure.checkpoint`), ``None`` for
     none.  Neither changes the report.  ``on_estimate`` and the time limit are as in
-    :func:`count`, with tier 2 in the estimate."""
+    :func:`count`, with tier 2 in the estimate.
+
+    ``transitions="verified"`` (the default) searches over verified transitions only
+    (:mod:`gclosure.transitions`, lazily: :func:`gclosure.search.search`); ``"unverified"``
+    over every transition of the tier-2 mode graph."""
+    if transitions not in ("verified", "unverified"):
+        raise GClosureError(f"transitions must be 'verified' or 'unverified', got "
+                            f"{transitions!r}")
     timer = Timer()
     st = EnumerationSettings(seed=seed)
     counted = count(sc, st, timer, Tier1Settings(samples=samples, seed=seed), paths=paths,
@@ -281,7 +291,8 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
                     tier2_filter=tier2_filter if tier2 else None)
     report, mg1 = counted.report, counted.mode_graph
     report["settings"]["tier2"] = ({"method": method, "filter": tier2_filter,
-                                    **({"budget": budget} if tier2_filter == "certified" else {})}
+                                    **({"budget": budget} if tier2_filter == "certified" else {}),
+                                    "transitions": transitions}
                                    if tier2 else None)
     if not tier2:
         report["timings_s"] = timer.total()
@@ -325,6 +336,7 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
                            "unresolved_share": round(res.unresolved
                                                      / max(1, int(res.undetermined.sum())), 6)}
     found = None
+    verifier = None
     if sc.initial is not None and sc.goal is not None:
         for which, mode in (("initial", sc.initial), ("goal", sc.goal)):
             if mg2.find(mode) is None:
@@ -337,13 +349,17 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
                                                  "gravity-closed)")}
                 break
         else:
+            if transitions == "verified":
+                from .transitions import TransitionVerifier
+
+                verifier = TransitionVerifier(t2, seed)
             with timer.stage("search"), reporting(progress), stage("search, tier 2"):
-                found = search(mg2, sc.initial, sc.goal, k=paths, tier=2)
+                found = search(mg2, sc.initial, sc.goal, k=paths, tier=2, verifier=verifier)
                 report["search"] = found.to_json()
     report["timings_s"] = timer.total()
     if t2.resumed:  # tier 2's time is then only the part not read back
         report["timings_s"]["tier2_resumed_ecfs"] = t2.resumed
-    return RunResult(report, mg1, found, counted.work, t2, res, mg2)
+    return RunResult(report, mg1, found, counted.work, t2, res, mg2, verifier)
 
 
 def _labelled(mask: Any, mult: Any) -> int:

@@ -58,11 +58,52 @@ def _quaternion(R: FloatArray) -> list[float]:
 def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> dict[str, Any]:
     """One step: the mode, its configuration and its forces (world frame, N)."""
     from .configuration import configuration
-    from .forces import distribute
 
     sc = t2.ms.sc
     cfg = configuration(t2, mode, None)
-    R, t = cfg.pose.rotation, cfg.pose.translation
+    closed = str(cfg.verdict.status) == "closed" and cfg.posed
+    obj, contacts, forces = _at(sc, cfg.pose, cfg.gens, cfg.placements, closed)
+    if not cfg.posed:
+        forces = {"status": "no-configuration"}
+    return {
+        "index": index,
+        "mode": {"ecf": mode.ecf.strings(), "rcf": mode.rcf.strings()},
+        "rule": rule,
+        "cost": cost,
+        "tier2": {"status": str(cfg.verdict.status), "margin": _r(cfg.verdict.margin, 9),
+                  "how": cfg.found if cfg.s is None else f"structured sample {cfg.s}"},
+        "object": obj,
+        "contacts": contacts,
+        "forces": forces,
+    }
+
+
+def transition_json(verifier: Any, a: Any, b: Any, rule: str, index: int) -> dict[str, Any]:
+    """The transition from step ``index`` to the next: verified or not, and the configuration
+    that links the two modes, with the forces of each mode there."""
+    t2 = verifier.t2
+    sc = t2.ms.sc
+    tr = verifier.check(a, b, rule)
+    out: dict[str, Any] = {"from": index, "to": index + 1, "rule": rule,
+                           "verified": bool(tr.verified), "reason": tr.reason}
+    if not tr.verified:
+        return out
+    for side, mode, pose, margin in (("from_mode", a, tr.pose_a, tr.margins[0]),
+                                     ("to_mode", b, tr.pose_b, tr.margins[1])):
+        gens = verifier.generators(mode, pose, tr.robots)
+        obj, contacts, forces = _at(sc, pose, gens, {}, True)
+        out[side] = {"mode": {"ecf": mode.ecf.strings(), "rcf": mode.rcf.strings()},
+                     "tier2_margin": _r(margin, 9), "object": obj, "contacts": contacts,
+                     "forces": forces}
+    return out
+
+
+def _at(sc: Any, pose: Any, gens: list[Any], placements: dict[str, Any], closed: bool
+        ) -> tuple[dict[str, Any], list[dict[str, Any]], dict[str, Any]]:
+    """The object, the contacts and the forces of one configuration, world frame."""
+    from .forces import distribute
+
+    R, t = pose.rotation, pose.translation
     com = sc.obj.center_of_mass
 
     def world_point(p: Any) -> FloatArray:
@@ -70,9 +111,8 @@ def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> di
 
     limits = {lab: rt.max_force for rt in sc.robot_types for lab in rt.labels
               if getattr(rt, "max_force", None) is not None}
-    closed = str(cfg.verdict.status) == "closed" and cfg.posed
-    dist = distribute(cfg.gens, sc.obj.mass, limits) if closed else None
-    act = [g for g in cfg.gens if g.source != "gravity"]
+    dist = distribute(gens, sc.obj.mass, limits) if closed else None
+    act = [g for g in gens if g.source != "gravity"]
     per_gen = dist.generator_forces if dist is not None and dist.status == "balanced" else None
     weight = sc.obj.mass * 9.81
     contacts: list[dict[str, Any]] = []
@@ -88,26 +128,32 @@ def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> di
         fs = [R @ per_gen[i] for i in idx] if per_gen is not None else None
         total = sum(fs, np.zeros(3)) if fs is not None else None
         entry: dict[str, Any] = {"kind": kind}
+        at = None
         if kind == "environment":
             n = R @ (np.asarray(g0.direction, float) / np.linalg.norm(g0.direction))
             entry.update({"feature": pc.other, "primitive": pc.obj, "state": pc.state,
                           "mu": _r(g0.mu if g0.kind == "cone" else 0.0)})
         else:
             rt = sc.robot(name).type
-            p, nrm, axis = cfg.placements.get(name, (g0.point, g0.direction, None))
+            p, nrm, axis = placements.get(name, (None, None, None))
+            if nrm is None:  # no placement record: the primitive's normal, the point's mean
+                nrm = _inward_normal(sc.obj, pc.obj)
+                if rt.model == "actuator-line":
+                    axis = np.asarray(g0.direction, float)
+                if rt.model != "six-axis":
+                    p = g0.point
             n = R @ (np.asarray(nrm, float) / np.linalg.norm(nrm))
+            at = None if p is None else world_point(p)
             entry.update({"feature": name, "robot_type": rt.name, "model": rt.model,
                           "primitive": pc.obj, "state": pc.state, "mu": _r(rt.mu),
                           "axis": _r(None if axis is None else R @ np.asarray(axis, float))})
-        if fs is not None and total is not None:
+        if fs is not None and total is not None and kind == "environment":
             fn = np.array([f @ n for f in fs])
             cop = (sum((w * p for w, p in zip(fn, pts)), np.zeros(3)) / fn.sum()
                    if fn.sum() > 1e-12 * weight else np.mean(pts, axis=0))
         else:
             cop = np.mean(pts, axis=0)
-        entry["point"] = _r(cop if kind == "environment" else
-                            world_point(cfg.placements[name][0]) if name in cfg.placements
-                            else cop)
+        entry["point"] = _r(at if at is not None else cop)
         entry["normal"] = _r(n)
         entry["force"] = _r(total) if total is not None else None
         if total is not None:
@@ -119,27 +165,26 @@ def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> di
         entry["points"] = [{"point": _r(p), "force": _r(f) if fs is not None else None}
                            for p, f in zip(pts, fs if fs is not None else [None] * len(pts))]
         contacts.append(entry)
-    out: dict[str, Any] = {
-        "index": index,
-        "mode": {"ecf": mode.ecf.strings(), "rcf": mode.rcf.strings()},
-        "rule": rule,
-        "cost": cost,
-        "tier2": {"status": str(cfg.verdict.status), "margin": _r(cfg.verdict.margin, 9),
-                  "how": cfg.found if cfg.s is None else f"structured sample {cfg.s}"},
-        "object": {"position": _r(world_point(np.zeros(3))), "quaternion": _quaternion(R)},
-        "contacts": contacts,
-    }
+    obj = {"position": _r(world_point(np.zeros(3))),
+           "quaternion": _quaternion(R)}
     if dist is None:
-        out["forces"] = {"status": "not-closed" if cfg.posed else "no-configuration"}
+        forces: dict[str, Any] = {"status": "not-closed"}
     else:
-        out["forces"] = {"status": dist.status, "friction_margin": dist.friction_margin,
-                         **({"reason": dist.reason} if dist.reason else {})}
+        forces = {"status": dist.status, "friction_margin": dist.friction_margin,
+                  **({"reason": dist.reason} if dist.reason else {})}
         if dist.status == "balanced":
-            out["forces"].update({
+            forces.update({
                 "largest_robot_force": _r(dist.largest_robot_force, 6),
                 "largest_robot_force_mg": _r(dist.largest_robot_force / weight, 6),
                 "total_robot_force": _r(dist.total_robot_force, 6)})
-    return out
+    return obj, contacts, forces
+
+
+def _inward_normal(obj: Any, prim: str) -> FloatArray:
+    """The inward normal of a face; of an edge or vertex, the mean of its faces' (unit)."""
+    faces = sorted(obj.primitive(prim).faces)
+    n = -np.mean(obj.face_normals[faces], axis=0)
+    return np.asarray(n / np.linalg.norm(n), float)
 
 
 def plan_json(result: Any, k: int) -> dict[str, Any]:
@@ -151,11 +196,17 @@ def plan_json(result: Any, k: int) -> dict[str, Any]:
         raise GClosureError(f"path {k}: the run lists paths 1..{len(found.paths)}")
     t2 = result.evaluator()
     sc = t2.ms.sc
-    steps = [step_json(t2, m, c, r, i) for i, (m, c, r) in enumerate(found.paths[k - 1])]
-    return {"format": FORMAT, "version": VERSION, "scenario": sc.name, "path": k,
-            "least_cost": found.least_cost, "tier": found.tier,
-            "units": {"length": "m", "force": "N"}, "gravity": [0.0, 0.0, -9.81],
-            "mass": sc.obj.mass, "weight": _r(sc.obj.mass * 9.81, 9), "steps": steps}
+    path = found.paths[k - 1]
+    steps = [step_json(t2, m, c, r, i) for i, (m, c, r) in enumerate(path)]
+    doc = {"format": FORMAT, "version": VERSION, "scenario": sc.name, "path": k,
+           "least_cost": found.least_cost, "tier": found.tier,
+           "units": {"length": "m", "force": "N"}, "gravity": [0.0, 0.0, -9.81],
+           "mass": sc.obj.mass, "weight": _r(sc.obj.mass * 9.81, 9), "steps": steps}
+    verifier = getattr(result, "verifier", None)
+    doc["transitions"] = ([transition_json(verifier, a, b, str(r), i)
+                           for i, ((a, _, _), (b, _, r)) in enumerate(zip(path, path[1:]))]
+                          if verifier is not None else None)
+    return doc
 
 
 def write_plans(result: Any, directory: str | Path) -> list[Path]:
@@ -204,6 +255,67 @@ def check_plan(doc: Any, sc: Any = None) -> list[str]:
             bad += _check_step(st, weight, sc, where)
         except (KeyError, TypeError, ValueError) as exc:
             bad.append(f"{where}: malformed ({type(exc).__name__}: {exc})")
+    for tr in doc.get("transitions") or []:
+        where = f"transition {tr.get('from')}→{tr.get('to')}"
+        try:
+            bad += _check_transition(tr, steps, weight, sc, where)
+        except (KeyError, TypeError, ValueError) as exc:
+            bad.append(f"{where}: malformed ({type(exc).__name__}: {exc})")
+    return bad
+
+
+#: a contact change (1a) moves the object by the GCR witness walk's last step: at most this, in
+#: units of the object's size and in radians
+NEAR = 5e-3
+
+
+def _check_transition(tr: dict[str, Any], steps: list[dict[str, Any]], weight: float, sc: Any,
+                      where: str) -> list[str]:
+    """A verified transition: both modes balanced at the linking configuration, the modes
+    those of the two steps, and the configurations as the rule requires — one configuration
+    for a robot change or a change of sliding, two next to each other (the robots' contact
+    points unchanged on the object) for a contact change."""
+    from scipy.spatial.transform import Rotation
+
+    if not tr.get("verified"):
+        return []
+    bad: list[str] = []
+    i, j = int(tr["from"]), int(tr["to"])
+    if j != i + 1 or not 0 <= i < len(steps) - 1:
+        return [f"{where}: not between consecutive steps"]
+    a, b = tr["from_mode"], tr["to_mode"]
+    if a["mode"] != steps[i]["mode"] or b["mode"] != steps[j]["mode"]:
+        bad.append(f"{where}: its modes are not those of steps {i} and {j}")
+    for side, cfg in (("from", a), ("to", b)):
+        if cfg["forces"]["status"] != "balanced":
+            bad.append(f"{where}: the {side} mode has no balance at the linking configuration")
+        else:
+            bad += _check_step(cfg, weight, sc, f"{where} ({side})")
+    pa, pb = np.asarray(a["object"]["position"], float), np.asarray(b["object"]["position"], float)
+    qa, qb = (np.asarray(c["object"]["quaternion"], float) for c in (a, b))
+    Ra = Rotation.from_quat([qa[1], qa[2], qa[3], qa[0]])
+    Rb = Rotation.from_quat([qb[1], qb[2], qb[3], qb[0]])
+    ang = float((Ra.inv() * Rb).magnitude())
+    size = float(sc.obj.scale) if sc is not None else 1.0
+    dist = float(np.linalg.norm(pa - pb))
+    if tr["rule"] == "1a":
+        if dist > NEAR * size or ang > NEAR:
+            bad.append(f"{where}: the two configurations of a contact change are not next to "
+                       f"each other ({dist:.3g} m, {ang:.3g} rad)")
+    elif dist > 1e-9 * size or ang > 1e-9:
+        bad.append(f"{where}: a {tr['rule']} transition needs one configuration, got two "
+                   f"({dist:.3g} m, {ang:.3g} rad apart)")
+    # robots in both modes keep their contact points on the object
+    pts: dict[str, list[np.ndarray]] = {}
+    for cfg, R, p in ((a, Ra, pa), (b, Rb, pb)):
+        for c in cfg["contacts"]:
+            if c["kind"] == "robot":
+                local = [R.inv().apply(np.asarray(x["point"], float) - p) for x in c["points"]]
+                pts.setdefault(c["feature"], []).append(np.array(local))
+    for lab, both in pts.items():
+        if len(both) == 2 and (both[0].shape != both[1].shape
+                               or np.abs(both[0] - both[1]).max() > 1e-6 * size):
+            bad.append(f"{where}: robot {lab} moves on the object across the transition")
     return bad
 
 

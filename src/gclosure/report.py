@@ -65,6 +65,12 @@ def format_paths(found: dict[str, Any]) -> str:
     n = found["least_cost_paths"]
     out.append(f"  least cost {found['least_cost']} in {found['steps']} steps (tier {found['tier']}); "
                f"{n} least-cost path{'s' if n != 1 else ''}, {len(found['paths'])} listed")
+    tr = found.get("transitions")
+    if tr:
+        u = tr["unverified"]
+        out.append(f"  over verified transitions: {tr['checked']} checked, {tr['rejected']} "
+                   f"rejected in {tr['rounds']} rounds; without verification: least cost "
+                   f"{_dash(u['least_cost'])}, {u['least_cost_paths']} paths")
     for i, p in enumerate(found["paths"], 1):
         rows = [("step", "ECF", "RCF", "cost", "rule")]
         for j, st in enumerate(p):

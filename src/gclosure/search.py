@@ -51,6 +51,8 @@ class SearchResult:
     least_cost_paths: int
     paths: list[list[tuple[Mode, int, str | None]]] = field(default_factory=list)
     reason: str | None = None
+    #: with verified transitions: {"checked", "rejected", "rounds"} and the unverified optimum
+    transitions: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -61,6 +63,7 @@ class SearchResult:
             "paths": [[{"ecf": m.ecf.strings(), "rcf": m.rcf.strings(), "cost": c,
                         **({"rule": r} if r else {})} for m, c, r in p] for p in self.paths],
             **({"reason": self.reason} if self.reason else {}),
+            **({"transitions": self.transitions} if self.transitions is not None else {}),
         }
 
     def format(self) -> str:
@@ -70,9 +73,18 @@ class SearchResult:
         return format_paths(self.to_json())
 
 
-def search(mg: ModeGraph, initial: Mode, goal: Mode, k: int = 3, tier: int = 1) -> SearchResult:
+def search(mg: ModeGraph, initial: Mode, goal: Mode, k: int = 3, tier: int = 1,
+           verifier: Any = None) -> SearchResult:
     """Least (cost, steps) from ``initial`` to ``goal``, the exact number of such labelled
     paths, and the first ``k`` of them in lexicographic order of their modes.
+
+    With a ``verifier`` (:class:`gclosure.transitions.TransitionVerifier`) only verified
+    transitions count, found lazily: search, verify every transition of every least-cost path
+    (the optimal-step DAG), drop the rejected ones, search again — until the least-cost paths
+    use verified transitions only.  Their least cost and count are then exact over the graph of
+    verified transitions (a transition off every least-cost path is never needed), and the
+    graph is never verified whole.  ``transitions`` reports what was checked and the
+    unverified optimum.
 
     Raises LabelError when either end is not a mode of ``mg``; an unreachable goal is a result.
     """
@@ -80,10 +92,18 @@ def search(mg: ModeGraph, initial: Mode, goal: Mode, k: int = 3, tier: int = 1) 
     eg, cg = mg.locate(goal)
     if initial == goal:
         only: list[tuple[Mode, int, str | None]] = [(initial, 0, None)]
-        return SearchResult(initial, goal, tier, 0, 0, 1, [only][:k])
+        return SearchResult(initial, goal, tier, 0, 0, 1, [only][:k],
+                            transitions=None if verifier is None else
+                            {"checked": 0, "rejected": 0, "rounds": 0})
     mult = mg.ms.mult
     if mult[c0] == 1 or mult[cg] == 1:
-        return _class_search(mg, initial, goal, (e0, c0), (eg, cg), k, tier)
+        if verifier is None:
+            return _class_search(mg, initial, goal, (e0, c0), (eg, cg), k, tier)
+        return _verified_class_search(mg, initial, goal, (e0, c0), (eg, cg), k, tier, verifier)
+    if verifier is not None:
+        raise GClosureError("search: verified transitions need an initial or a goal mode whose "
+                            "RCF class is a single mode (e.g. no robots); search without "
+                            "verification (--transitions unverified) for this task")
     return _labelled_search(mg, initial, goal, k, tier)
 
 
@@ -106,9 +126,16 @@ def _build(mg: ModeGraph) -> tuple[csr_matrix, np.ndarray, Any, int]:
 
 
 def _class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[int, int],
-                  sg: tuple[int, int], k: int, tier: int) -> SearchResult:
+                  sg: tuple[int, int], k: int, tier: int, banned: np.ndarray | None = None,
+                  allowed: Any = None, dag: list | None = None) -> SearchResult:
+    """The class-level search; ``banned`` masks class edges out (rejected transitions),
+    ``allowed(a, b)`` filters the labelled edges the listed paths may take, and ``dag``
+    receives the indices (into the class edges) of the optimal-step DAG."""
     ids = mg.state_ids()
     A, w, ce, B = _graph(mg)
+    if banned is not None and banned.any():
+        keep = ~banned
+        A = csr_matrix((w[keep].astype(np.float64), (ce.src[keep], ce.dst[keep])), shape=A.shape)
     mult = mg.ms.mult
     forward = bool(mult[s0[1]] == 1)
     src, dst = (ids[s0], ids[sg]) if forward else (ids[sg], ids[s0])
@@ -120,7 +147,10 @@ def _class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[int, int],
     best = int(Di[dst])
     # the optimal-step DAG, restricted to the states that lead to the target
     on = (Di[ce.src] >= 0) & (Di[ce.src] + w == Di[ce.dst])
+    if banned is not None:
+        on &= ~banned
     s, d, m = ce.src[on], ce.dst[on], ce.mult[on]
+    which = np.flatnonzero(on)
     n = A.shape[0]
     rev = csr_matrix((np.ones(len(s)), (d, s)), shape=(n, n))
     anc = breadth_first_order(rev, int(dst), directed=True, return_predecessors=False)
@@ -128,6 +158,8 @@ def _class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[int, int],
     keep[anc] = True
     sel = keep[s] & keep[d]
     s, d, m = s[sel], d[sel], m[sel]
+    if dag is not None:
+        dag.extend(which[sel].tolist())
     order = np.argsort(Di[s], kind="stable")
     count: dict[int, int] = {int(src): 1}
     for a, b, x in zip(s[order].tolist(), d[order].tolist(), m[order].tolist()):
@@ -137,12 +169,77 @@ def _class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[int, int],
     if total % end_mult:
         raise GClosureError("internal: the class-level path count is not divisible by the "
                             "goal class size (please report this)")
-    paths = _list_paths(mg, initial, goal, ids, Di, B, forward, k)
+    paths = _list_paths(mg, initial, goal, ids, Di, B, forward, k, allowed)
     return SearchResult(initial, goal, tier, best // B, best % B, total // end_mult, paths)
 
 
+def _verified_class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[int, int],
+                           sg: tuple[int, int], k: int, tier: int, verifier: Any
+                           ) -> SearchResult:
+    """The lazy loop of :func:`search` with a verifier, at class level."""
+    A, w, ce, B = _graph(mg)
+    ids = mg.state_ids()
+    states = np.argwhere(mg.M)          # state id → (e, c), row-major like state_ids
+    pair = np.minimum(ce.src, ce.dst) * A.shape[0] + np.maximum(ce.src, ce.dst)
+    verdict: dict[int, bool] = {}
+    banned = np.zeros(len(ce.src), bool)
+    first: SearchResult | None = None
+    rounds = 0
+
+    def allowed(a: Mode, b: Mode) -> bool:
+        la, lb = mg.find(a), mg.find(b)
+        if la is None or lb is None:
+            return False
+        x, y = int(ids[la]), int(ids[lb])
+        return verdict.get(min(x, y) * A.shape[0] + max(x, y), False)
+
+    while True:
+        rounds += 1
+        dag: list[int] = []
+        res = _class_search(mg, initial, goal, s0, sg, 0, tier, banned, None, dag)
+        if first is None:
+            first = res
+        if res.least_cost is None:
+            break
+        todo = sorted({int(pair[i]) for i in dag} - set(verdict))
+        for key in todo:
+            i = next(j for j in dag if int(pair[j]) == key)
+            a, b = _representative(mg, states, int(ce.src[i]), int(ce.dst[i]), RULES[ce.rule[i]])
+            verdict[key] = bool(verifier.check(a, b, RULES[ce.rule[i]]).verified)
+        bad = {int(pair[i]) for i in dag if not verdict[int(pair[i])]}
+        if not bad:
+            res = _class_search(mg, initial, goal, s0, sg, k, tier, banned, allowed)
+            break
+        banned |= np.isin(pair, list(bad))
+    checked, rejected = len(verdict), sum(not v for v in verdict.values())
+    res.transitions = {"checked": checked, "rejected": rejected, "rounds": rounds,
+                       "unverified": {"least_cost": first.least_cost, "steps": first.steps,
+                                      "least_cost_paths": first.least_cost_paths}}
+    if res.least_cost is None and first.least_cost is not None:
+        res.reason = (f"every least-cost path found uses a transition that could not be "
+                      f"verified ({rejected} of {checked} checked were rejected; the unverified "
+                      f"least cost is {first.least_cost})")
+    return res
+
+
+def _representative(mg: ModeGraph, states: np.ndarray, src: int, dst: int, rule: str
+                    ) -> tuple[Mode, Mode]:
+    """A labelled transition of class edge src → dst with ``rule``: the first labelled mode of
+    src's class and its first neighbour in dst."""
+    e, c = (int(x) for x in states[src])
+    ms = mg.ms
+    x = Mode(ms.ecf_list[e], next(ms.robots.expand(ms.robots.classes[c])))
+    want = tuple(int(v) for v in states[dst])
+    for ed in mg.neighbours(x):
+        if ed.rule == rule and mg.find(ed.mode) == want:
+            return x, ed.mode
+    raise GClosureError(f"internal: class edge {src} → {dst} ({rule}) has no labelled "
+                        "transition (please report this)")
+
+
 def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np.ndarray, B: int,
-                forward: bool, k: int) -> list[list[tuple[Mode, int, str | None]]]:
+                forward: bool, k: int, allowed: Any = None
+                ) -> list[list[tuple[Mode, int, str | None]]]:
     """The first ``k`` optimal labelled paths, in lexicographic order of their modes.
 
     ``D`` is exact per labelled mode: the distance from ``initial`` (forward) or to ``goal``
@@ -158,6 +255,9 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
     def wt(c: int) -> int:
         return c * B + 1
 
+    def ok(x: Mode, y: Mode) -> bool:
+        return allowed is None or bool(allowed(x, y))
+
     if forward:
         good = {goal}
         stack = [goal]
@@ -166,14 +266,14 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
             dx = dist(x)
             for ed in mg.neighbours(x):
                 if ed.mode not in good and dist(ed.mode) >= 0 and \
-                        dist(ed.mode) + wt(ed.cost) == dx:
+                        dist(ed.mode) + wt(ed.cost) == dx and ok(x, ed.mode):
                     good.add(ed.mode)
                     stack.append(ed.mode)
 
         def nxt(x: Mode) -> Iterator:
             dx = dist(x)
             for ed in mg.neighbours(x):
-                if ed.mode in good and dist(ed.mode) == dx + wt(ed.cost):
+                if ed.mode in good and dist(ed.mode) == dx + wt(ed.cost) and ok(x, ed.mode):
                     yield ed
     else:
 
@@ -181,7 +281,7 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
             dx = dist(x)
             for ed in mg.neighbours(x):
                 dn = dist(ed.mode)
-                if dn >= 0 and dn + wt(ed.cost) == dx:
+                if dn >= 0 and dn + wt(ed.cost) == dx and ok(x, ed.mode):
                     yield ed
 
     out: list[list[tuple[Mode, int, str | None]]] = []

@@ -1,0 +1,277 @@
+"""Transitions that can happen without dropping the object (docs/plans.md#transitions).
+
+Each mode of a path is gravity-closed somewhere; a transition between two modes is **verified**
+when a configuration links them:
+
+* **robot changes** (rules 2a, 2b, 2c: same ECF) and **sliding starts or stops** (1b: same
+  primitive CF) — one configuration (object pose, every robot's contact point and axis) at
+  which *both* modes are closed;
+* **contact changes** (1a: neighbouring primitive CFs A ⊃ B on a GCR edge, A the more
+  constrained) — a configuration X of A closed in A's mode, and a pose of B reached from X's
+  pose by the GCR witness walk (within 10⁻⁴ of the scene's scale and 10⁻⁴ rad), at which B's
+  mode is closed with the robots' contact points and axes unchanged in the object frame: the
+  object can leave A into B while the robots hold it as they are.
+
+Candidates come from the two modes' own tier-2 configurations (:func:`gclosure.configuration.
+configuration`): each mode's pose with the robots placed as in either configuration (a robot
+only one mode has is placed as in that mode's configuration).  Closure at a candidate is
+tier 2's test (:func:`gclosure.closure.closure`, re-checked).  A transition no candidate
+verifies is **rejected**: not proved impossible, but not one a plan can execute as found.
+
+Robots of one type are interchangeable and configurations are built per robot class, so the
+verdict of a transition holds for every labelled transition of its pair of class states;
+:class:`TransitionVerifier` caches it per pair.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .contacts import Mode
+
+__all__ = ["EXTRA_PLACEMENTS", "Transition", "TransitionVerifier"]
+
+#: robot placements tried per transition beyond the modes' own configurations (random points of
+#: each robot's primitive, axes inside its cone: tier 2's placement stream continued)
+EXTRA_PLACEMENTS = 24
+
+Sources = dict[str, list[tuple[Any, Any, float, str]]]
+
+
+@dataclass(frozen=True)
+class Transition:
+    """The verdict on one transition a → b: ``verified`` with the linking configuration
+    (``pose_a``, ``pose_b`` — equal except for rule 1a — and the robots' generator sources,
+    object frame), or rejected with the reason."""
+
+    a: Mode
+    b: Mode
+    rule: str
+    verified: bool
+    reason: str
+    pose_a: Any = None
+    pose_b: Any = None
+    robots: Sources = field(default_factory=dict)
+    margins: tuple[float, float] = (0.0, 0.0)
+
+
+class TransitionVerifier:
+    """Verifies transitions of a tier-2 evaluator's mode graph (``t2.mg``), caching verdicts per
+    pair of class states."""
+
+    def __init__(self, t2: Any, seed: int = 0) -> None:
+        self.t2 = t2
+        self.mg = t2.mg
+        self.seed = seed
+        self._cfg: dict[Any, Any] = {}
+        self._labelled: dict[frozenset[Mode], Transition] = {}
+        self._class: dict[tuple[tuple[int, int], tuple[int, int]], bool] = {}
+        self.checked = 0
+        self.rejected = 0
+
+    # ------------------------------------------------------------------ public
+    def check(self, a: Mode, b: Mode, rule: str) -> Transition:
+        """The verdict on the transition between labelled modes ``a`` and ``b`` (``rule`` as the
+        mode graph names it), with its linking configuration."""
+        key = frozenset((a, b))
+        got = self._labelled.get(key)
+        if got is None:
+            got = self._verify(a, b, rule)
+            self._labelled[key] = got
+            ck = self._class_key(a, b)
+            if ck not in self._class:
+                self._class[ck] = got.verified
+                self.checked += 1
+                self.rejected += not got.verified
+        return got if got.a == a else _reverse(got)
+
+    def class_verdict(self, a: Mode, b: Mode) -> bool | None:
+        """The verdict of the pair of class states of ``a`` and ``b`` if one of its labelled
+        transitions was checked, else None."""
+        return self._class.get(self._class_key(a, b))
+
+    def _class_key(self, a: Mode, b: Mode) -> tuple[tuple[int, int], tuple[int, int]]:
+        la, lb = self.mg.locate(a), self.mg.locate(b)
+        return (min(la, lb), max(la, lb))
+
+    # ------------------------------------------------------------------ internals
+    def _config(self, m: Mode) -> Any:
+        from .configuration import configuration
+
+        if m not in self._cfg:
+            self._cfg[m] = configuration(self.t2, m, None)
+        return self._cfg[m]
+
+    def _placements(self, a: Mode, b: Mode) -> list[Sources]:
+        """Further placements of the robots of ``a`` and ``b``: tier 2's structured placement
+        of each robot, continued past the samples tier 2 uses."""
+        from .contacts import label_key
+
+        ms = self.t2.ms
+        sc = ms.sc
+        slots: dict[str, tuple[Any, int]] = {}
+        for m in (a, b):
+            e, c = self.mg.locate(m)
+            tindex = {rt.name: i for i, rt in enumerate(sc.robot_types)}
+            on_slot: dict[tuple[int, str, str], list[str]] = {}
+            for pc in m.rcf:
+                rt = sc.robot(pc.other).type
+                on_slot.setdefault((tindex[rt.name], pc.obj, pc.state or ""), []).append(pc.other)
+            for slot, _ in ms.robots.classes[c].counts:
+                labs = sorted(on_slot.get((slot.type, slot.prim, slot.state), []), key=label_key)
+                for j, lab in enumerate(labs):
+                    slots.setdefault(lab, (slot, j))
+        K = self.t2.st.samples
+        out = []
+        for s in range(K, K + EXTRA_PLACEMENTS):
+            out.append({lab: list(self.t2.robot_sources(slot, j, s))
+                        for lab, (slot, j) in slots.items()})
+        return out
+
+    def _candidates(self, m: Mode) -> list[Any]:
+        """The configurations of ``m`` tried: the one tier 2 decided it at, then its structured
+        samples (other poses of its CF, other robot placements)."""
+        from .configuration import configuration
+
+        key = ("samples", m)
+        if key not in self._cfg:
+            got = [self._config(m)]
+            for s in range(self.t2.st.samples):
+                c = configuration(self.t2, m, s)
+                if c.posed:
+                    got.append(c)
+            self._cfg[key] = got
+        out: list[Any] = self._cfg[key]
+        return out
+
+    def _verify(self, a: Mode, b: Mode, rule: str) -> Transition:
+        ca, cb = self._config(a), self._config(b)
+        if not (ca.posed and cb.posed):
+            return Transition(a, b, rule, False, "a mode has no configuration")
+        robots_a, robots_b = _sources(ca), _sources(cb)
+        if rule == "1a":
+            return self._contact_change(a, b, robots_a, robots_b)
+        # one configuration, both closed: a pose of either mode's configurations, the robots as
+        # there, those it lacks as in the other mode's decided configuration
+        tries = [(c.pose, _sources(c), robots_b) for c in self._candidates(a)]
+        tries += [(c.pose, _sources(c), robots_a) for c in self._candidates(b)]
+        extra = self._placements(a, b)
+        tries += [(c.pose, r, {}) for c in (ca, cb) for r in extra]
+        for pose, own, other in tries:
+            robots = _merge(own, other)
+            ma = self._closed(a, pose, robots)
+            mb = self._closed(b, pose, robots) if ma else 0.0
+            if ma and mb:
+                return Transition(a, b, rule, True, "both modes closed at one configuration",
+                                  pose, pose, _only(robots, a, b), (ma, mb))
+        return Transition(a, b, rule, False, "no configuration tried holds both modes")
+
+    def _contact_change(self, a: Mode, b: Mode, robots_a: Sources, robots_b: Sources
+                        ) -> Transition:
+        from .gcr import relaxes, step_into
+
+        ms = self.t2.ms
+        pa, pb = a.ecf.primitive(), b.ecf.primitive()
+        if relaxes(ms.res, pa, pb):
+            big, small, rsmall = a, b, robots_b
+        elif relaxes(ms.res, pb, pa):
+            big, small, rsmall = b, a, robots_a
+        else:
+            return Transition(a, b, "1a", False, "the two CFs are not related by relaxation")
+        tries = [(c.pose, _merge(_sources(c), rsmall)) for c in self._candidates(big)]
+        tries += [(c.pose, _merge(rsmall, _sources(c))) for c in self._candidates(big)[:1]]
+        extra = self._placements(a, b)
+        tries += [(c.pose, r) for c in self._candidates(big) for r in extra]
+        for pose, robots in tries:
+            mbig = self._closed(big, pose, robots)
+            # the other side first at this very pose (its contacts are a subset of these): the
+            # witness walk moves the pose by 10⁻⁴ only
+            if not mbig or not self._closed(small, pose, robots, exact=False):
+                continue
+            near = step_into(ms.ctx, big.ecf.primitive(), pose, small.ecf.primitive(),
+                             self.seed)
+            if near is None:
+                continue
+            msmall = self._closed(small, near, robots)
+            if msmall:
+                pose_a, pose_b = (pose, near) if big == a else (near, pose)
+                margins = (mbig, msmall) if big == a else (msmall, mbig)
+                return Transition(a, b, "1a", True, "closed on both sides of the contact change",
+                                  pose_a, pose_b, _only(robots, a, b), margins)
+        return Transition(a, b, "1a", False, "no configuration tried stays closed across the "
+                          "contact change")
+
+    def generators(self, m: Mode, pose: Any, robots: Sources) -> list[Any]:
+        """Mode ``m``'s generators at (pose, robots), each tagged with its source (what plans
+        compute forces with): the environment contacts of its ECF, every robot of its RCF as
+        placed, gravity."""
+        from .configuration import Generator
+        from .contacts import parse_pc
+
+        e, _ = self.mg.locate(m)
+        _, contacts = self.t2.env_at(e, pose)
+        out: list[Any] = []
+        for label, pts, normal, mu, kind in contacts:
+            pc = parse_pc(label)
+            for p in pts:
+                out.append(Generator(kind, np.asarray(p, float), np.asarray(normal, float),
+                                     float(mu) if kind == "cone" else 0.0, "env", pc))
+        for pc in sorted(m.rcf, key=lambda q: q.sort_key()):
+            for p, d, mu, kind in robots[pc.other]:
+                out.append(Generator(kind, np.asarray(p, float), np.asarray(d, float),
+                                     float(mu) if kind == "cone" else 0.0, "robot", pc, pc.other))
+        out.append(Generator("ray", np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]),
+                             0.0, "gravity"))
+        return out
+
+    def _closed(self, m: Mode, pose: Any, robots: Sources, exact: bool = True) -> float:
+        """Tier 2's margin of mode ``m`` at (pose, robots), 0 when not closed there; with
+        ``exact`` false the pose need not realise m's contact formation exactly (its contacts
+        are evaluated at the pose all the same)."""
+        from .closure import Generators, closure
+        from .scene import pose_cf
+
+        t2 = self.t2
+        ms = t2.ms
+        e, _ = self.mg.locate(m)
+        if exact and m.ecf and pose_cf(ms.ctx, pose) != m.ecf.primitive():
+            return 0.0
+        g, _ = t2.env_at(e, pose)
+        mine = Generators()
+        for pc in m.rcf:
+            src = robots.get(pc.other)
+            if src is None:
+                return 0.0
+            for p, d, mu, kind in src:
+                if kind == "cone":
+                    mine.add_cone(np.asarray(p, float), np.asarray(d, float), float(mu), t2.L)
+                else:
+                    mine.add_ray(np.asarray(p, float), np.asarray(d, float), t2.L)
+        v = closure(g.extend(mine), t2.st.method, t2.st.pyramid)
+        return float(v.margin) if str(v.status) == "closed" else 0.0
+
+
+def _sources(cfg: Any) -> Sources:
+    out: Sources = {}
+    for g in cfg.gens:
+        if g.source == "robot":
+            out.setdefault(str(g.robot), []).append((g.point, g.direction, g.mu, g.kind))
+    return out
+
+
+def _merge(first: Sources, second: Sources) -> Sources:
+    """Every robot of ``first`` as there, the others as in ``second``."""
+    return {**second, **first}
+
+
+def _only(robots: Sources, a: Mode, b: Mode) -> Sources:
+    labels = {pc.other for pc in a.rcf} | {pc.other for pc in b.rcf}
+    return {k: v for k, v in robots.items() if k in labels}
+
+
+def _reverse(t: Transition) -> Transition:
+    return Transition(t.b, t.a, t.rule, t.verified, t.reason, t.pose_b, t.pose_a, t.robots,
+                      (t.margins[1], t.margins[0]))

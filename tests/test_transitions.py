@@ -1,0 +1,113 @@
+"""Verified transitions (gclosure.transitions) and the lazy search over them, against
+hand-derived cases and an explicit networkx graph."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from gclosure import (ConvexObject, Environment, Mode, RobotType, Scenario, Solid, count,
+                      load_scenario, parse_cf, run)
+from gclosure.closure import Generators, closure
+from gclosure.search import search
+from gclosure.tier2 import Tier2, Tier2Settings
+from gclosure.transitions import TransitionVerifier
+
+
+def _mode(ecf: str, rcf: str) -> Mode:
+    return Mode(parse_cf(ecf), parse_cf(rcf))
+
+
+@pytest.fixture(scope="module")
+def floor_box():
+    sc = load_scenario("floor-box")
+    r = run(sc, checkpoint=None, transitions="unverified", paths=0)
+    return sc, r
+
+
+def _recheck(v: TransitionVerifier, tr) -> None:
+    """The linking configuration, re-checked with closure() on generators built here."""
+    for m, pose in ((tr.a, tr.pose_a), (tr.b, tr.pose_b)):
+        gens = v.generators(m, pose, tr.robots)
+        g = Generators()
+        for x in gens:
+            if x.kind == "cone":
+                g.add_cone(x.point, x.direction, x.mu, v.t2.L)
+            else:
+                g.add_ray(x.point, x.direction, v.t2.L)
+        assert closure(g).status == "closed", m
+
+
+def test_adding_a_transporter_under_a_tilted_box_held_by_a_pusher():
+    """floor-box's box on its edge e5, held by a pusher on f6; a transporter comes under f2
+    (rule 2b). Adding generators to a closed configuration keeps it closed, so the pusher's own
+    configuration links the two modes."""
+    floor = Solid("floor", np.array([[0.0, 0.0, 1.0]]), np.array([0.0]), [0.5], ["F1"])
+    sc = Scenario(ConvexObject.box([0.6, 0.4, 0.8], mass=20.0), Environment([floor]),
+                  [RobotType("pusher", "active", "actuator-line", 1),
+                   RobotType("transporter", "passive", "universal-joint", 1, primitives=("f2",),
+                             mu=0.8)],
+                  initial={"ecf": "(f2,F1)st"}, goal={"ecf": "(f3,F1)st"})
+    mg = count(sc, searching=False).mode_graph
+    v = TransitionVerifier(Tier2(mg, Tier2Settings(filter="certified")))  # decides on demand
+    a = _mode("(e5,F1)st", "(f6,r1)ac")
+    b = _mode("(e5,F1)st", "(f6,r1)ac, (f2,r2)ps")
+    tr = v.check(a, b, "2b")
+    assert tr.verified, tr.reason
+    assert tr.pose_a is tr.pose_b and min(tr.margins) > 0
+    _recheck(v, tr)
+    back = v.check(b, a, "2b")  # the same verdict read the other way
+    assert back.verified and back.a == b and v.checked == 1
+
+
+def test_tipping_onto_an_edge_with_a_pusher_on_a_side_face_is_rejected(floor_box):
+    """f2 → e5 with one pusher on f1 (the −y face): leaving f2 needs a torque of 0.3·mg·m about
+    e5, but a pusher on f1 pushes along ±y within its cone (0.9 μ = 0.45), and the floor's
+    friction (μ = 0.5) holds at most 0.5·mg against its y-push, so its x-component is at most
+    0.45·0.5 mg ≈ 0.23 mg at a lever arm of at most 0.8 m: 0.18 mg·m < 0.3 mg·m.  The e5 mode
+    itself closes (at tilts of 30–45°), but not next to f2."""
+    sc, r = floor_box
+    v = TransitionVerifier(r.tier2)
+    a, b = _mode("(f2,F1)st", "(f1,r1)ac"), _mode("(e5,F1)st", "(f1,r1)ac")
+    assert r.tier2.decide(*r.mode_graph.locate(b)).status == "closed"
+    tr = v.check(a, b, "1a")
+    assert not tr.verified and "contact change" in tr.reason
+
+
+def test_tipping_over_the_long_edge_with_a_pusher_opposite_is_verified(floor_box):
+    """f2 → e1 (the −y bottom edge) with a pusher on f4 (+y): a push toward −y high on f4
+    tips the 0.4 m wide box (torque 0.2·mg·m with a lever of up to 0.8 m)."""
+    sc, r = floor_box
+    v = TransitionVerifier(r.tier2)
+    tr = v.check(_mode("(f2,F1)st", "(f4,r1)ac"), _mode("(e1,F1)st", "(f4,r1)ac"), "1a")
+    assert tr.verified, tr.reason
+    assert np.linalg.norm(tr.pose_a.translation - tr.pose_b.translation) < 1e-2
+    _recheck(v, tr)
+
+
+def test_the_lazy_search_is_exact_over_the_graph_without_the_rejected_transitions(floor_box):
+    """An independent count: the explicit labelled graph of floor-box's tier-2 modes minus every
+    transition the verifier rejected, searched by networkx with the (cost, steps) weights."""
+    sc, r = floor_box
+    mg = r.searched_graph
+    v = TransitionVerifier(r.tier2)
+    res = search(mg, sc.initial, sc.goal, k=50, tier=2, verifier=v)
+    unverified = search(mg, sc.initial, sc.goal, k=1, tier=2)
+    assert res.transitions["unverified"]["least_cost"] == unverified.least_cost
+    assert res.transitions["rejected"] > 0 and res.least_cost > unverified.least_cost
+    G = mg.to_networkx()
+    B = int(mg.M.sum()) + 1
+    for a, b, data in list(G.edges(data=True)):
+        if v.class_verdict(a, b) is False:
+            G.remove_edge(a, b)
+        else:
+            G.edges[a, b]["w"] = data["cost"] * B + 1
+    paths = list(nx.all_shortest_paths(G, sc.initial, sc.goal, weight="w"))
+    w = nx.shortest_path_length(G, sc.initial, sc.goal, weight="w")
+    assert (res.least_cost, res.steps) == (w // B, w % B)
+    assert res.least_cost_paths == len(paths)
+    assert {tuple(m for m, _, _ in p) for p in res.paths} == set(map(tuple, paths))
+    for p in res.paths:  # every listed transition was verified
+        for (x, _, _), (y, _, rule) in zip(p, p[1:]):
+            assert v.check(x, y, rule).verified
