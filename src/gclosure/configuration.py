@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from .scene import Pose
     from .tier2 import Tier2, Verdict
 
-__all__ = ["Configuration", "Generator", "as_mode", "configuration"]
+__all__ = ["Configuration", "Generator", "as_mode", "configuration", "robot_slots"]
 
 FloatArray = NDArray[np.float64]
 
@@ -62,6 +62,28 @@ class Configuration:
     #: per robot label: (contact point, inward normal, actuator axis or None), object frame
     placements: dict[str, tuple[FloatArray, FloatArray, FloatArray | None]] = field(
         default_factory=dict)
+
+
+def robot_slots(ms: Any, rcf: Any, c: int) -> list[tuple[PC, Any, int]]:
+    """The robots of a labelled RCF in the order tier 2 builds their generators: the slots of
+    class ``c`` in class order, and robot j of a slot the j-th of its labelled robots in natural
+    order — each as (PC, slot, j)."""
+    sc = ms.sc
+    cls = ms.robots.classes[c]
+    tindex = {rt.name: i for i, rt in enumerate(sc.robot_types)}
+    on_slot: dict[tuple[int, str, str], list[PC]] = {}
+    for pc in rcf:
+        rt = sc.robot(pc.other).type
+        on_slot.setdefault((tindex[rt.name], pc.obj, pc.state or ""), []).append(pc)
+    for v in on_slot.values():
+        v.sort(key=lambda q: label_key(q.other))
+    out = []
+    for slot, k in cls.counts:
+        pcs = on_slot.get((slot.type, slot.prim, slot.state), [])
+        if len(pcs) != k:
+            raise GClosureError(f"{rcf} does not match its robot class {cls}")
+        out += [(pc, slot, j) for j, pc in enumerate(pcs)]
+    return out
 
 
 def as_mode(mode: Any) -> Mode:
@@ -134,26 +156,13 @@ def configuration(t2: Tier2, mode: Mode, sample: int | None) -> Configuration:
     if posed and not mode.ecf:
         pose, lifted = _lift(ms.ctx, pose, L)
 
-    # which robot each robot source belongs to: slots in class order, robot j of a slot is the
-    # j-th of its labelled robots in natural order, a six-axis pad has four sources
-    cls = ms.robots.classes[c]
-    tindex = {rt.name: i for i, rt in enumerate(sc.robot_types)}
-    on_slot: dict[tuple[int, str, str], list[PC]] = {}
-    for pc in mode.rcf:
-        rt = sc.robot(pc.other).type
-        on_slot.setdefault((tindex[rt.name], pc.obj, pc.state or ""), []).append(pc)
-    for v in on_slot.values():
-        v.sort(key=lambda q: label_key(q.other))
+    # which robot each robot source belongs to (a six-axis pad has four sources)
     owners: list[PC] = []
     model: dict[str, str] = {}
-    for slot, k in cls.counts:
+    for pc, slot, _ in robot_slots(ms, mode.rcf, c):
         rt = sc.robot_types[slot.type]
-        pcs = on_slot.get((slot.type, slot.prim, slot.state), [])
-        if len(pcs) != k:
-            raise GClosureError(f"{mode.rcf} does not match its robot class {cls}")
-        for pc in pcs:
-            model[pc.other] = rt.model
-            owners += [pc] * (4 if rt.model == "six-axis" else 1)
+        model[pc.other] = rt.model
+        owners += [pc] * (4 if rt.model == "six-axis" else 1)
     env_pc = {str(pc): pc for pc in mode.ecf}
 
     cones: list[Generator] = []

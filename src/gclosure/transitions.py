@@ -108,22 +108,13 @@ class TransitionVerifier:
     def _placements(self, a: Mode, b: Mode) -> list[Sources]:
         """Further placements of the robots of ``a`` and ``b``: tier 2's structured placement
         of each robot, continued past the samples tier 2 uses."""
-        from .contacts import label_key
+        from .configuration import robot_slots
 
-        ms = self.t2.ms
-        sc = ms.sc
         slots: dict[str, tuple[Any, int]] = {}
         for m in (a, b):
-            e, c = self.mg.locate(m)
-            tindex = {rt.name: i for i, rt in enumerate(sc.robot_types)}
-            on_slot: dict[tuple[int, str, str], list[str]] = {}
-            for pc in m.rcf:
-                rt = sc.robot(pc.other).type
-                on_slot.setdefault((tindex[rt.name], pc.obj, pc.state or ""), []).append(pc.other)
-            for slot, _ in ms.robots.classes[c].counts:
-                labs = sorted(on_slot.get((slot.type, slot.prim, slot.state), []), key=label_key)
-                for j, lab in enumerate(labs):
-                    slots.setdefault(lab, (slot, j))
+            _, c = self.mg.locate(m)
+            for pc, slot, j in robot_slots(self.t2.ms, m.rcf, c):
+                slots.setdefault(pc.other, (slot, j))
         K = self.t2.st.samples
         out = []
         for s in range(K, K + EXTRA_PLACEMENTS):
