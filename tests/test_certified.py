@@ -128,7 +128,7 @@ def test_floor_box_every_tier1_mode_is_closed(tmp_path):
 
     out, ref = tmp_path / "run.json", tmp_path / "count.json"
     assert main(["run", "floor-box", "--tier2", "certified", "--no-checkpoint", "--quiet",
-                 "--json", str(out)]) == 0
+                 "--transitions", "unverified", "--json", str(out)]) == 0
     assert main(["count", "floor-box", "--quiet", "--json", str(ref)]) == 0
     rep, cnt = json.loads(out.read_text()), json.loads(ref.read_text())
     t2 = rep["tier2"]

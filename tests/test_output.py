@@ -158,7 +158,11 @@ def test_graphml_is_the_searched_graph(floor_box):
     assert G.number_of_edges() == rep["counts"]["transitions_tier2"]
     p = rep["search"]["paths"][0]
     a, b = node_id(_mode(p[0])), node_id(_mode(p[-1]))
-    assert nx.shortest_path_length(G, a, b, weight="cost") == rep["search"]["least_cost"]
+    # the graph holds every transition; the search used the verified ones only, so the graph's
+    # optimum is the unverified one, and the listed path is one of the graph's paths
+    unverified = rep["search"]["transitions"]["unverified"]["least_cost"]
+    assert nx.shortest_path_length(G, a, b, weight="cost") == unverified
+    assert sum(s["cost"] for s in p) == rep["search"]["least_cost"] >= unverified
     for s, t in zip(p, p[1:]):  # every listed step is an edge with its rule and cost
         d = G.edges[node_id(_mode(s)), node_id(_mode(t))]
         assert (d["rule"], d["cost"]) == (t["rule"], t["cost"])

@@ -137,9 +137,13 @@ def test_plans_of_floor_box_hold_and_carry_the_documented_keys(floor_box_run):
                 assert {"kind", "feature", "state", "point", "normal", "force"} <= set(c)
             total = sum(np.asarray(c["force"]) for c in st["contacts"])
             assert np.allclose(total, [0.0, 0.0, W], atol=1e-6 * W)  # the weight, carried
-    # the tilt on e5 needs a real push (about 0.4 mg); standing still needs none
-    tilt = next(s for s in plan_json(floor_box_run, 1)["steps"] if "(e5,F1)st" in s["mode"]["ecf"])
-    assert 0.05 < tilt["forces"]["largest_robot_force_mg"] < 1.0
+    # standing on a face needs no push; held on an edge, the pusher carries a real share
+    for st in plan_json(floor_box_run, 1)["steps"]:
+        push = st["forces"]["largest_robot_force_mg"]
+        if st["mode"]["ecf"][0].startswith("(f"):
+            assert push == 0.0, st["mode"]
+        else:
+            assert 0.01 < push < 10.0, st["mode"]
 
 
 def test_check_plan_catches_tampering(floor_box_run):

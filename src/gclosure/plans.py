@@ -65,6 +65,19 @@ def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> di
     obj, contacts, forces = _at(sc, cfg.pose, cfg.gens, cfg.placements, closed)
     if not cfg.posed:
         forces = {"status": "no-configuration"}
+    # among the configurations tier 2 knows for the mode (the one it decided at and its
+    # structured samples), the plan takes the closed one whose largest robot force is least
+    best = forces.get("largest_robot_force") if forces.get("status") == "balanced" else None
+    for s in range(t2.st.samples):
+        if best == 0.0:
+            break
+        alt = configuration(t2, mode, s)
+        if not (alt.posed and str(alt.verdict.status) == "closed"):
+            continue
+        got = _at(sc, alt.pose, alt.gens, alt.placements, True)
+        f = got[2]
+        if f.get("status") == "balanced" and (best is None or f["largest_robot_force"] < best):
+            best, cfg, (obj, contacts, forces) = f["largest_robot_force"], alt, got
     return {
         "index": index,
         "mode": {"ecf": mode.ecf.strings(), "rcf": mode.rcf.strings()},
@@ -206,6 +219,22 @@ def plan_json(result: Any, k: int) -> dict[str, Any]:
     doc["transitions"] = ([transition_json(verifier, a, b, str(r), i)
                            for i, ((a, _, _), (b, _, r)) in enumerate(zip(path, path[1:]))]
                           if verifier is not None else None)
+    # a step may also be held at the configurations its transitions link it by: the plan
+    # takes, of those and its own, the one whose largest robot force is least
+    for tr in doc["transitions"] or []:
+        for side, i in (("to_mode", tr["to"]), ("from_mode", tr["from"])):
+            link = tr.get(side)
+            if link is None or link["forces"].get("status") != "balanced":
+                continue
+            st = steps[i]
+            own = st["forces"].get("largest_robot_force") \
+                if st["forces"].get("status") == "balanced" else None
+            if own is None or link["forces"]["largest_robot_force"] < own:
+                other = tr["from"] if side == "to_mode" else tr["to"]
+                st.update({"object": link["object"], "contacts": link["contacts"],
+                           "forces": link["forces"]})
+                st["tier2"] = {"status": "closed", "margin": link["tier2_margin"],
+                               "how": f"the configuration linking it to step {other}"}
     return doc
 
 
