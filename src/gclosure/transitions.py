@@ -37,6 +37,8 @@ __all__ = ["EXTRA_PLACEMENTS", "Transition", "TransitionVerifier"]
 #: robot placements tried per transition beyond the modes' own configurations (random points of
 #: each robot's primitive, axes inside its cone: tier 2's placement stream continued)
 EXTRA_PLACEMENTS = 24
+#: ... tried at this many of the more constrained mode's configurations (a contact change)
+EXTRA_POSES = 3
 
 Sources = dict[str, list[tuple[Any, Any, float, str]]]
 
@@ -69,6 +71,9 @@ class TransitionVerifier:
         self._cfg: dict[Any, Any] = {}
         self._labelled: dict[frozenset[Mode], Transition] = {}
         self._class: dict[tuple[tuple[int, int], tuple[int, int]], bool] = {}
+        self._placed: dict[tuple[Any, int, int], list[Any]] = {}
+        #: per (ECF, pose): the pose, its CF and the ECF's generators there
+        self._env: dict[tuple[int, int], tuple[Any, Any, Any]] = {}
         self.checked = 0
         self.rejected = 0
 
@@ -118,8 +123,13 @@ class TransitionVerifier:
         K = self.t2.st.samples
         out = []
         for s in range(K, K + EXTRA_PLACEMENTS):
-            out.append({lab: list(self.t2.robot_sources(slot, j, s))
-                        for lab, (slot, j) in slots.items()})
+            placed = {}
+            for lab, (slot, j) in slots.items():
+                key = (slot, j, s)
+                if key not in self._placed:
+                    self._placed[key] = list(self.t2.robot_sources(slot, j, s))
+                placed[lab] = self._placed[key]
+            out.append(placed)
         return out
 
     def _candidates(self, m: Mode) -> list[Any]:
@@ -175,7 +185,7 @@ class TransitionVerifier:
         tries = [(c.pose, _merge(_sources(c), rsmall)) for c in self._candidates(big)]
         tries += [(c.pose, _merge(rsmall, _sources(c))) for c in self._candidates(big)[:1]]
         extra = self._placements(a, b)
-        tries += [(c.pose, r) for c in self._candidates(big) for r in extra]
+        tries += [(c.pose, r) for c in self._candidates(big)[:EXTRA_POSES] for r in extra]
         for pose, robots in tries:
             mbig = self._closed(big, pose, robots)
             # the other side first at this very pose (its contacts are a subset of these): the
@@ -228,9 +238,14 @@ class TransitionVerifier:
         t2 = self.t2
         ms = t2.ms
         e, _ = self.mg.locate(m)
-        if exact and m.ecf and pose_cf(ms.ctx, pose) != m.ecf.primitive():
+        key = (e, id(pose))
+        got = self._env.get(key)
+        if got is None:  # the pose is kept in the entry, so its id stays its own
+            got = (pose, pose_cf(ms.ctx, pose), t2.env_at(e, pose)[0])
+            self._env[key] = got
+        _, cf, g = got
+        if exact and m.ecf and cf != m.ecf.primitive():
             return 0.0
-        g, _ = t2.env_at(e, pose)
         mine = Generators()
         for pc in m.rcf:
             src = robots.get(pc.other)
