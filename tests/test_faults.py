@@ -15,7 +15,7 @@ from gclosure.scenario import load_scenario
 
 def _run(tier2_filter: str = "sampled"):
     return run(load_scenario("floor-box"), samples=4, seed=0, checkpoint=None,
-                        tier2_filter=tier2_filter)
+                        tier2_filter=tier2_filter, transitions="unverified")
 
 
 @pytest.fixture(scope="module")

@@ -27,6 +27,9 @@ from gclosure.tier2 import Tier2, Tier2Settings
 
 SHIPPED = Path(__file__).resolve().parents[1] / "src" / "gclosure" / "scenarios"
 
+#: `gclosure run` without transition verification: these tests are about tier 2 and scale-out
+RUN = ("run", "--transitions", "unverified")
+
 
 def _canonical(report: dict) -> str:
     r = dict(report)
@@ -45,13 +48,14 @@ def floor_graph():
 @pytest.fixture(scope="module")
 def serial(floor_graph):
     sc, _ = floor_graph
-    return run(sc, samples=6, seed=0, checkpoint=None)
+    return run(sc, samples=6, seed=0, checkpoint=None, transitions="unverified")
 
 
 @pytest.mark.parametrize("workers", [2, 4])
 def test_local_processes_give_the_same_report(serial, floor_graph, workers):
     sc, _ = floor_graph
-    other = run(sc, samples=6, seed=0, workers=workers, checkpoint=None)
+    other = run(sc, samples=6, seed=0, workers=workers, checkpoint=None,
+                transitions="unverified")
     assert _canonical(other.report) == _canonical(serial.report)
     assert np.array_equal(other.verdicts.closed, serial.verdicts.closed)
     assert np.array_equal(other.verdicts.undetermined, serial.verdicts.undetermined)
@@ -60,7 +64,8 @@ def test_local_processes_give_the_same_report(serial, floor_graph, workers):
 def test_dask_local_cluster_gives_the_same_report(serial, floor_graph):
     pytest.importorskip("distributed")
     sc, _ = floor_graph
-    other = run(sc, samples=6, seed=0, workers=2, scheduler="local", checkpoint=None)
+    other = run(sc, samples=6, seed=0, workers=2, scheduler="local", checkpoint=None,
+                transitions="unverified")
     assert _canonical(other.report) == _canonical(serial.report)
 
 
@@ -70,7 +75,7 @@ def test_existing_dask_cluster_by_address(serial, floor_graph):
     sc, _ = floor_graph
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        other = run(sc, samples=6, seed=0, scheduler=cluster.scheduler_address,
+        other = run(sc, samples=6, seed=0, transitions="unverified", scheduler=cluster.scheduler_address,
                              checkpoint=None)
     assert _canonical(other.report) == _canonical(serial.report)
 
@@ -82,7 +87,7 @@ def test_unreachable_scheduler_is_one_line(capsys):
     old = par.CONNECT_TIMEOUT_S
     par.CONNECT_TIMEOUT_S = 2
     try:
-        code = main(["run", "floor-box", "--scheduler", "tcp://127.0.0.1:9", "--no-checkpoint"])
+        code = main([*RUN, "floor-box", "--scheduler", "tcp://127.0.0.1:9", "--no-checkpoint"])
     finally:
         par.CONNECT_TIMEOUT_S = old
     err = capsys.readouterr().err
@@ -133,16 +138,16 @@ def test_changed_scenario_never_reads_stale_results(tmp_path, capsys):
     p = tmp_path / "box.toml"
     p.write_text(src)
     ck = tmp_path / "ck"
-    assert main(["run", str(p), "--checkpoint", str(ck), "--json", str(tmp_path / "a.json")]) == 0
+    assert main([*RUN, str(p), "--checkpoint", str(ck), "--json", str(tmp_path / "a.json")]) == 0
     assert len(list(ck.iterdir())) == 1
     # change a friction coefficient: another key, another file, a fresh computation
     changed = src.replace("mu = 0.5", "mu = 0.3", 1)
     assert changed != src
     p.write_text(changed)
-    assert main(["run", str(p), "--checkpoint", str(ck), "--json", str(tmp_path / "b.json")]) == 0
+    assert main([*RUN, str(p), "--checkpoint", str(ck), "--json", str(tmp_path / "b.json")]) == 0
     assert len(list(ck.iterdir())) == 2
     fresh = tmp_path / "fresh"
-    assert main(["run", str(p), "--checkpoint", str(fresh), "--json",
+    assert main([*RUN, str(p), "--checkpoint", str(fresh), "--json",
                  str(tmp_path / "c.json")]) == 0
     b = json.loads((tmp_path / "b.json").read_text())
     c = json.loads((tmp_path / "c.json").read_text())
@@ -219,7 +224,7 @@ def test_killed_run_resumes_to_the_same_report(tmp_path):
     """`gclosure run` killed (SIGKILL) in the middle of tier 2, then run again: the second run
     reads back what the first finished and ends with the report of an uninterrupted run."""
     ck = tmp_path / "ck"
-    args = ["run", "floor-box", "--checkpoint", str(ck), "--json", str(tmp_path / "r.json")]
+    args = [*RUN, "floor-box", "--checkpoint", str(ck), "--json", str(tmp_path / "r.json")]
     env = dict(os.environ)
     r = subprocess.run([sys.executable, "-c", KILLER, "9", *args], capture_output=True,
                        text=True, env=env, timeout=300)
@@ -233,7 +238,7 @@ def test_killed_run_resumes_to_the_same_report(tmp_path):
                        env=env, timeout=300)
     assert r.returncode == 0, r.stderr
     resumed = json.loads((tmp_path / "r.json").read_text())
-    assert main(["run", "floor-box", "--no-checkpoint", "--json", str(tmp_path / "u.json")]) == 0
+    assert main([*RUN, "floor-box", "--no-checkpoint", "--json", str(tmp_path / "u.json")]) == 0
     uninterrupted = json.loads((tmp_path / "u.json").read_text())
     assert _canonical(resumed) == _canonical(uninterrupted)
     # the resumed run appended only what was missing: one record per ECF with modes, none twice
@@ -273,9 +278,9 @@ def test_corner_small_report_is_the_same_everywhere():
     corner-small has enough for every layout to split the work differently)."""
     pytest.importorskip("distributed")
     sc = load_scenario("corner-small")
-    base = _canonical(run(sc, checkpoint=None).report)
+    base = _canonical(run(sc, checkpoint=None, transitions="unverified").report)
     for where in ({"workers": 2}, {"workers": 4}, {"workers": 2, "scheduler": "local"}):
-        assert _canonical(run(sc, checkpoint=None, **where).report) == base, where
+        assert _canonical(run(sc, checkpoint=None, transitions="unverified", **where).report) == base, where
 
 
 def test_a_resumed_run_says_what_it_read_back(tmp_path, capsys):
@@ -283,7 +288,7 @@ def test_a_resumed_run_says_what_it_read_back(tmp_path, capsys):
     error (one line, with the checkpoint's path) and in the report's timings, which are the one
     part of the report allowed to differ from an uninterrupted run's."""
     ck = tmp_path / "ck"
-    args = ["run", "floor-box", "--checkpoint", str(ck), "--tier2", "sampled"]
+    args = [*RUN, "floor-box", "--checkpoint", str(ck), "--tier2", "sampled"]
     assert main([*args, "--json", str(tmp_path / "a.json")]) == 0
     first = json.loads((tmp_path / "a.json").read_text())
     assert "tier2_resumed_ecfs" not in first["timings_s"]
@@ -308,7 +313,7 @@ def test_a_checkpoint_path_that_is_a_file_is_one_line(tmp_path, capsys):
     f = tmp_path / "notes.txt"
     f.write_text("not a directory\n")
     for where in (f, f / "sub"):
-        assert main(["run", "floor-box", "--checkpoint", str(where), "--quiet"]) == 2
+        assert main([*RUN, "floor-box", "--checkpoint", str(where), "--quiet"]) == 2
         err = capsys.readouterr().err.splitlines()
         assert len(err) == 1 and f"{f} is a file, not a directory" in err[0], err
         assert "File exists" not in err[0]

@@ -70,7 +70,8 @@ def format_paths(found: dict[str, Any]) -> str:
         u = tr["unverified"]
         out.append(f"  over verified transitions: {tr['checked']} checked, {tr['rejected']} "
                    f"rejected in {tr['rounds']} rounds; without verification: least cost "
-                   f"{_dash(u['least_cost'])}, {u['least_cost_paths']} paths")
+                   f"{_dash(u['least_cost'])}, {u['least_cost_paths']} "
+                   f"path{'s' if u['least_cost_paths'] != 1 else ''}")
     for i, p in enumerate(found["paths"], 1):
         rows = [("step", "ECF", "RCF", "cost", "rule")]
         for j, st in enumerate(p):
