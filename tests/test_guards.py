@@ -116,17 +116,19 @@ def test_verbose_prints_the_work_before_tier1(capsys):
 def test_work_beyond_the_time_limit_is_refused_in_one_line(tmp_path, capsys, monkeypatch):
     """A box with 12 pushers that may all share a face: tier 2 over about a million cells.
     Refused before tier 1 when the estimate is beyond the limit, naming what to lower."""
-    import time
-
     src = (SHIPPED / "floor-box.toml").read_text()
     src = src.replace("count = 2", "count = 12").replace("max_per_primitive = 1",
                                                          "max_per_primitive = 12")
     p = tmp_path / "crowd.toml"
     p.write_text(src)
     monkeypatch.setenv("GCLOSURE_TIME_LIMIT", "10m")
-    t = time.perf_counter()
+    import gclosure.pipeline
+
+    def no_tier1(*args, **kwargs):
+        raise AssertionError("tier 1 started: the refusal must come before it")
+
+    monkeypatch.setattr(gclosure.pipeline, "ModeSpace", no_tier1)
     assert main(["run", str(p), "--quiet", "--no-checkpoint"]) == 2
-    assert time.perf_counter() - t < 60  # refused before tier 1, not after it
     err = capsys.readouterr().err
     assert err.count("\n") == 1, err
     assert "crowd.toml: 983,892 (ECF, RCF class) cells would take about" in err, err

@@ -114,7 +114,7 @@ class CountResult(_Result):
         return Counts(**self.report["counts"])
 
     def format(self) -> str:
-        """The text ``gclosure count`` prints."""
+        """The text ``gclosure count`` (or ``run``) prints."""
         return format_counts(self.report)
 
 
@@ -129,10 +129,6 @@ class RunResult(CountResult):
     searched_graph: ModeGraph | None = None
     #: the transition verifier of the search (None unless transitions were verified)
     verifier: Any = None
-
-    def format(self) -> str:
-        """The text ``gclosure run`` prints."""
-        return format_counts(self.report)
 
     def evaluator(self) -> Any:
         """The tier-2 evaluator whose configurations figures draw: the run's own, or (without
