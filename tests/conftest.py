@@ -1,4 +1,5 @@
-"""Shared test helpers: seeded randomness, sample shapes and environments, written-out meshes."""
+"""Shared test helpers: seeded randomness, sample shapes and environments, written-out meshes,
+and the session-wide cache of mode spaces and mode graphs several modules compute identically."""
 
 from __future__ import annotations
 
@@ -85,3 +86,77 @@ def _private_checkpoints(tmp_path_factory, monkeypatch):
     """Every test gets its own tier-2 checkpoint directory: results cached by one test (or by a
     user's earlier runs) must never stand in for a computation another test is checking."""
     monkeypatch.setenv("GCLOSURE_CACHE", str(tmp_path_factory.mktemp("gclosure-cache")))
+
+
+# ---------------------------------------------------------------------------- shared computations
+#
+# Several modules build the same mode space or mode graph of a shipped scenario with the same
+# settings (corner: ~4 s of tier 1, and a ~30 s GCR graph; corner-small: ~3 s).  ``shared`` builds
+# each once per session.  Everything it hands out is READ-ONLY: a test that edits a mode set
+# (``mg.M``) or needs fresh caches builds its own object (``ModeGraph(ms)`` is cheap once the GCR
+# graph is known; it copies nothing it could change back into ``ms``).
+
+
+class _Shared:
+    def __init__(self) -> None:
+        self._spaces: dict = {}
+        self._graphs: dict = {}
+
+    def mode_space(self, name: str, samples: int = 6, seed: int = 0):
+        """``ModeSpace(load_scenario(name), settings=Tier1Settings(samples, seed))``; the
+        defaults are ``ModeSpace(load_scenario(name))``'s."""
+        from gclosure.scenario import load_scenario
+        from gclosure.tier1 import ModeSpace, Tier1Settings
+
+        key = (name, samples, seed)
+        if key not in self._spaces:
+            self._spaces[key] = ModeSpace(load_scenario(name),
+                                          settings=Tier1Settings(samples=samples, seed=seed))
+        return self._spaces[key]
+
+    def mode_graph(self, name: str):
+        """``ModeGraph(ModeSpace(load_scenario(name)))`` (the GCR graph of seed 0)."""
+        from gclosure.modegraph import ModeGraph
+
+        if name not in self._graphs:
+            self._graphs[name] = ModeGraph(self.mode_space(name))
+        return self._graphs[name]
+
+
+@pytest.fixture(scope="session")
+def shared() -> _Shared:
+    """Session-wide, read-only mode spaces and mode graphs of shipped scenarios."""
+    return _Shared()
+
+
+class _RoomierCache(dict):
+    """gclosure.ecf keeps the enumerations of one process in a dict and, once it holds 8, drops
+    the oldest with ``pop`` (the GCR graph is memoised on the enumeration, so it goes too).  The
+    suite makes ~110 enumerations (fuzz examples, transformed scenes), so corner's enumeration and
+    its ~30 s GCR graph were dropped and computed again in later modules — by the command line
+    too, which a session fixture cannot hand objects to.  This keeps up to CAPACITY: the same
+    pure function of geometry and settings, remembered longer (the key is gclosure's own)."""
+
+    CAPACITY = 256
+
+    def pop(self, key, *default):
+        if self and key == next(iter(self)) and len(self) < self.CAPACITY:
+            return default[0] if default else self[key]  # eviction of the oldest: keep it
+        return super().pop(key, *default)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _roomier_enumeration_cache():
+    try:
+        import gclosure.ecf as _ecf
+    except ImportError:
+        _ecf = None
+    cache = getattr(_ecf, "_CACHE", None)
+    if type(cache) is not dict:  # gclosure.ecf changed how it caches: leave it alone
+        yield
+        return
+    _ecf._CACHE = _RoomierCache(cache)
+    try:
+        yield
+    finally:
+        _ecf._CACHE = cache

@@ -87,18 +87,24 @@ def _rule_same_rcf(a: Mode, b: Mode, gcr: nx.Graph, low_a: bool, low_b: bool) ->
     return out
 
 
-def _rule_same_ecf(a: Mode, b: Mode, low_a: bool, low_b: bool, single_switch: bool) -> list[str]:
-    """Rules 2a/2b/2c for a pair sharing its ECF, from the rule text."""
+def _rule_same_ecf(a: Mode, b: Mode, low_a: bool, low_b: bool, single_switch: bool,
+                   prims: tuple[CF, CF] | None = None,
+                   active: tuple[bool, bool] | None = None) -> list[str]:
+    """Rules 2a/2b/2c for a pair sharing its ECF, from the rule text.  ``prims`` and ``active``
+    may give ``rcf.primitive()`` and ``_has_active(rcf)`` of a's and b's RCF, computed once per
+    mode by the caller (the same values; per pair they would be computed millions of times)."""
     assert a.ecf == b.ecf
+    pa, pb = prims if prims is not None else (a.rcf.primitive(), b.rcf.primitive())
+    ha, hb = active if active is not None else (_has_active(a.rcf), _has_active(b.rcf))
     out = []
     sd = frozenset(a.rcf) ^ frozenset(b.rcf)
     if len(sd) == 1:
         (pc,) = sd
         if pc.state == "ac":
             out.append("2a")
-        if pc.state == "ps" and _has_active(a.rcf) and _has_active(b.rcf) and (low_a or low_b):
+        if pc.state == "ps" and ha and hb and (low_a or low_b):
             out.append("2b")
-    if a.rcf != b.rcf and a.rcf.primitive() == b.rcf.primitive():
+    if a.rcf != b.rcf and pa == pb:
         if not single_switch or len(sd) == 2:
             out.append("2c")
     return out
@@ -143,8 +149,12 @@ def explicit_mode_graph(ms: ModeSpace, gcr: nx.Graph, modes: Iterable[Mode] | No
 
     # ---- rules 2a/2b/2c: pairs sharing the ECF (small groups: at most the number of RCFs)
     for group in by_ecf.values():
-        for a, b in itertools.combinations(group, 2):
-            _add(G, a, b, _rule_same_ecf(a, b, low[a], low[b], single_switch))
+        P = [m.rcf.primitive() for m in group]   # once per mode, not once per pair
+        H = [_has_active(m.rcf) for m in group]
+        L = [low[m] for m in group]
+        for i, j in itertools.combinations(range(len(group)), 2):
+            _add(G, group[i], group[j], _rule_same_ecf(group[i], group[j], L[i], L[j],
+                                                       single_switch, (P[i], P[j]), (H[i], H[j])))
 
     # ---- rules 1a/1b: pairs sharing the RCF
     if literal:

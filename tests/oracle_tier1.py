@@ -311,10 +311,17 @@ def _table(name: str, samples: int, seed: int) -> tuple[int, dict[tuple[str, str
                 conf[s, lab, prim] = robot_config(obj, prim, rt.model, rt.mu,
                                                   _rng(seed, "robot", s, lab, prim))
 
+    blocks: dict[tuple[tuple, int], tuple[np.ndarray, np.ndarray]] = {}
+
     def robot_blocks(sub: tuple, s: int) -> tuple[np.ndarray, np.ndarray]:
-        C = [conf[s, lab, prim].contact for lab, prim in sub]
-        K = [conf[s, lab, prim].kinematic for lab, prim in sub]
-        return (_cat(*C) if C else np.zeros((6, 0)), _cat(*K) if K else np.zeros((6, 0)))
+        # independent of the ECF: built once per (robots, sample), not once per ECF
+        got = blocks.get((sub, s))
+        if got is None:
+            C = [conf[s, lab, prim].contact for lab, prim in sub]
+            K = [conf[s, lab, prim].kinematic for lab, prim in sub]
+            got = blocks[sub, s] = (_cat(*C) if C else np.zeros((6, 0)),
+                                    _cat(*K) if K else np.zeros((6, 0)))
+        return got
 
     table: dict[tuple[str, str], tuple[int, int]] = {}
     for ecf in en.ecfs():

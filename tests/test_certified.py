@@ -280,12 +280,12 @@ def test_a_pose_pool_grown_far_ahead_gives_no_more_than_a_fresh_one(corner_small
 
 
 @pytest.fixture(scope="module")
-def corner_small_no_gcr():
+def corner_small_no_gcr(shared):
     """corner-small's mode graph without GCR edges: tier 2 then draws from each contact
     formation's own witnesses (no 30 s GCR search for tests that do not need it)."""
     import networkx as nx
 
-    ms = ModeSpace(load_scenario("corner-small"))
+    ms = shared.mode_space("corner-small")  # ModeSpace(load_scenario("corner-small")), read-only
     gcr = nx.Graph()
     gcr.add_nodes_from(ms.pcf_list)
     return ModeGraph(ms, gcr)

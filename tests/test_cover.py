@@ -189,6 +189,9 @@ def test_every_wall_normal_lies_in_its_outer_cone_at_every_witness(depth):
         if om.yaw is None:
             continue
         kinds.add(om.yaw)
+        # the normal cells of the reference wall: a pure function of the CF (not of the pose),
+        # computed once per CF rather than once per witness pose
+        nroots = normal_roots(om.free[0]) if om.yaw == "cell" else None
         for p in poses:
             R = p.rotation
             up = _descend(roots, R[2], depth)
@@ -196,7 +199,7 @@ def test_every_wall_normal_lies_in_its_outer_cone_at_every_witness(depth):
             normals: tuple = ()
             if om.yaw == "cell":
                 w = R.T @ om.pcs[om.ref][3]
-                nc = _descend(normal_roots(om.free[0]), w, depth)
+                nc = _descend(nroots, w, depth)
                 assert nc is not None
                 normals = (nc,)
             got = om.wall_normals(Cell(up, (), (), 1.0, normals))

@@ -171,10 +171,11 @@ def test_corner_small_engine_equals_oracle():
 
 
 @pytest.fixture(scope="module")
-def corner():
-    sc = load_scenario("corner")
-    ms = ModeSpace(sc)
-    return sc, ms, ModeGraph(ms)
+def corner(shared):
+    """(scenario, mode space, mode graph) of the corner, shared with other modules: read-only
+    (test_the_active_robot_conditions edits a ModeGraph of its own)."""
+    mg = shared.mode_graph("corner")
+    return mg.ms.sc, mg.ms, mg
 
 
 def is_edge(mg: ModeGraph, a: Mode, b: Mode) -> str | None:
@@ -185,8 +186,15 @@ def is_edge(mg: ModeGraph, a: Mode, b: Mode) -> str | None:
     return rules.get(b)
 
 
+@pytest.fixture(scope="module")
+def corner_search_k1(corner):
+    """``search(mg, initial, goal, k=1)`` on the corner: one call, the same for every vertex."""
+    sc, _, mg = corner
+    return search(mg, sc.initial, sc.goal, k=1)
+
+
 @pytest.mark.parametrize("vertex", ["v1", "v5"])
-def test_paper_table2_shape_is_a_path(corner, vertex):
+def test_paper_table2_shape_is_a_path(corner, corner_search_k1, vertex):
     """paper-examples.md, Table 2, in our labels: e5 = f2∩f3 is the bottom edge on the +x side,
     away from wall F1 (the tilt keeps f1 on wall F2); v1 and v5 are its ends."""
     sc, ms, mg = corner
@@ -209,7 +217,7 @@ def test_paper_table2_shape_is_a_path(corner, vertex):
     for (a, _), (b, rule) in zip(path, path[1:]):
         assert is_edge(mg, a, b) == rule, (a, b)
     # eight cost-1 steps; the search finds nothing dearer
-    r = search(mg, sc.initial, sc.goal, k=1)
+    r = corner_search_k1
     assert r.least_cost is not None and r.least_cost <= 8
 
 

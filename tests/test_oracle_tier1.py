@@ -286,8 +286,9 @@ def test_corner_small_figures_and_runtime() -> None:
 
 def test_deterministic_and_sample_robust() -> None:
     a = o.brute_force_table("floor-box", 6, 0)
-    o._table.cache_clear()
-    assert o.brute_force_table("floor-box", 6, 0) == a
+    # computed again from scratch (the cached function itself, so the cache — and the tables of
+    # other scenarios in it, corner-small's ~12 s one among them — is left alone)
+    assert dict(o._table.__wrapped__("floor-box", 6, 0)[1]) == a
     # the generic maxima do not depend on the seed or on more samples
     assert o.brute_force_table("floor-box", 4, 7) == a
     assert o.brute_force_table("floor-box", 10, 3) == a

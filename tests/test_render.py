@@ -80,13 +80,12 @@ def lifted(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def corner_small():
+def corner_small(shared):
     import networkx as nx
 
     from gclosure.modegraph import ModeGraph
-    from gclosure.tier1 import ModeSpace
 
-    ms = ModeSpace(load_scenario("corner-small"))
+    ms = shared.mode_space("corner-small")  # ModeSpace(load_scenario("corner-small")), read-only
     gcr = nx.Graph()
     gcr.add_nodes_from(ms.pcf_list)  # no GCR edges: tier 2 samples the ECFs' own witnesses
     return Tier2(ModeGraph(ms, gcr), Tier2Settings(filter="sampled", samples=6, seed=0))

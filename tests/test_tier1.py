@@ -11,10 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import oracle_tier1 as O
-from gclosure import load_scenario
 from gclosure.cli import main
 from gclosure.contacts import CF, PC, Mode
-from gclosure.ecf import enumerate_ecfs
 from gclosure.geometry import ConvexObject
 from gclosure.tier1 import ModeSpace, Tier1Settings
 from gclosure.wrenches import point_bases, rank, robot_bases
@@ -46,9 +44,9 @@ def test_transporters_on_one_face():
         assert int(rank(np.vstack(rows))) == want
 
 
-def test_pushers_active_dimension():
+def test_pushers_active_dimension(shared):
     """W^ac with p pushers (one per face, no passive robots, free object): min(6, 1 + p)."""
-    ms = ModeSpace(load_scenario("corner"), settings=Tier1Settings(samples=4))
+    ms = shared.mode_space("corner", samples=4)  # ModeSpace(corner, Tier1Settings(samples=4))
     for c, cls in enumerate(ms.robots.classes):
         if cls.part("ps"):
             continue
@@ -57,15 +55,14 @@ def test_pushers_active_dimension():
 
 
 @pytest.fixture(scope="module")
-def corner_small():
-    sc = load_scenario("corner-small")
-    return sc, ModeSpace(sc)
+def corner_small(shared):
+    ms = shared.mode_space("corner-small")  # ModeSpace(load_scenario("corner-small")), read-only
+    return ms.sc, ms
 
 
 @pytest.mark.parametrize("name", ["floor-box", "corner-small"])
-def test_counts_match_brute_force(name):
-    sc = load_scenario(name)
-    ours = ModeSpace(sc).counts()
+def test_counts_match_brute_force(shared, name):
+    ours = shared.mode_space(name).counts()  # ModeSpace(load_scenario(name)).counts()
     theirs = O.brute_force_counts(name)
     assert ours == {k: theirs[k] for k in ours}
 
@@ -95,9 +92,9 @@ def test_mode_set_matches_brute_force(corner_small):
 
 
 @pytest.fixture(scope="module")
-def corner():
-    sc = load_scenario("corner")
-    return sc, ModeSpace(sc)
+def corner(shared):
+    ms = shared.mode_space("corner")  # ModeSpace(load_scenario("corner")), read-only
+    return ms.sc, ms
 
 
 @settings(max_examples=60, deadline=None)
@@ -122,10 +119,11 @@ def test_relabelling_keeps_validity_and_dimensions(corner, data):
 
 
 @pytest.mark.parametrize("name", ["floor-box", "corner-small", "step-manipulators"])
-def test_dimensions_are_stable(name):
-    sc = load_scenario(name)
-    res = enumerate_ecfs(sc.obj, sc.env)
-    base = ModeSpace(sc, res, Tier1Settings(samples=6))
+def test_dimensions_are_stable(shared, name):
+    # base = ModeSpace(sc, enumerate_ecfs(sc.obj, sc.env), Tier1Settings(samples=6)): the
+    # defaults, so the shared (read-only) one
+    base = shared.mode_space(name)
+    sc, res = base.sc, base.res
     more = ModeSpace(sc, res, Tier1Settings(samples=16, seed=1))
     fewer = ModeSpace(sc, res, Tier1Settings(samples=2, seed=2))
     # more samples never lower a class's maximum, and 6 already reach it
@@ -133,10 +131,10 @@ def test_dimensions_are_stable(name):
     assert np.array_equal(base.dps, more.dps) and np.array_equal(base.dac, more.dac)
 
 
-def test_initial_and_goal_are_modes():
+def test_initial_and_goal_are_modes(shared):
     for name in ["corner", "corner-small", "floor-box", "step-manipulators"]:
-        sc = load_scenario(name)
-        ms = ModeSpace(sc, settings=Tier1Settings(samples=4))
+        ms = shared.mode_space(name, samples=4)  # ModeSpace(sc, settings=Tier1Settings(samples=4))
+        sc = ms.sc
         assert ms.is_mode(sc.initial) and ms.is_mode(sc.goal), name
 
 

@@ -190,11 +190,9 @@ def test_a_certificate_that_does_not_check_is_undetermined(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def corner_small():
-    sc = load_scenario("corner-small")
-    ms = ModeSpace(sc)
-    mg = ModeGraph(ms)
-    return sc, ms, mg, Tier2(mg, Tier2Settings(filter="sampled", samples=6))
+def corner_small(shared):
+    mg = shared.mode_graph("corner-small")  # ModeGraph(ModeSpace(corner-small)), read-only
+    return mg.ms.sc, mg.ms, mg, Tier2(mg, Tier2Settings(filter="sampled", samples=6))
 
 
 def sampled_generators(T: Tier2, n: int, seed: int) -> list[Generators]:
@@ -242,12 +240,11 @@ def corner_small_cached(corner_small):
     return sampled_generators(T, 60, 2)
 
 
-def test_the_corner_goal_is_closed():
+def test_the_corner_goal_is_closed(shared):
     """Three transporters under f2 and no environment contact: the orientations of ∅ come from
     its neighbours' witnesses, so the box lying flat is tried and found closed."""
-    sc = load_scenario("corner")
-    ms = ModeSpace(sc)
-    mg = ModeGraph(ms)
+    mg = shared.mode_graph("corner")  # ModeGraph(ModeSpace(corner)), read-only
+    sc = mg.ms.sc
     e, c = mg.locate(sc.goal)
     v, used = Tier2(mg, Tier2Settings(filter="sampled", samples=6)).check(e, c)
     assert v.status == "closed" and used <= 6
