@@ -129,34 +129,15 @@ def shared() -> _Shared:
     return _Shared()
 
 
-class _RoomierCache(dict):
-    """gclosure.ecf keeps the enumerations of one process in a dict and, once it holds 8, drops
-    the oldest with ``pop`` (the GCR graph is memoised on the enumeration, so it goes too).  The
-    suite makes ~110 enumerations (fuzz examples, transformed scenes), so corner's enumeration and
-    its ~30 s GCR graph were dropped and computed again in later modules — by the command line
-    too, which a session fixture cannot hand objects to.  This keeps up to CAPACITY: the same
-    pure function of geometry and settings, remembered longer (the key is gclosure's own)."""
-
-    CAPACITY = 256
-
-    def pop(self, key, *default):
-        if self and key == next(iter(self)) and len(self) < self.CAPACITY:
-            return default[0] if default else self[key]  # eviction of the oldest: keep it
-        return super().pop(key, *default)
-
-
 @pytest.fixture(scope="session", autouse=True)
 def _roomier_enumeration_cache():
-    try:
-        import gclosure.ecf as _ecf
-    except ImportError:
-        _ecf = None
-    cache = getattr(_ecf, "_CACHE", None)
-    if type(cache) is not dict:  # gclosure.ecf changed how it caches: leave it alone
-        yield
-        return
-    _ecf._CACHE = _RoomierCache(cache)
+    """The suite makes ~110 enumerations (fuzz examples, transformed scenes); with the default
+    capacity of 8, corner's enumeration and its ~30 s GCR graph would be dropped and computed again
+    in later modules (by the command line too, which a fixture cannot hand objects to)."""
+    from gclosure.ecf import set_cache_capacity
+
+    old = set_cache_capacity(256)
     try:
         yield
     finally:
-        _ecf._CACHE = cache
+        set_cache_capacity(old)

@@ -147,9 +147,16 @@ def test_split_states_counts():
 
 
 def test_deterministic_and_seed_independent_set():
+    from gclosure.ecf import set_cache_capacity
+
     obj, env = ConvexObject.box(BOX), step_env()
-    a = enumerate_ecfs(obj, env)
-    b = enumerate_ecfs(obj, env)
+    old = set_cache_capacity(0)  # two real computations, not one cached object twice
+    try:
+        a = enumerate_ecfs(obj, env)
+        b = enumerate_ecfs(obj, env)
+    finally:
+        set_cache_capacity(old)
+    assert a is not b
     assert a.primitive_cfs == b.primitive_cfs
     assert [p.t for p in a.witnesses[a.primitive_cfs[5]]] == \
         [p.t for p in b.witnesses[b.primitive_cfs[5]]]

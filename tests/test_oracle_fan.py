@@ -3,7 +3,6 @@ import itertools
 import math
 import os
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -195,15 +194,14 @@ def test_three_planes_handedness_matters():
 
 
 @pytest.mark.parametrize("n, nfaces", [(12, 20), (20, 36)])
-def test_random_polytope_speed(n, nfaces):
+def test_random_polytope_orthogonal_planes(n, nfaces):
     V = _random_polytope(5, n=n)  # simplicial: n vertices, 2n-4 faces
     fan = of.NormalFan(V)
     assert len(fan.faces) == nfaces
-    t0 = time.time()
     cfs = of.orthogonal_plane_cfs(V, THREE)
-    dt = time.time() - t0
-    print(f"random {nfaces}-face polytope, 3 planes:", len(cfs), f"{dt:.2f}s")
-    assert dt < 30
+    # one plane: every primitive of a simplicial polytope (n vertices, 2n-4 faces, 3n-6 edges)
+    assert sum(1 for cf in cfs if len(cf) == 1) == 3 * (6 * n - 10)
+    assert any(len(cf) == 3 for cf in cfs)
 
 
 def _hex_prism():

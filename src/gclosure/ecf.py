@@ -554,15 +554,30 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
         if good:
             witnesses[cf] = good
     out = ECFEnumeration(obj, env, witnesses, orientations=len(Rs), cells=cells, settings=st)
-    if len(_CACHE) >= 8:
+    while _CACHE and len(_CACHE) >= _CACHE_CAPACITY[0]:
         _CACHE.pop(next(iter(_CACHE)))
-    _CACHE[key] = out
+    if _CACHE_CAPACITY[0] > 0:
+        _CACHE[key] = out
     return out
 
 
 # Enumerations are pure functions of the geometry and the settings; repeated calls in one process
 # (the command line's check after count, a notebook, the tests) reuse the last few results.
 _CACHE: dict[str, ECFEnumeration] = {}
+_CACHE_CAPACITY = [8]
+
+
+def set_cache_capacity(n: int) -> int:
+    """Keep up to ``n`` enumerations (and the GCR graphs memoised on them) per process; returns
+    the previous capacity.  ``0`` turns the cache off.  The default, 8, suits the command line and
+    a notebook; a test suite that revisits many scenes keeps more."""
+    if n < 0:
+        raise ValueError(f"cache capacity must be >= 0, got {n}")
+    old = _CACHE_CAPACITY[0]
+    _CACHE_CAPACITY[0] = int(n)
+    while len(_CACHE) > n:
+        _CACHE.pop(next(iter(_CACHE)))
+    return old
 
 
 def _cache_key(obj: ConvexObject, env: Environment, st: EnumerationSettings) -> str:
