@@ -111,3 +111,69 @@ def test_the_lazy_search_is_exact_over_the_graph_without_the_rejected_transition
     for p in res.paths:  # every listed transition was verified
         for (x, _, _), (y, _, rule) in zip(p, p[1:]):
             assert v.check(x, y, rule).verified
+
+
+def test_force_limits_choose_the_linking_configuration(floor_box):
+    """floor-box with a pusher on f1.  Landing on f4 from the edge e6: the configuration the
+    verifier finds without limits needs far more than 2·mg of the pusher, and with
+    ``max_force = 2·mg`` none of those it tries stays within the limit, so it is rejected.
+    Tipping from f2 onto e6 needs about 0.3·mg and stays verified, its linking configurations
+    balancing within the limit (forces re-derived here with the limit)."""
+    from dataclasses import replace
+
+    from gclosure.forces import G, distribute
+
+    sc, r = floor_box
+    mg_ = sc.obj.mass * G
+    lift = (_mode("(f2,F1)st", "(f1,r1)ac"), _mode("(e6,F1)st", "(f1,r1)ac"))
+    land = (lift[1], _mode("(f4,F1)st", "(f1,r1)ac"))
+    free = TransitionVerifier(r.tier2)
+    assert not free.limits
+    need = {}
+    for a, b in (lift, land):
+        tr = free.check(a, b, "1a")
+        assert tr.verified, tr.reason
+        need[a, b] = max(distribute(free.generators(m, p, tr.robots), sc.obj.mass)
+                         .largest_robot_force for m, p in ((a, tr.pose_a), (b, tr.pose_b)))
+    assert need[land] > 2 * mg_ > need[lift]
+    limited = replace(sc, robot_types=[replace(rt, max_force=2 * mg_) for rt in sc.robot_types])
+    t2 = Tier2(count(limited, searching=False).mode_graph, Tier2Settings(filter="certified"))
+    v = TransitionVerifier(t2)
+    assert v.limits == {"r1": 2 * mg_, "r2": 2 * mg_}
+    tr = v.check(*land, "1a")
+    assert not tr.verified and "contact change" in tr.reason
+    tr = v.check(*lift, "1a")
+    assert tr.verified, tr.reason
+    for m, p in ((tr.a, tr.pose_a), (tr.b, tr.pose_b)):
+        got = distribute(v.generators(m, p, tr.robots), sc.obj.mass, v.limits)
+        assert got.status == "balanced" and got.largest_robot_force <= 2 * mg_ * (1 + 1e-6)
+    _recheck(v, tr)
+
+
+def test_the_lazy_search_on_labelled_modes_is_exact_too(floor_box):
+    """Both ends with a pusher (RCF classes of two labelled modes each), so the search runs on
+    labelled modes; against the explicit labelled graph minus the rejected transitions."""
+    sc, r = floor_box
+    mg = r.searched_graph
+    start, end = _mode("(f2,F1)st", "(f1,r1)ac"), _mode("(f3,F1)st", "(f1,r2)ac")
+    assert mg.ms.mult[mg.locate(start)[1]] > 1 and mg.ms.mult[mg.locate(end)[1]] > 1
+    v = TransitionVerifier(r.tier2)
+    res = search(mg, start, end, k=50, tier=2, verifier=v)
+    unverified = search(mg, start, end, k=1, tier=2)
+    assert res.transitions["unverified"]["least_cost"] == unverified.least_cost
+    assert res.transitions["rejected"] > 0 and res.least_cost > unverified.least_cost
+    G = mg.to_networkx()
+    B = G.number_of_nodes() + 1
+    for a, b, data in list(G.edges(data=True)):
+        if v.class_verdict(a, b) is False:
+            G.remove_edge(a, b)
+        else:
+            G.edges[a, b]["w"] = data["cost"] * B + 1
+    paths = list(nx.all_shortest_paths(G, start, end, weight="w"))
+    w = nx.shortest_path_length(G, start, end, weight="w")
+    assert (res.least_cost, res.steps) == (w // B, w % B)
+    assert res.least_cost_paths == len(paths)
+    assert {tuple(m for m, _, _ in p) for p in res.paths} == set(map(tuple, paths))
+    for p in res.paths:
+        for (x, _, _), (y, _, rule) in zip(p, p[1:]):
+            assert v.check(x, y, rule).verified

@@ -101,9 +101,7 @@ def search(mg: ModeGraph, initial: Mode, goal: Mode, k: int = 3, tier: int = 1,
             return _class_search(mg, initial, goal, (e0, c0), (eg, cg), k, tier)
         return _verified_class_search(mg, initial, goal, (e0, c0), (eg, cg), k, tier, verifier)
     if verifier is not None:
-        raise GClosureError("search: verified transitions need an initial or a goal mode whose "
-                            "RCF class is a single mode (e.g. no robots); search without "
-                            "verification (--transitions unverified) for this task")
+        return _verified_labelled_search(mg, initial, goal, k, tier, verifier)
     return _labelled_search(mg, initial, goal, k, tier)
 
 
@@ -222,6 +220,47 @@ def _verified_class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[i
     return res
 
 
+def _verified_labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, tier: int,
+                              verifier: Any) -> SearchResult:
+    """The lazy loop of :func:`search` with a verifier, on labelled modes: the verifier's
+    verdicts hold per pair of class states, so one rejected transition bans every labelled
+    transition of its pair."""
+    first: SearchResult | None = None
+    rounds = 0
+    verdict: dict[frozenset, bool] = {}   # per pair of class states looked at
+
+    def banned(x: Mode, y: Mode) -> bool:
+        return verifier.class_verdict(x, y) is False
+
+    while True:
+        rounds += 1
+        dag: list[tuple[Mode, Mode, str]] = []
+        res = _labelled_search(mg, initial, goal, 0, tier, banned, dag)
+        if first is None:
+            first = res
+        if res.least_cost is None:
+            break
+        bad = False
+        for x, y, rule in dag:
+            if verifier.class_verdict(x, y) is None:
+                verifier.check(x, y, rule)
+            ok = verifier.class_verdict(x, y)
+            verdict[frozenset((mg.locate(x), mg.locate(y)))] = bool(ok)
+            bad |= not ok
+        if not bad:
+            res = _labelled_search(mg, initial, goal, k, tier, banned)
+            break
+    checked, rejected = len(verdict), sum(not v for v in verdict.values())
+    res.transitions = {"checked": checked, "rejected": rejected, "rounds": rounds,
+                       "unverified": {"least_cost": first.least_cost, "steps": first.steps,
+                                      "least_cost_paths": first.least_cost_paths}}
+    if res.least_cost is None and first.least_cost is not None:
+        res.reason = (f"every least-cost path found uses a transition that could not be "
+                      f"verified ({rejected} of {checked} checked were rejected; the unverified "
+                      f"least cost is {first.least_cost})")
+    return res
+
+
 def _representative(mg: ModeGraph, states: np.ndarray, src: int, dst: int, rule: str
                     ) -> tuple[Mode, Mode]:
     """A labelled transition of class edge src → dst with ``rule``: the first labelled mode of
@@ -315,9 +354,11 @@ def _unreachable(mg: ModeGraph, A: csr_matrix, s0: int, sg: int) -> str:
 # ---------------------------------------------------------------------------- labelled modes
 
 
-def _labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, tier: int
-                     ) -> SearchResult:
-    """Dijkstra on labelled modes with (cost, steps) ranks and exact path counts."""
+def _labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, tier: int,
+                     banned: Any = None, dag: list | None = None) -> SearchResult:
+    """Dijkstra on labelled modes with (cost, steps) ranks and exact path counts; ``banned(x, y)``
+    leaves transitions out (rejected ones), ``dag`` receives the (x, y, rule) transitions of the
+    optimal-step DAG into the goal."""
     dist: dict[Mode, tuple[int, int]] = {initial: (0, 0)}
     count: dict[Mode, int] = {initial: 1}
     preds: dict[Mode, list[tuple[Mode, int, str]]] = {initial: []}
@@ -337,6 +378,8 @@ def _labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, tier: int
         if x == goal:
             break
         for ed in mg.neighbours(x):
+            if banned is not None and banned(x, ed.mode):
+                continue
             nd = (dx[0] + ed.cost, dx[1] + 1)
             y = ed.mode
             old = dist.get(y)
@@ -350,6 +393,15 @@ def _labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, tier: int
     if goal not in done:
         return SearchResult(initial, goal, tier, None, None, 0, [],
                             "no path on labelled modes from the initial mode to the goal")
+    if dag is not None:
+        seen, stack = {goal}, [goal]
+        while stack:
+            y = stack.pop()
+            for p, _, r in preds[y]:
+                dag.append((p, y, r))
+                if p not in seen:
+                    seen.add(p)
+                    stack.append(p)
     paths: list[list[tuple[Mode, int, str | None]]] = []
 
     def back(y: Mode, tail: list) -> None:

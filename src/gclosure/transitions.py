@@ -10,7 +10,10 @@ when a configuration links them:
   constrained) — a configuration X of A closed in A's mode, and a pose of B reached from X's
   pose by the GCR witness walk (within 10⁻⁴ of the scene's scale and 10⁻⁴ rad), at which B's
   mode is closed with the robots' contact points and axes unchanged in the object frame: the
-  object can leave A into B while the robots hold it as they are.
+  object can leave A into B while the robots hold it as they are;
+* with force limits (a robot type's ``max_force``), the linking configuration (both of them,
+  for a contact change) must also balance the weight with every limited robot within its
+  limit, in both modes.
 
 Candidates come from the two modes' own tier-2 configurations (:func:`gclosure.configuration.
 configuration`): each mode's pose with the robots placed as in either configuration (a robot
@@ -74,6 +77,11 @@ class TransitionVerifier:
         self._placed: dict[tuple[Any, int, int], list[Any]] = {}
         #: per (ECF, pose): the pose, its CF and the ECF's generators there
         self._env: dict[tuple[int, int], tuple[Any, Any, Any]] = {}
+        sc = t2.ms.sc
+        #: robot label -> its type's ``max_force`` (N), for the robots whose type gives one
+        self.limits: dict[str, float] = {
+            lab: float(rt.max_force) for rt in sc.robot_types for lab in rt.labels
+            if getattr(rt, "max_force", None) is not None}
         self.checked = 0
         self.rejected = 0
 
@@ -165,7 +173,8 @@ class TransitionVerifier:
             robots = _merge(own, other)
             ma = self._closed(a, pose, robots)
             mb = self._closed(b, pose, robots) if ma else 0.0
-            if ma and mb:
+            if ma and mb and self._within_limits(a, pose, robots) \
+                    and self._within_limits(b, pose, robots):
                 return Transition(a, b, rule, True, "both modes closed at one configuration",
                                   pose, pose, _only(robots, a, b), (ma, mb))
         return Transition(a, b, rule, False, "no configuration tried holds both modes")
@@ -197,7 +206,8 @@ class TransitionVerifier:
             if near is None:
                 continue
             msmall = self._closed(small, near, robots)
-            if msmall:
+            if msmall and self._within_limits(big, pose, robots) \
+                    and self._within_limits(small, near, robots):
                 pose_a, pose_b = (pose, near) if big == a else (near, pose)
                 margins = (mbig, msmall) if big == a else (msmall, mbig)
                 return Transition(a, b, "1a", True, "closed on both sides of the contact change",
@@ -227,6 +237,18 @@ class TransitionVerifier:
         out.append(Generator("ray", np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]),
                              0.0, "gravity"))
         return out
+
+    def _within_limits(self, m: Mode, pose: Any, robots: Sources) -> bool:
+        """With force limits in the scenario: whether mode ``m`` at (pose, robots) balances the
+        weight with every limited robot of ``m`` within its ``max_force``
+        (:func:`gclosure.forces.distribute`); always true without limits."""
+        mine = {pc.other: self.limits[pc.other] for pc in m.rcf if pc.other in self.limits}
+        if not mine:
+            return True
+        from .forces import distribute
+
+        got = distribute(self.generators(m, pose, robots), self.t2.ms.sc.obj.mass, mine)
+        return got.status == "balanced"
 
     def _closed(self, m: Mode, pose: Any, robots: Sources, exact: bool = True) -> float:
         """Tier 2's margin of mode ``m`` at (pose, robots), 0 when not closed there; with
