@@ -181,6 +181,17 @@ def test_verify_rechecks_the_plans_of_a_run_directory(tmp_path, capsys):
                  "--no-checkpoint", "--paths", "1"]) == 0
     capsys.readouterr()
     assert (out / "plans" / "path-1.json").is_file()
+    # summary.md's path table gives each step's largest robot force, read from the plan
+    plan = json.loads((out / "plans" / "path-1.json").read_text())
+    rows = [r for r in (out / "summary.md").read_text().splitlines() if r.startswith("| s_")]
+    assert len(rows) == len(plan["steps"])
+    for row, st in zip(rows, plan["steps"]):
+        cell = row.rstrip(" |").rsplit("| ", 1)[1]
+        if not st["mode"]["rcf"]:
+            assert cell == "–"
+        else:
+            f = st["forces"]["largest_robot_force"]
+            assert cell == f"{f:.1f} N ({f / W:.2f} mg)", row
     assert main(["verify", str(out)]) == 0
     assert "1 plans hold" in capsys.readouterr().out
     p = out / "plans" / "path-1.json"

@@ -3,6 +3,7 @@ graph of a small scenario and the figures, in one directory (docs/getting-starte
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -39,11 +40,14 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
         with stage("certificates"):
             files.append(write_certificates(out / "certificates.json", run.mode_graph.ms.sc,
                                             rep["settings"], certs))
+    plan_docs: list[dict[str, Any]] = []
     if run.search is not None and run.search.paths:
         from .plans import write_plans
 
         with stage("plans", total=len(run.search.paths), unit="path"):
-            files += write_plans(run, out)
+            written = write_plans(run, out)
+        files += written
+        plan_docs = [json.loads(f.read_text(encoding="utf-8")) for f in written]
     mg = run.searched_graph if run.searched_graph is not None else run.mode_graph
     n = mg.count_modes()
     if n <= GRAPHML_LIMIT:
@@ -63,7 +67,8 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
             figs = _figures(run, out / "figures")
             files += [out / f for f in figs]
     names = [f.relative_to(out).as_posix() if f.is_relative_to(out) else f.name for f in files]
-    files.append(_write(out / "summary.md", format_summary(rep, figs, notes, names)))
+    files.append(_write(out / "summary.md", format_summary(rep, figs, notes, names,
+                                                                 plan_docs)))
     for msg in notes.values():
         sys.stderr.write(f"gclosure: {msg}\n")
     return files
@@ -104,6 +109,16 @@ def _figures(run: RunResult, d: Path) -> list[str]:
     return names
 
 
+def _force(step: dict[str, Any], s: dict[str, Any]) -> str:
+    """A plan step's largest robot force, 'N (mg)'; '–' without robots."""
+    if not s["rcf"]:
+        return "–"
+    f = step.get("forces") or {}
+    if f.get("status") != "balanced":
+        return f"no balance ({f.get('status', 'not closed')})"
+    return f"{f['largest_robot_force']:.1f} N ({f['largest_robot_force_mg']:.2f} mg)"
+
+
 def _cf(pcs: list[str]) -> str:
     return "{" + ", ".join(pcs) + "}" if pcs else "∅"
 
@@ -113,9 +128,11 @@ def _n(v: Any) -> str:
 
 
 def format_summary(rep: dict[str, Any], figures: list[str] | None = None,
-                   notes: dict[str, str] | None = None, files: list[str] | None = None) -> str:
+                   notes: dict[str, str] | None = None, files: list[str] | None = None,
+                   plan_docs: list[dict[str, Any]] | None = None) -> str:
     """The run as Markdown: the counts in the shape of the paper's Tables 1 and 3, and every
-    listed least-cost path in the shape of its Tables 2 and 4."""
+    listed least-cost path in the shape of its Tables 2 and 4 — with the plans (``plan_docs``, the
+    documents of ``plans/path-K.json`` in path order), each step's largest robot force."""
     figures = figures or []
     notes = notes or {}
     c = rep["counts"]
@@ -182,12 +199,17 @@ def format_summary(rep: dict[str, Any], figures: list[str] | None = None,
             if f in figures:
                 L += ["", f"![{which} mode]({f})"]
         for i, p in enumerate(found["paths"], 1):
-            L += ["", f"### Path {i}", "", "| step | ECF | RCF | cost | rule |",
-                  "|---|---|---|---:|---|"]
+            doc = plan_docs[i - 1] if plan_docs and i <= len(plan_docs) else None
+            L += ["", f"### Path {i}", "",
+                  "| step | ECF | RCF | cost | rule |" + (" largest robot force |" if doc else ""),
+                  "|---|---|---|---:|---|" + ("---:|" if doc else "")]
             for j, s in enumerate(p):
                 name = "s_G" if j == len(p) - 1 else f"s_{j + 1}"
-                L.append(f"| {name} | {_cf(s['ecf'])} | {_cf(s['rcf'])} | {s['cost']} | "
-                         f"{s.get('rule') or '–'} |")
+                row = (f"| {name} | {_cf(s['ecf'])} | {_cf(s['rcf'])} | {s['cost']} | "
+                       f"{s.get('rule') or '–'} |")
+                if doc:
+                    row += f" {_force(doc['steps'][j], s)} |"
+                L.append(row)
             f = f"figures/path-{i}.png"
             if f in figures:
                 L += ["", f"![path {i}]({f})"]
