@@ -241,9 +241,12 @@ def test_path_strip_of_the_least_cost_path(floor_box, tmp_path):
     texts = [t.get_text() for t in fig.texts]
     assert texts[0] == "s1" and "sG · cost 1 · rule 2a" in texts
     assert "s2 · cost 1 · rule 2a" in texts
-    # one view box for all frames, one row up to five steps
-    lims = {(ax.get_xlim(), ax.get_ylim(), ax.get_zlim()) for ax in fig.axes}
-    assert len(lims) == 1
+    # a lone floor has no centre: every frame keeps its place, with a view box of one size
+    # around its object; one row up to five steps
+    sizes = {tuple(round(float(np.diff(lim)[0]), 9) for lim in
+                   (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())) for ax in fig.axes}
+    assert len(sizes) == 1
+    assert not any(i.slid for i in fig.gclosure_frames)
     assert len({round(ax.get_position().y0, 6) for ax in fig.axes}) == 1
     # the same as passing modes, costs and rules
     modes = [M(", ".join(s["ecf"]), ", ".join(s["rcf"])) for s in steps]

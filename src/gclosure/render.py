@@ -1,40 +1,70 @@
 """Figures: one mode at a tier-2 configuration, a manipulation path as a strip of such frames
-(the shape of the paper's Tables 2 and 4), and the counts of a report (matplotlib, headless).
+(the shape of the paper's Tables 2 and 4), a plan's steps as such a strip with its forces in
+newtons, and the counts of a report (matplotlib, headless).  The animation of a plan is
+:mod:`gclosure.animate`, drawn with the same painter.
 
 Every figure is a :class:`matplotlib.figure.Figure` drawn with the Agg canvas directly — never
 ``pyplot``, never a global backend change — so it works without a display and in threads.
 matplotlib is the optional extra ``plot``; it is imported when a figure is made, so importing
 this module does not need it.
 
-What a mode frame shows, in world coordinates (gravity along −z):
+Two sources of frames.  :func:`mode_figure` and :func:`path_figure` draw a mode at a tier-2
+configuration with the forces of tier 2's certificate — the multipliers of the strictly
+interior balance the closure solver returned, in units of the weight mg: one balancing
+solution, the most interior one, not forces anyone would apply.  :func:`plan_figure` draws the
+steps of a plan file (:mod:`gclosure.plans`) at the plan's configurations with the plan's
+forces in newtons — what a robot team executes.  ``gclosure run --out`` draws
+``path-K.png`` from the plan when there is one (the plan is what robots execute; its pose may be
+another of the mode's configurations than tier 2's), and with :func:`path_figure` otherwise.
+
+What a frame shows, in world coordinates (gravity along −z):
 
 * the environment solids near the object, cut to a box around it (a lone half-space — a floor,
   a wall — as a plate; what another solid covers is left out), with their labels and μ;
-* the object at the pose of one tier-2 configuration of the mode: with the certified filter the
-  configuration :meth:`Tier2.decide <gclosure.tier2.Tier2.decide>` closed it at (a structured
-  sample or one its search found), with the sampled filter the first sample that is
-  gravity-closed (``Tier2.check``); else sample 0, or the sample asked for.  Every generator
-  drawn is read from that configuration's sources, as tier 2 built them.  Its faces are
-  labelled (those turned away in brackets); primitives in contact are filled / thickened and
-  labelled in bold, in the colour of what they touch;
-* every environment contact point of the configuration (all corners of a contact polygon, as
-  tier 2 uses them): sticking (``st``) with its friction cone of half-angle atan μ, sliding
-  (``dn``) with only its normal, in another colour;
+* the object at the frame's pose — with :func:`mode_figure` / :func:`path_figure` the
+  configuration :meth:`Tier2.decide <gclosure.tier2.Tier2.decide>` closed it at (certified
+  filter: a structured sample or one its search found; sampled filter: the first sample that
+  is gravity-closed, ``Tier2.check``; else sample 0, or the sample asked for), every generator
+  read from that configuration's sources as tier 2 built them; with :func:`plan_figure` the
+  plan step's position and quaternion and its contacts.  Faces are labelled (those turned away
+  in brackets); primitives in contact are filled / thickened and labelled in bold, in the
+  colour of what they touch;
+* every environment contact point (all corners of a contact polygon): sticking (``st``) with
+  its friction cone of half-angle atan μ, sliding (``dn``) with only its normal, in another
+  colour;
 * every robot as a rod along its actuator axis (pushers), a friction cone (transporters) or a
-  pad (six-axis manipulators), ending at its contact point;
-* when the configuration is closed, the forces of tier 2's certificate — the multipliers of the
-  strictly interior balance the solver returned (one balancing solution, not the only one),
-  scaled so that the object's weight mg is the length of the gravity arrow;
-* gravity at the centre of mass, a small world triad, and the mode in canonical strings with its
-  tier-2 verdict.
+  pad (six-axis manipulators), ending at its contact point, labelled with its force when the
+  frame has forces;
+* the contact forces as arrows, **one scale per figure**: the weight mg is the gravity arrow
+  (0.38 L, L the object's size) in every frame, so an arrow's length is its force in units of
+  mg.  An arrow longer than 1.1 L (2.9 mg) is drawn capped at 1.1 L, crossed by a break mark
+  (//), and labelled with its value; the legend says so (``capped: longer than drawn``) rather
+  than "to scale";
+* gravity at the centre of mass, a small world triad, and the mode in canonical strings with
+  its verdict (tier 2) or its forces (a plan).
 
-Two translations keep a picture readable without changing the configuration (tier 2's
-generators live in the object frame, so a translation that keeps every contact point leaves them,
-the verdict and the forces exactly as they are): an object without environment contact is
-raised a little off the surface its pose came from, and every frame is slid towards the
-environment's centre (the corner, the foot of the step) along the directions its contacts allow,
-only while its contact formation and contact points stay the same — tier 2's witness poses sit
-wherever the enumerator found them, sometimes metres apart, and a path strip shares one view.
+Labels (faces, contacts, robots, force values) never overlap: each frame places them after the
+3-D scene is set, in projected 2-D, greedily in order of importance — robots, capped values and
+the weight first, then contacts, then faces — each at the first of a fixed ring of positions
+around its anchor whose box is free and inside the frame; a label moved off its anchor gets a
+thin leader line.  Deterministic: the same frame places its labels the same way.
+
+The camera: from the free side of the environment near the object (the mean outward normal of
+the surfaces in view), turned a little so two vertical faces show.  A frame whose object tilts
+on an edge — an environment contact whose points lie on one line: an object edge on a face, a
+face on an environment edge — is seen along that edge (side-on, 10° above it), so the tilt is
+seen as an angle; in a path strip each frame chooses its own camera.
+
+Where the frame is.  The certified filter's witness poses sit wherever the enumerator found
+them, sometimes metres apart along a wall.  Where the environment has a real centre — finite
+vertices of its solids: the corner of walls, the foot of a step — a tier-2 frame is slid towards
+it along the directions its contacts allow, only while its contact formation and contact points
+stay the same (a translation that keeps every contact point leaves tier 2's object-frame
+generators, the verdict and the forces exactly as they are), and the figure says so.  Where it
+has none (a lone floor: its "centre" would be an arbitrary origin) nothing is slid: each frame
+of a strip keeps its place and gets a view box of the strip's common size centred on its object.
+Plan frames are never moved (the plan is where the object is); an object without environment
+contact in a tier-2 frame is raised a little off the surface its pose came from.
 
 Each frame's facts are kept on the figure as :class:`FrameInfo` records
 (``fig.gclosure_frames``), e.g. for tests or captions.
@@ -44,7 +74,7 @@ from __future__ import annotations
 
 import math
 import textwrap
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -54,19 +84,21 @@ from numpy.typing import NDArray
 
 from .contacts import Mode, label_key
 from .errors import GClosureError
-from .configuration import Configuration, Generator, as_mode, configuration
+from .configuration import Configuration, as_mode, configuration
 from .scene import clip_halfspace  # the convex-polygon clip the pose check uses
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.artist import Artist
     from matplotlib.figure import Figure
     from matplotlib.path import Path as MPath
+    from matplotlib.transforms import Bbox
     from mpl_toolkits.mplot3d.axes3d import Axes3D
 
+    from .model import Scenario
     from .scene import Pose
     from .tier2 import Tier2
 
-__all__ = ["counts_figure", "mode_figure", "path_figure", "save"]
+__all__ = ["FrameInfo", "counts_figure", "mode_figure", "path_figure", "plan_figure", "save"]
 
 FloatArray = NDArray[np.float64]
 
@@ -79,24 +111,31 @@ _OBJECT_EDGE = "#5a4a32"
 _ROBOT_COLOURS = ["#1f5fbf", "#7b3fb5", "#d6277e", "#2a8c8c", "#8c6d1f", "#4d4d4d",
                   "#0f8f3f", "#b5451b"]
 _SOLID_COLOURS = ["#8fa9c4", "#a8b89a", "#c4ab8f", "#b49ac4", "#9ac4c0", "#c49aa3"]
-_WEIGHT_LEN = 0.38      # length of the weight arrow mg, in object sizes L
-_MAX_LEN = 1.1          # longest force arrow drawn, in L (longer ones are capped, text exact)
+_WEIGHT_LEN = 0.38      # length of the weight arrow mg, in object sizes L: the force scale
+_MAX_LEN = 1.1          # longest force arrow drawn, in L (longer ones are capped and marked)
 _CONE_LEN = 0.17        # friction cone height, in L
+_TILT_RISE = 10.0       # a tilt edge is seen from this many degrees above it
+_DEFAULT_CAMERA = (26.0, -58.0)
 
 
 @dataclass(frozen=True)
 class FrameInfo:
     """What one drawn frame shows (kept in ``Figure.gclosure_frames``, one per frame).
 
-    When the configuration is closed, ``applied`` lists every force of the certificate as
-    (contact — a PC string — or ``"gravity"``, world point, world force in units of the object's
-    weight mg): they balance, in force and in torque; ``forces`` maps each contact to the
-    magnitude of its resultant.  Both are empty otherwise.  ``force_arrows`` counts the arrows
-    drawn from the closure multipliers, ``axis_arrows`` the robot axes drawn instead when there are
-    no multipliers; ``lifted`` is how far (in object sizes L) an object without environment
-    contact was raised for the picture, ``slid`` how far the frame was slid along its contacts
-    (see the module docstring).  ``sample`` is the structured sample drawn, or None for a
-    configuration the certified filter's search found.
+    When the frame has forces, ``applied`` lists every force drawn as (contact — a PC string —
+    or ``"gravity"``, world point, world force in units of the object's weight mg): they
+    balance, in force and in torque; ``forces`` maps each contact to the magnitude of its
+    resultant (mg) and, for a plan frame, ``newtons`` to the same in N.  All are empty otherwise.
+    ``force_arrows`` counts the force arrows drawn and ``arrows`` describes each — (contact,
+    force in mg, drawn length in L, capped) — so that length / force is the figure's one scale
+    for every arrow that is not capped; ``axis_arrows`` counts the robot axes drawn instead when
+    there are no forces.  ``lifted`` is how far (in L) an object without environment contact was
+    raised for the picture, ``slid`` how far the frame was slid along its contacts (see the module
+    docstring).  ``sample`` is the structured sample drawn, or None for a configuration the
+    certified filter's search found (and for a plan frame).  ``camera`` is (elevation, azimuth)
+    in degrees, ``tilt_edge`` the ends of the edge the object tilts on (world) when the camera
+    looks along it, ``unit`` the unit the frame's forces are labelled in (``"mg"`` for tier 2's
+    multipliers, ``"N"`` for a plan).
     """
 
     mode: Mode
@@ -115,9 +154,11 @@ class FrameInfo:
     applied: tuple[tuple[str, FloatArray, FloatArray], ...] = ()
     lifted: float = 0.0
     slid: float = 0.0
-
-
-# ============================================================================ configuration
+    arrows: tuple[tuple[str, float, float, bool], ...] = ()
+    newtons: dict[str, float] = field(default_factory=dict)
+    camera: tuple[float, float] = _DEFAULT_CAMERA
+    tilt_edge: tuple[FloatArray, FloatArray] | None = None
+    unit: str = "mg"
 
 
 # ============================================================================ geometry helpers
@@ -219,6 +260,149 @@ def _segment(p: FloatArray, d: FloatArray, halfspaces) -> tuple[FloatArray, Floa
     return p + s0 * d, p + s1 * d
 
 
+
+# ============================================================================ what a frame draws
+
+
+@dataclass
+class _Touch:
+    """One contact as a frame draws it, world frame: an environment principal contact with its
+    contact points, or a robot with the points of its generators (one; a pad's four)."""
+
+    kind: str                     # "environment" | "robot"
+    key: str                      # the principal contact, e.g. "(f2,F1)st", "(f1,r1)ac"
+    other: str                    # the environment feature or the robot label
+    primitive: str                # the object primitive touched
+    state: str
+    mu: float
+    points: FloatArray            # (k, 3)
+    directions: FloatArray        # (k, 3) unit: a cone's axis or a ray's direction
+    cones: tuple[bool, ...]       # per point: a friction cone (else a ray)
+    forces: FloatArray | None = None    # (k, 3), in the shot's force unit
+    model: str = ""               # a robot's model
+    centre: FloatArray | None = None    # a robot's contact (pad) centre
+    axis: FloatArray | None = None      # a robot's direction into the object (unit)
+
+
+@dataclass
+class _Shot:
+    """What one frame draws: the object's pose (mesh point x drawn at ``R x + t``), its
+    contacts, and their forces when known — in ``unit`` (``"mg"`` or ``"N"``), the object's
+    weight being ``weight`` in it.  A ``moving`` shot (between two configurations of an
+    animation) draws the object and its robots only: no contact marks, no forces."""
+
+    R: FloatArray
+    t: FloatArray
+    com: FloatArray
+    touches: list[_Touch]
+    unit: str
+    weight: float
+    forces: bool
+    gravity: FloatArray | None = None   # the weight as a force, in ``unit``
+    moving: bool = False
+
+    def vertices(self, obj: Any) -> FloatArray:
+        return np.asarray(obj.vertices @ self.R.T + self.t, float)
+
+
+def _shot_of_config(sc: Scenario, cfg: Configuration) -> _Shot:
+    """A tier-2 configuration as a shot: its generators grouped by contact, world frame, with
+    the certificate's multipliers (units of mg) when it is closed."""
+    R, t = cfg.pose.rotation, cfg.pose.translation
+    com = R @ sc.obj.center_of_mass + t
+    groups: dict[tuple[str, str], list[Any]] = {}
+    gravity = None
+    for g in cfg.gens:
+        if g.source == "gravity":
+            gravity = None if g.force is None else R @ g.force
+            continue
+        assert g.pc is not None  # every environment and robot generator carries its contact
+        groups.setdefault((g.source, str(g.pc)), []).append(g)
+    closed = cfg.verdict.status == "closed" and gravity is not None
+    touches = []
+    for (source, key), gs in groups.items():
+        pc = gs[0].pc
+        P = np.array([com + R @ g.point for g in gs])
+        D = np.array([R @ g.direction for g in gs])
+        F = (np.array([R @ g.force for g in gs])
+             if closed and all(g.force is not None for g in gs) else None)
+        cones = tuple(g.kind == "cone" for g in gs)
+        if source == "env":
+            touches.append(_Touch("environment", key, pc.other, pc.obj, pc.state, gs[0].mu, P, D,
+                                  cones, F))
+        else:
+            axis = D.mean(axis=0)
+            touches.append(_Touch("robot", key, pc.other, pc.obj, pc.state, gs[0].mu, P, D,
+                                  cones, F, cfg.robot_model[pc.other], P.mean(axis=0),
+                                  axis / np.linalg.norm(axis)))
+    return _Shot(R, t, com, touches, "mg", 1.0, closed, gravity)
+
+
+def _rotation(q: Any) -> FloatArray:
+    """The rotation matrix of a plan's quaternion (w, x, y, z)."""
+    from scipy.spatial.transform import Rotation
+
+    return np.asarray(Rotation.from_quat(np.asarray(q, float), scalar_first=True).as_matrix())
+
+
+def _shot_of_plan(sc: Scenario, entry: Mapping[str, Any], weight: float) -> _Shot:
+    """A plan's configuration (a step, or one side of a transition) as a shot: its pose and
+    contacts, with its forces in N when they are balanced."""
+    obj = entry["object"]
+    com = np.asarray(obj["position"], float)
+    R = _rotation(obj["quaternion"])
+    t = com - R @ sc.obj.center_of_mass
+    balanced = entry.get("forces", {}).get("status") == "balanced"
+    touches = []
+    for c in entry["contacts"]:
+        P = np.array([p["point"] for p in c["points"]], float).reshape(-1, 3)
+        known = balanced and all(p.get("force") is not None for p in c["points"])
+        F = np.array([p["force"] for p in c["points"]], float).reshape(-1, 3) if known else None
+        n = np.asarray(c["normal"], float)
+        n = n / np.linalg.norm(n)
+        mu = float(c.get("mu") or 0.0)
+        key = f"({c['primitive']},{c['feature']}){c['state']}"
+        if c["kind"] == "environment":
+            cone = c["state"] == "st" and mu > 0
+            touches.append(_Touch("environment", key, c["feature"], c["primitive"], c["state"],
+                                  mu, P, np.tile(n, (len(P), 1)), (cone,) * len(P), F))
+            continue
+        model = str(c.get("model", ""))
+        axis = np.asarray(c["axis"], float) if c.get("axis") is not None else n
+        axis = axis / np.linalg.norm(axis)
+        pusher = model == "actuator-line"
+        touches.append(_Touch("robot", key, c["feature"], c["primitive"], c["state"], mu, P,
+                              np.tile(axis if pusher else n, (len(P), 1)),
+                              (not pusher,) * len(P), F, model,
+                              np.asarray(c["point"], float), axis))
+    return _Shot(R, t, com, touches, "N", weight, balanced, np.array([0.0, 0.0, -weight]))
+
+
+def _tilt_edge(shot: _Shot, L: float) -> tuple[FloatArray, FloatArray] | None:
+    """The edge the object tilts on: an environment contact whose points lie on one line (an
+    object edge on a face, a face on an environment edge) — of several, the one carrying most
+    of the weight; None when there is none."""
+    best, load = None, -1.0
+    for tc in shot.touches:
+        if tc.kind != "environment" or len(tc.points) < 2:
+            continue
+        c = tc.points.mean(axis=0)
+        _, sv, Vt = np.linalg.svd(tc.points - c)
+        if sv[0] < 1e-6 * L or sv[1] > 1e-6 * L:
+            continue
+        s = (tc.points - c) @ Vt[0]
+        w = float(np.sum(tc.forces @ tc.directions[0])) if tc.forces is not None else 0.0
+        if w > load:
+            best, load = (c + s.min() * Vt[0], c + s.max() * Vt[0]), w
+    return best
+
+
+def _has_centre(sc: Scenario) -> bool:
+    """Whether the environment has a real centre: finite vertices of its solids (a corner of
+    walls, the foot of a step), not a lone half-space's arbitrary origin."""
+    return len(sc.env.finite_points) > 0
+
+
 # ============================================================================ drawing
 
 
@@ -237,20 +421,31 @@ def _object_world(obj, pose: Pose) -> FloatArray:
     return obj.vertices @ pose.rotation.T + pose.translation
 
 
-def _view_box(t2: Tier2, cfgs: Sequence[Configuration]) -> tuple[FloatArray, FloatArray]:
-    obj = t2.ms.sc.obj
-    L = t2.L
-    X = np.concatenate([_object_world(obj, c.pose) for c in cfgs])
-    lo, hi = X.min(axis=0), X.max(axis=0)
-    pad = 0.42 * L
-    return lo - pad, hi + pad
+def _view_box(sc: Scenario, shots: Sequence[_Shot]) -> tuple[FloatArray, FloatArray]:
+    """The box around every shot's object, padded."""
+    X = np.concatenate([s.vertices(sc.obj) for s in shots])
+    pad = 0.42 * sc.obj.scale
+    return X.min(axis=0) - pad, X.max(axis=0) + pad
+
+
+def _frame_boxes(sc: Scenario, shots: Sequence[_Shot], shared: bool
+                 ) -> list[tuple[FloatArray, FloatArray]]:
+    """One view box per frame: the box around all of them (``shared``), or boxes of that
+    common size, each centred on its own object."""
+    if shared:
+        box = _view_box(sc, shots)
+        return [box] * len(shots)
+    boxes = [_view_box(sc, [s]) for s in shots]
+    half = 0.5 * np.max([hi - lo for lo, hi in boxes], axis=0)
+    return [(0.5 * (lo + hi) - half, 0.5 * (lo + hi) + half) for lo, hi in boxes]
 
 
 def _align(t2: Tier2, cfgs: Sequence[Configuration]) -> None:
-    """Slide each frame towards the environment's centre (the mean of its finite vertices, else
-    the origin: the corner of the walls, the foot of the step), so the object is drawn near the
-    features that matter and stays in view from frame to frame of a path — tier 2's witness
-    poses sit wherever the enumerator found them, e.g. metres away along a wall.
+    """Slide each frame towards the environment's centre (the mean of its finite vertices: the
+    corner of the walls, the foot of the step), so the object is drawn near the features that
+    matter and stays in view from frame to frame of a path — tier 2's witness poses sit
+    wherever the enumerator found them, e.g. metres away along a wall.  An environment without
+    finite vertices (a lone floor) has no centre: nothing is slid.
 
     A frame moves only along directions its contacts allow (orthogonal to every contact normal;
     horizontally for the empty ECF), and only while its contact formation and its contact points
@@ -260,6 +455,8 @@ def _align(t2: Tier2, cfgs: Sequence[Configuration]) -> None:
     from .wrenches import env_contacts
 
     ms = t2.ms
+    if not _has_centre(ms.sc):
+        return
     ctx, obj = ms.ctx, ms.sc.obj
     L = t2.L
     anchor = np.asarray(ctx.center, float)
@@ -306,20 +503,41 @@ def _align(t2: Tier2, cfgs: Sequence[Configuration]) -> None:
             cfg.shift = f * d
 
 
-def _camera(t2: Tier2, lo: FloatArray, hi: FloatArray) -> tuple[float, float]:
-    """(elevation, azimuth) in degrees: from the free side of the environment near the object
-    (the mean outward normal of the surfaces in the view box), turned a little so two vertical
-    faces of the object show."""
+def _free_side(sc: Scenario, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """The mean outward normal of the environment's surfaces in the view box."""
     acc = np.zeros(3)
-    for S in t2.ms.sc.env.solids:
+    for S in sc.env.solids:
         surfaces, _ = _solid_pieces(S, lo, hi)
         for k, _P in surfaces:
             acc += S.A[k]
-    h = acc[:2]
-    if np.linalg.norm(h) < 0.2:
-        return 26.0, -58.0
-    az = math.degrees(math.atan2(h[1], h[0]))
-    return 28.0, az - 22.0
+    return acc
+
+
+def _camera(sc: Scenario, lo: FloatArray, hi: FloatArray,
+            edge: tuple[FloatArray, FloatArray] | None = None) -> tuple[float, float]:
+    """(elevation, azimuth) in degrees: from the free side of the environment near the object,
+    turned a little so two vertical faces of the object show; with a tilt ``edge``, along it
+    (of its two ends, the side that sees more of the free environment, then the one nearer the
+    usual view), ``_TILT_RISE`` degrees above it."""
+    h = _free_side(sc, lo, hi)[:2]
+    free = float(np.linalg.norm(h)) >= 0.2
+    if free:
+        elev, azim = 28.0, math.degrees(math.atan2(h[1], h[0])) - 22.0
+    else:
+        elev, azim = _DEFAULT_CAMERA
+    if edge is None:
+        return elev, azim
+    d = _unit(np.asarray(edge[1], float) - np.asarray(edge[0], float))
+    best: tuple[float, float, float] | None = None
+    for v in (d, -d):
+        el = math.degrees(math.asin(float(np.clip(v[2], -1.0, 1.0))))
+        az = math.degrees(math.atan2(v[1], v[0])) if math.hypot(v[0], v[1]) > 1e-9 else azim
+        score = (2.0 * float(_view_dir(0.0, az)[:2] @ h) / max(float(np.linalg.norm(h)), 1e-12)
+                 if free else 0.0) + float(v[2]) + 0.5 * math.cos(math.radians(az - azim))
+        if best is None or score > best[0] + 1e-9:
+            best = (score, el, az)
+    assert best is not None
+    return float(np.clip(best[1] + _TILT_RISE, -60.0, 80.0)), best[2]
 
 
 def _view_dir(elev: float, azim: float) -> FloatArray:
@@ -327,24 +545,76 @@ def _view_dir(elev: float, azim: float) -> FloatArray:
     return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
 
 
-class _Painter:
-    """Draws one frame into a 3-D axes (computed_zorder off: layers environment < object <
-    cones < arrows < labels, so nothing of the mode hides behind a translucent face)."""
+@dataclass
+class _Label:
+    """A label waiting for its place: its 3-D anchor, text and style; ``rank`` orders the
+    placing (lower first)."""
 
-    def __init__(self, ax: Axes3D, t2: Tier2, lo: FloatArray, hi: FloatArray, elev: float,
-                 azim: float, robot_colour: dict[str, str], compact: bool) -> None:
+    at: FloatArray
+    text: str
+    colour: Any
+    size: float
+    bold: bool = False
+    alpha: float = 1.0
+    rank: int = 4
+
+
+def _ring(w: float, h: float) -> Iterator[tuple[float, float]]:
+    """Offsets (display pixels) tried for a label of ``w`` × ``h`` pixels, nearest first: its
+    anchor, then rings of 8 and 16 positions, starting above and going round clockwise."""
+    yield 0.0, 0.0
+    for k in (1.0, 1.5, 2.0, 2.6, 3.3, 4.2, 5.2, 6.5, 8.0, 10.0):
+        n = 8 if k < 2.5 else 16
+        for i in range(n):
+            th = math.pi / 2 - 2 * math.pi * i / n
+            yield k * (0.5 * w + 3.0) * math.cos(th), k * (0.5 * h + 3.0) * math.sin(th)
+
+
+def _overlap(a: Bbox, b: Bbox) -> float:
+    w = min(a.x1, b.x1) - max(a.x0, b.x0)
+    h = min(a.y1, b.y1) - max(a.y0, b.y0)
+    return w * h if w > 0 and h > 0 else 0.0
+
+
+@dataclass
+class _Drawn:
+    """What the painter drew in one frame."""
+
+    applied: list[tuple[str, FloatArray, FloatArray]]
+    force_arrows: int
+    axis_arrows: int
+    cones: int
+    arrows: list[tuple[str, float, float, bool]]
+    capped: int
+
+
+class _Painter:
+    """Draws frames into a 3-D axes (computed_zorder off: layers environment < object <
+    cones < arrows < labels, so nothing of the mode hides behind a translucent face).
+
+    Every artist it makes is kept in ``artists`` (an animation removes a frame's before drawing
+    the next); labels are queued and placed by :meth:`layout`.  ``per`` is the figure's force
+    scale: arrow length per unit of force (the weight is ``_WEIGHT_LEN`` L long)."""
+
+    def __init__(self, ax: Axes3D, sc: Scenario, lo: FloatArray, hi: FloatArray, elev: float,
+                 azim: float, robot_colour: dict[str, str], compact: bool, weight: float = 1.0,
+                 unit: str = "mg", faces: str = "all") -> None:
         _, self.Poly = _mpl()
-        self.ax, self.t2, self.lo, self.hi = ax, t2, lo, hi
-        self.L = t2.L
+        self.ax, self.sc, self.lo, self.hi = ax, sc, lo, hi
+        self.L = float(sc.obj.scale)
         self.view = _view_dir(elev, azim)
         self.rc = robot_colour
         self.compact = compact
-        self.force_arrows = 0
-        self.placed: list[FloatArray] = []   # screen points of labels placed so far
+        self.weight, self.unit = float(weight), unit
+        self.per = _WEIGHT_LEN * self.L / self.weight
+        self.faces = faces                    # "all" faces labelled, or only those in contact
+        self.artists: list[Artist] = []
+        self.labels: list[_Label] = []
+        self.boxes: list[Bbox] = []           # display boxes of the labels placed
+        self.placed: list[FloatArray] = []    # screen points of label anchors chosen
         self.hull: MPath | None = None        # the object's screen outline
         self.scale2d = 1.0
-        self.axis_arrows = 0
-        self.cones = 0
+        self.reset()
         ax.computed_zorder = False
         ax.view_init(elev=elev, azim=azim)
         ax.set_xlim(lo[0], hi[0])
@@ -354,17 +624,34 @@ class _Painter:
         ax.set_proj_type("persp", focal_length=0.6)
         ax.set_axis_off()
 
+    def reset(self) -> None:
+        """Start a frame's counts."""
+        self.force_arrows = 0
+        self.axis_arrows = 0
+        self.cones = 0
+        self.arrows: list[tuple[str, float, float, bool]] = []
+        self.capped = 0
+
+    def _keep(self, a: Any) -> Any:
+        self.artists.append(a)
+        return a
+
     # ------------------------------------------------------------------ primitives
     def poly(self, P, face, edge="none", alpha=1.0, lw=0.6, z=1.0) -> None:
         col = self.Poly([P], facecolor=face, edgecolor=edge, linewidths=lw, alpha=alpha)
         col.set_zorder(z)
-        self.ax.add_collection3d(col)
+        self._keep(self.ax.add_collection3d(col))
 
     def line(self, P, colour, lw=1.0, z=2.0, alpha=1.0, ls="-") -> None:
         P = np.asarray(P)
         (ln,) = self.ax.plot(P[:, 0], P[:, 1], P[:, 2], color=colour, lw=lw, alpha=alpha,
                              ls=ls, solid_capstyle="round")
         ln.set_zorder(z)
+        self._keep(ln)
+
+    def dot(self, p, colour, s=16, z=5.0, marker="o") -> None:
+        self._keep(self.ax.scatter(*p, color=colour, s=s, zorder=z, marker=marker,
+                                   depthshade=False))
 
     def arrow(self, p, v, colour, lw=1.6, z=6.0, head=0.22, alpha=1.0) -> None:
         n = float(np.linalg.norm(v))
@@ -374,12 +661,10 @@ class _Painter:
                            arrow_length_ratio=min(0.45, head * self.L * 0.5 / n),
                            alpha=alpha, normalize=False)
         q.set_zorder(z)
+        self._keep(q)
 
-    def text(self, p, s, colour="#333333", size=8, bold=False, z=9.0, alpha=1.0, **kw) -> None:
-        t = self.ax.text(p[0], p[1], p[2], s, color=colour, fontsize=size,
-                         fontweight="bold" if bold else "normal", ha="center", va="center",
-                         alpha=alpha, **kw)
-        t.set_zorder(z)
+    def label(self, p, s, colour="#333333", size=8.0, bold=False, alpha=1.0, rank=4) -> None:
+        self.labels.append(_Label(np.asarray(p, float), s, colour, size, bold, alpha, rank))
 
     def cone(self, apex, n, mu, colour, h=None, z=4.0) -> None:
         h = (h or _CONE_LEN) * self.L
@@ -390,7 +675,7 @@ class _Painter:
         tris = [np.array([apex, rim[i], rim[i + 1]]) for i in range(len(th) - 1)]
         col = self.Poly(tris, facecolor=colour, edgecolor="none", alpha=0.22)
         col.set_zorder(z)
-        self.ax.add_collection3d(col)
+        self._keep(self.ax.add_collection3d(col))
         self.line(rim, colour, lw=0.9, z=z + 0.1)
         for i in (0, 6, 12):
             self.line([apex, rim[i]], colour, lw=0.6, z=z + 0.1, alpha=0.8)
@@ -419,8 +704,8 @@ class _Painter:
         self.scale2d = float(np.ptp(self.screen(np.array([self.lo, self.hi])), axis=0).max())
 
     def place(self, cands: list[FloatArray]) -> FloatArray:
-        """The candidate point best for a label: off the object, away from other labels,
-        towards the viewer."""
+        """The candidate anchor best for an environment label: off the object, away from other
+        anchors, towards the viewer."""
         best, score = cands[0], -np.inf
         for q in cands:
             s2 = self.screen(q)[0]
@@ -438,10 +723,58 @@ class _Painter:
         self.placed.append(self.screen(best)[0])
         return best
 
+    def layout(self) -> None:
+        """Place the queued labels so that none overlaps another (nor one placed before): in
+        rank order, each at the first position of :func:`_ring` around its projected anchor
+        whose box is free and inside the axes (else where it overlaps least); a label off its
+        anchor gets a leader line."""
+        from matplotlib import patheffects
+        from matplotlib.lines import Line2D
+        from matplotlib.transforms import Bbox
+
+        halo = [patheffects.withStroke(linewidth=2.2, foreground="white", alpha=0.8)]
+        ax = self.ax
+        ax.apply_aspect()  # where drawing puts the axes (the 3-D box aspect narrows them)
+        renderer = ax.figure.canvas.get_renderer()  # type: ignore[attr-defined]
+        frame = ax.bbox
+        to_axes = ax.transAxes.inverted()
+        for lab in sorted(self.labels, key=lambda q: q.rank):
+            x, y = ax.transData.transform(self.screen(lab.at)[0])
+            t = ax.text2D(0.0, 0.0, lab.text, transform=ax.transAxes, color=lab.colour,
+                          fontsize=lab.size, fontweight="bold" if lab.bold else "normal",
+                          ha="center", va="center", alpha=lab.alpha, zorder=9.0,
+                          path_effects=halo)
+            bb = t.get_window_extent(renderer)
+            w, h = bb.width, bb.height
+            best: tuple[float, float, float] | None = None
+            for dx, dy in _ring(w, h):
+                box = Bbox.from_bounds(x + dx - 0.5 * w - 1, y + dy - 0.5 * h - 1, w + 2, h + 2)
+                inside = (box.x0 >= frame.x0 and box.x1 <= frame.x1 and box.y0 >= frame.y0
+                          and box.y1 <= frame.y1)
+                cost = sum(_overlap(box, b) for b in self.boxes) + (0.0 if inside else w * h)
+                if best is None or cost < best[0]:
+                    best = (cost, dx, dy)
+                if cost == 0.0:
+                    break
+            assert best is not None
+            _, dx, dy = best
+            t.set_position(tuple(to_axes.transform((x + dx, y + dy))))
+            self._keep(t)
+            bb = t.get_window_extent(renderer)
+            self.boxes.append(Bbox.from_extents(bb.x0 - 1, bb.y0 - 1, bb.x1 + 1, bb.y1 + 1))
+            if math.hypot(dx, dy) > 0.6 * h:  # a leader line from the anchor to the box
+                px, py = min(max(x, bb.x0), bb.x1), min(max(y, bb.y0), bb.y1)
+                (a0, a1), (b0, b1) = to_axes.transform([(x, y), (px, py)])
+                ln = Line2D([a0, b0], [a1, b1], transform=ax.transAxes, color=lab.colour,
+                            lw=0.6, alpha=0.75 * lab.alpha, zorder=8.9)
+                self._keep(ax.add_artist(ln))
+        self.labels.clear()
+
     # ------------------------------------------------------------------ scene parts
-    def environment(self, contact_feats: dict[str, str | None]) -> None:
-        env = self.t2.ms.sc.env
+    def environment(self, contact_feats: Mapping[str, str | None]) -> None:
+        env = self.sc.env
         box = _box_halfspaces(self.lo, self.hi)
+        size = 7 if self.compact else 8
         for si, S in enumerate(env.solids):
             colour = _SOLID_COLOURS[si % len(_SOLID_COLOURS)]
             surfaces, cuts = _solid_pieces(S, self.lo, self.hi, 0.12 * self.L)
@@ -461,9 +794,9 @@ class _Painter:
                 mids = [0.5 * (P[i] + P[(i + 1) % len(P)]) for i in range(len(P))]
                 at = self.place([c + 0.75 * (q - c) for q in [*P, *mids]] + [c])
                 st = contact_feats.get(feat.label)
-                name = f"{feat.label}  μ={feat.mu:g}"
-                self.text(at, name, colour=_state_colour(st) if st else "#34495e",
-                          size=7 if self.compact else 8, bold=bool(st))
+                self.label(at, f"{feat.label}  μ={feat.mu:g}",
+                           colour=_state_colour(st) if st else "#34495e", size=size,
+                           bold=bool(st), rank=3)
             for feat in S.features:
                 if feat.kind == "edge":
                     rest = [(S.A[m], S.b[m]) for m in range(len(S.b)) if m not in feat.planes]
@@ -476,16 +809,14 @@ class _Painter:
                               z=0.8)
                     at = self.place([seg[0] + f * (seg[1] - seg[0])
                                      for f in (0.15, 0.3, 0.5, 0.7, 0.85)])
-                    self.text(at + 0.05 * self.L * np.array([0, 0, 1.0]), feat.label,
-                              colour=_state_colour(st) if st else "#2c3e50",
-                              size=7 if self.compact else 8, bold=bool(st))
+                    self.label(at, feat.label, colour=_state_colour(st) if st else "#2c3e50",
+                               size=size, bold=bool(st), rank=3)
                 elif feat.kind == "vertex":
                     p = np.asarray(feat.point)
                     if (p >= self.lo).all() and (p <= self.hi).all():
                         st = contact_feats.get(feat.label)
-                        self.ax.scatter(*p, color=_state_colour(st) if st else "#2c3e50", s=12)
-                        self.text(p + 0.05 * self.L * np.array([0, 0, 1.0]), feat.label,
-                                  size=7, bold=bool(st))
+                        self.dot(p, _state_colour(st) if st else "#2c3e50", s=12, z=0.9)
+                        self.label(p, feat.label, size=7, bold=bool(st), rank=3)
 
     def triad(self, zbase: float) -> None:
         # a small world frame at the bottom corner of the view box leftmost on screen, at the
@@ -502,17 +833,18 @@ class _Painter:
             d = np.zeros(3)
             d[k] = s
             self.arrow(o, d, "#777777", lw=0.9, z=5.0, head=0.3)
-            self.text(o + 1.25 * d, name, colour="#777777", size=6)
+            self.label(o + 1.25 * d, name, colour="#777777", size=6, rank=0)
 
-    def obj(self, cfg: Configuration) -> None:
-        obj = self.t2.ms.sc.obj
-        R, t = cfg.pose.rotation, cfg.pose.translation
-        X = _object_world(obj, cfg.pose)
-        com = R @ obj.center_of_mass + t
-        env_prim = {pc.obj: pc.state for pc in cfg.mode.ecf}
+    def obj(self, shot: _Shot) -> None:
+        obj = self.sc.obj
+        R = shot.R
+        X = shot.vertices(obj)
+        env_prim = {} if shot.moving else {tc.primitive: tc.state for tc in shot.touches
+                                           if tc.kind == "environment"}
         rob_prim: dict[str, str] = {}
-        for pc in cfg.mode.rcf:
-            rob_prim.setdefault(pc.obj, pc.other)
+        for tc in shot.touches:
+            if tc.kind == "robot":
+                rob_prim.setdefault(tc.primitive, tc.other)
         light = _unit(np.array([0.3, -0.5, 1.0]))
         for f, fv in enumerate(obj.face_vertices):
             lab = f"f{f + 1}"
@@ -535,17 +867,16 @@ class _Painter:
         for vi in range(len(obj.vertices)):
             lab = f"v{vi + 1}"
             if lab in env_prim:
-                self.ax.scatter(*X[vi], color=_state_colour(env_prim[lab]), s=40, zorder=2.7,
-                                depthshade=False)
-        # labels: every face; edges and vertices only when they touch something
+                self.dot(X[vi], _state_colour(env_prim[lab]), s=40, z=2.7)
+        # labels: every face (or only those in contact); edges and vertices when they touch
         size = 7 if self.compact else 8.5
         for lab, p in obj.primitives.items():
             touching = lab in env_prim or lab in rob_prim
-            if p.kind != "face" and not touching:
+            if (p.kind != "face" or self.faces != "all") and not touching:
                 continue
             nrm = R @ obj.face_normals[sorted(p.faces)].mean(axis=0)
             nrm /= np.linalg.norm(nrm)
-            at = R @ obj.position(lab) + t + 0.07 * self.L * nrm
+            at = R @ obj.position(lab) + shot.t + 0.07 * self.L * nrm
             if lab in env_prim:
                 colour = _state_colour(env_prim[lab])
             elif lab in rob_prim:
@@ -554,85 +885,79 @@ class _Painter:
                 colour = "#5a4a32"
             facing = float(nrm @ self.view) > -0.05
             if touching or facing:
-                self.text(at, lab, colour=colour, size=size + (1 if touching else 0),
-                          bold=touching)
+                self.label(at, lab, colour=colour, size=size + (1 if touching else 0),
+                           bold=touching, rank=3 if touching else 4)
             else:  # a face turned away: seen through the object, in brackets
-                self.text(at, f"({lab})", colour=colour, size=size - 1, alpha=0.5)
-        # centre of mass and gravity: the weight arrow is the force scale of the frame
-        self.ax.scatter(*com, color=_GRAVITY, s=14, zorder=7, depthshade=False)
+                self.label(at, f"({lab})", colour=colour, size=size - 1, alpha=0.5, rank=5)
+        # centre of mass and gravity: the weight arrow is the force scale of the figure
+        com = shot.com
+        self.dot(com, _GRAVITY, s=14, z=7)
         g = np.array([0.0, 0.0, -_WEIGHT_LEN * self.L])
         self.arrow(com, g, _GRAVITY, lw=2.0, z=7.0)
         right = np.cross([0.0, 0.0, 1.0], self.view)
         right /= max(float(np.linalg.norm(right)), 1e-9)
-        self.text(com + 0.75 * g + 0.13 * self.L * right, "mg", colour=_GRAVITY, size=size,
-                  bold=True)
+        text = "mg" if self.unit == "mg" else f"mg {_fmt(self.weight, self.unit)}"
+        self.label(com + 0.75 * g + 0.13 * self.L * right, text, colour=_GRAVITY, size=size,
+                   bold=True, rank=1)
 
-    def contacts(self, cfg: Configuration) -> list[tuple[str, FloatArray, FloatArray]]:
-        """Draw the contacts and robots; returns the applied forces (contact or "gravity",
-        world point, world force in units of mg) when the configuration is closed."""
-        R, t = cfg.pose.rotation, cfg.pose.translation
-        obj = self.t2.ms.sc.obj
-        com = R @ obj.center_of_mass + t
+    def contacts(self, shot: _Shot) -> list[tuple[str, FloatArray, FloatArray]]:
+        """Draw the contacts and robots; returns the forces drawn (contact or "gravity",
+        world point, world force in units of mg) when the shot has forces."""
         applied: list[tuple[str, FloatArray, FloatArray]] = []
-        closed = cfg.verdict.status == "closed"
-        byrobot: dict[str, list[Generator]] = {}
-        for g in cfg.gens:
-            p = com + R @ g.point
-            d = R @ g.direction
-            if g.source == "env":
-                assert g.pc is not None  # an environment generator carries its PC
-                col = _state_colour(g.pc.state)
-                self.ax.scatter(*p, color=col, s=16, zorder=5, depthshade=False)
-                if g.kind == "cone":
-                    self.cone(p, d, g.mu, col)
+        unit = 1.0 / shot.weight
+        for tc in shot.touches:
+            if tc.kind != "environment" or shot.moving:
+                continue
+            col = _state_colour(tc.state)
+            for i, (p, d) in enumerate(zip(tc.points, tc.directions)):
+                self.dot(p, col, s=16, z=5)
+                if tc.cones[i]:
+                    self.cone(p, d, tc.mu, col)
                 else:
                     self.arrow(p, 0.2 * self.L * d, col, lw=1.6, z=5.5, head=0.3)
-                if g.force is not None:
-                    applied.append((str(g.pc), p, R @ g.force))
-                    self._force(p, R @ g.force, _darker(col), lw=1.4)
-            elif g.source == "robot":
-                assert g.robot is not None  # a robot generator carries its robot
-                byrobot.setdefault(g.robot, []).append(g)
-            elif g.source == "gravity" and g.force is not None:
-                applied.append(("gravity", com, R @ g.force))
-        for r, gs in byrobot.items():
-            col = self.rc[r]
-            model = cfg.robot_model[r]
-            P = np.array([com + R @ g.point for g in gs])
-            D = np.array([R @ g.direction for g in gs])
-            centre = P.mean(axis=0)
-            axis = D.mean(axis=0)
-            axis /= np.linalg.norm(axis)
+                if shot.forces and tc.forces is not None:
+                    applied.append((tc.key, p, tc.forces[i] * unit))
+                    self._force(p, tc.forces[i], _darker(col), 1.4, tc.key)
+        size = 7.5 if self.compact else 9
+        for tc in shot.touches:
+            if tc.kind != "robot":
+                continue
+            assert tc.centre is not None and tc.axis is not None  # set for every robot
+            col = self.rc[tc.other]
+            centre, axis = tc.centre, tc.axis
             # the robot: a rod outside the object ending at its contact (pad) centre, stopped
             # where it would enter an environment solid
             tail = centre - self._free_length(centre, -axis, 0.42 * self.L) * axis
             self.line([tail, centre - 0.015 * self.L * axis], col, lw=5.0, z=5.0, alpha=0.75)
-            self.ax.scatter(*tail, color=col, s=30, marker="s", zorder=5.1, depthshade=False)
-            pc = gs[0].pc
-            assert pc is not None  # a robot generator carries its PC
-            self.text(tail - 0.14 * self.L * axis, f"{r} {pc.state}", colour=col,
-                      size=7.5 if self.compact else 9, bold=True)
-            if model == "six-axis":
-                pad = P[[0, 1, 3, 2]]
-                self.poly(pad, col, edge=col, alpha=0.55, z=5.2)
-            for g, p, d in zip(gs, P, D):
-                if g.kind == "cone":
-                    self.cone(p, d, g.mu, col, h=0.13 if model == "six-axis" else None)
-            forces = [g.force for g in gs if g.force is not None]
-            if closed and len(forces) == len(gs):
-                for f, p in zip(forces, P):
-                    applied.append((str(pc), p, R @ f))
-                    self._force(p, R @ f, _darker(col), lw=2.4)
-            else:  # no multipliers: the robot's axis (normal) at its contact (pad) centre
+            self.dot(tail, col, s=30, z=5.1, marker="s")
+            text = f"{tc.other} {tc.state}"
+            if shot.forces and tc.forces is not None and not shot.moving:
+                text += f" · {_fmt(float(np.linalg.norm(tc.forces.sum(axis=0))), shot.unit)}"
+            self.label(tail - 0.14 * self.L * axis, text, colour=col, size=size, bold=True,
+                       rank=0)
+            if tc.model == "six-axis" and len(tc.points) == 4:
+                self.poly(tc.points[[0, 1, 3, 2]], col, edge=col, alpha=0.55, z=5.2)
+            if shot.moving:
+                continue
+            for i, (p, d) in enumerate(zip(tc.points, tc.directions)):
+                if tc.cones[i]:
+                    self.cone(p, d, tc.mu, col, h=0.13 if tc.model == "six-axis" else None)
+            if shot.forces and tc.forces is not None:
+                for p, f in zip(tc.points, tc.forces):
+                    applied.append((tc.key, p, f * unit))
+                    self._force(p, f, _darker(col), 2.4, tc.key)
+            else:  # no forces: the robot's axis (normal) at its contact (pad) centre
                 self.arrow(centre, 0.26 * self.L * axis, col, lw=1.5, z=6.0, alpha=0.9)
                 self.axis_arrows += 1
+        if shot.forces and shot.gravity is not None and not shot.moving:
+            applied.append(("gravity", shot.com, shot.gravity * unit))
         return applied
 
     def _free_length(self, p: FloatArray, w: FloatArray, most: float) -> float:
         """How far the ray p + s w (s > 0) stays out of every environment solid, up to
         ``most`` (at least a short stub)."""
         best = most
-        for S in self.t2.ms.sc.env.solids:
+        for S in self.sc.env.solids:
             s0, s1 = 0.0, most
             for a, b in zip(S.A, S.b):
                 ad, r = float(a @ w), float(b - a @ p)
@@ -648,13 +973,41 @@ class _Painter:
                 best = min(best, s0)
         return max(best, 0.1 * self.L)
 
-    def _force(self, p, f, colour, lw) -> None:
+    def _force(self, p: FloatArray, f: FloatArray, colour: Any, lw: float, key: str) -> None:
+        """One force arrow at the figure's scale; longer than ``_MAX_LEN`` L: capped, crossed by
+        a break mark and labelled with its value."""
         n = float(np.linalg.norm(f))
-        if n < 1e-9:
+        if n < 1e-9 * self.weight:
             return
-        length = min(n * _WEIGHT_LEN, _MAX_LEN) * self.L
-        self.arrow(p, f / n * length, colour, lw=lw, z=6.5)
+        length = n * self.per
+        cap = _MAX_LEN * self.L
+        drawn = min(length, cap)
+        v = f / n * drawn
+        self.arrow(p, v, colour, lw=lw, z=6.5)
         self.force_arrows += 1
+        capped = length > cap
+        if capped:
+            u = v / drawn
+            across = np.cross(u, self.view)
+            across = across / max(float(np.linalg.norm(across)), 1e-12)
+            for at in (0.6, 0.67):  # the break mark: two slanted strokes across the shaft
+                c = p + at * v
+                half = 0.06 * self.L * (across + 0.45 * u)
+                self.line([c - half, c + half], colour, lw=1.5, z=6.6)
+            self.label(p + v, _fmt(n, self.unit), colour=colour,
+                       size=7 if self.compact else 8, bold=True, rank=1)
+            self.capped += 1
+        self.arrows.append((key, n / self.weight, drawn / self.L, capped))
+
+
+def _fmt(v: float, unit: str) -> str:
+    """A force for a label: newtons (kN from 1000 N) or units of the weight; below what the
+    label's precision shows (a solver's 10⁻⁸ N), 0."""
+    if abs(v) < (0.05 if unit == "N" else 0.005):
+        return f"0 {unit}"
+    if unit == "N":
+        return f"{v / 1000:.3g} kN" if abs(v) >= 1000 else f"{v:.3g} N"
+    return f"{v:.2g} mg"
 
 
 def _state_colour(state: str | None) -> str:
@@ -679,13 +1032,13 @@ def _darker(colour: str, k: float = 0.72) -> tuple[float, float, float]:
     return (r * k, g * k, b * k)
 
 
-def _robot_colours(t2: Tier2) -> dict[str, str]:
-    labels = [r.label for r in t2.ms.sc.robots]
+def _robot_colours(sc: Scenario) -> dict[str, str]:
+    labels = [r.label for r in sc.robots]
     return {lab: _ROBOT_COLOURS[i % len(_ROBOT_COLOURS)] for i, lab in enumerate(labels)}
 
 
-def _robot_names(t2: Tier2) -> dict[str, str]:
-    return {r.label: f"{r.type.name}, {r.type.role}" for r in t2.ms.sc.robots}
+def _robot_names(sc: Scenario) -> dict[str, str]:
+    return {r.label: f"{r.type.name}, {r.type.role}" for r in sc.robots}
 
 
 def _status_line(cfg: Configuration) -> str:
@@ -701,34 +1054,53 @@ def _status_line(cfg: Configuration) -> str:
     return f"tier 2: undetermined (drawn: sample {cfg.s}): {v.reason}"
 
 
-def _draw_frame(ax, t2: Tier2, cfg: Configuration, lo, hi, elev, azim, rc, compact) -> FrameInfo:
-    pt = _Painter(ax, t2, lo, hi, elev, azim, rc, compact)
-    feats = {pc.other: pc.state for pc in cfg.mode.ecf}
-    X = _object_world(t2.ms.sc.obj, cfg.pose)
+def _draw(pt: _Painter, shot: _Shot) -> _Drawn:
+    """One complete frame with a fresh painter: environment, triad, object, contacts, labels."""
+    feats = {} if shot.moving else {tc.other: tc.state for tc in shot.touches
+                                    if tc.kind == "environment"}
+    X = shot.vertices(pt.sc.obj)
     pt.avoid(X)
     pt.triad(float(X[:, 2].min()))
     pt.environment(feats)
-    pt.obj(cfg)
-    applied = pt.contacts(cfg)
+    return _draw_body(pt, shot)
+
+
+def _draw_body(pt: _Painter, shot: _Shot) -> _Drawn:
+    """The object, its contacts and the labels of a frame (the environment drawn already)."""
+    pt.reset()
+    pt.obj(shot)
+    applied = pt.contacts(shot)
+    pt.layout()
+    return _Drawn(applied, pt.force_arrows, pt.axis_arrows, pt.cones, list(pt.arrows),
+                  pt.capped)
+
+
+def _frame_info(shot: _Shot, drawn: _Drawn, mode: Mode, status: str, margin: float,
+                sample: int | None, samples: int, camera: tuple[float, float],
+                edge: tuple[FloatArray, FloatArray] | None, lifted: float = 0.0,
+                slid: float = 0.0) -> FrameInfo:
     forces: dict[str, FloatArray] = {}
-    for key, _p, f in applied:
+    for key, _p, f in drawn.applied:
         forces[key] = forces.get(key, np.zeros(3)) + f
-    env_pcs = [g.pc for g in cfg.gens if g.source == "env" and g.pc is not None]  # all of them
+    env = [tc for tc in shot.touches if tc.kind == "environment"]
+    pts = [tc.state for tc in env for _ in tc.points]
     return FrameInfo(
-        mode=cfg.mode, status=cfg.verdict.status, margin=float(cfg.verdict.margin), sample=cfg.s,
-        samples=cfg.samples, env_points=len(env_pcs),
-        sticking_points=sum(1 for pc in env_pcs if pc.state == "st"),
-        sliding_points=sum(1 for pc in env_pcs if pc.state != "st"),
-        robots=tuple(sorted({pc.other for pc in cfg.mode.rcf}, key=label_key)),
-        force_arrows=pt.force_arrows, axis_arrows=pt.axis_arrows, cones=pt.cones,
+        mode=mode, status=status, margin=margin, sample=sample, samples=samples,
+        env_points=len(pts), sticking_points=sum(1 for s in pts if s == "st"),
+        sliding_points=sum(1 for s in pts if s != "st"),
+        robots=tuple(sorted({pc.other for pc in mode.rcf}, key=label_key)),
+        force_arrows=drawn.force_arrows, axis_arrows=drawn.axis_arrows, cones=drawn.cones,
         forces={k: float(np.linalg.norm(v)) for k, v in forces.items()},
-        applied=tuple((k, p.copy(), f.copy()) for k, p, f in applied),
-        lifted=cfg.lifted,
-        slid=0.0 if cfg.shift is None else float(np.linalg.norm(cfg.shift)) / t2.L)
+        applied=tuple((k, p.copy(), f.copy()) for k, p, f in drawn.applied),
+        lifted=lifted, slid=slid, arrows=tuple(drawn.arrows),
+        newtons=({k: float(np.linalg.norm(v)) * shot.weight for k, v in forces.items()}
+                 if shot.unit == "N" else {}),
+        camera=camera, tilt_edge=edge, unit=shot.unit)
 
 
 def _legend_handles(closed: bool, has_dn: bool, has_st: bool, robots: Sequence[str], rc,
-                    axes: bool = False, names: Mapping[str, str] | None = None):
+                    axes: bool = False, names: Mapping[str, str] | None = None,
+                    unit: str = "mg", capped: bool = False):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -742,11 +1114,15 @@ def _legend_handles(closed: bool, has_dn: bool, has_st: bool, robots: Sequence[s
         kind = f" ({names[r]})" if names and r in names else ""
         h.append(Line2D([], [], color=rc[r], lw=4, label=f"robot {r}{kind}"))
     if closed:
-        h.append(Line2D([], [], color="#444444", lw=2, marker=">", label="closure forces "
-                        "(length: mg = gravity arrow)"))
+        what = "plan forces (N)" if unit == "N" else "closure forces"
+        h.append(Line2D([], [], color="#444444", lw=2, marker=">",
+                        label=f"{what}, to scale: mg = gravity arrow"))
+    if capped:
+        h.append(Line2D([], [], color="#444444", lw=2, marker=r"$/\!/$", markersize=11,
+                        label="capped: longer than drawn, value in the label"))
     if axes:
         h.append(Line2D([], [], color="#444444", lw=1.2, marker=">", label="robot axis (no "
-                        "closure: no forces)"))
+                        "forces)"))
     h.append(Line2D([], [], color=_GRAVITY, lw=2, marker="v", label="gravity mg at the centre of "
                     "mass"))
     return h
@@ -797,14 +1173,19 @@ def mode_figure(t2: Tier2, mode: Mode, sample: int | None = None, title: str | N
     mode = as_mode(mode)
     cfg = configuration(t2, mode, sample)
     _align(t2, [cfg])
-    lo, hi = _view_box(t2, [cfg])
-    elev, azim = _camera(t2, lo, hi)
-    rc = _robot_colours(t2)
+    sc = t2.ms.sc
+    shot = _shot_of_config(sc, cfg)
+    lo, hi = _view_box(sc, [shot])
+    edge = _tilt_edge(shot, t2.L)
+    camera = _camera(sc, lo, hi, edge)
+    rc = _robot_colours(sc)
     fig = Figure(figsize=(10.0, 7.0))
     FigureCanvasAgg(fig)
     ax = fig.add_axes((0.0, 0.0, 0.66, 0.88), projection="3d")
-    info = _draw_frame(ax, t2, cfg, lo, hi, elev, azim, rc, compact=False)
-    sc = t2.ms.sc
+    drawn = _draw(_Painter(ax, sc, lo, hi, *camera, rc, compact=False), shot)
+    slid = 0.0 if cfg.shift is None else float(np.linalg.norm(cfg.shift)) / t2.L
+    info = _frame_info(shot, drawn, mode, cfg.verdict.status, float(cfg.verdict.margin), cfg.s,
+                       cfg.samples, camera, edge, cfg.lifted, slid)
     fig.suptitle(title or f"{sc.name}: a mode at a tier-2 configuration", fontsize=13,
                  fontweight="bold", x=0.02, ha="left", y=0.975)
     # the side panel: the mode in canonical strings, the verdict, the forces, the legend
@@ -830,8 +1211,10 @@ def mode_figure(t2: Tier2, mode: Mode, sample: int | None = None, title: str | N
         notes.append((f"no environment contact: drawn raised by {cfg.lifted:g} L (a "
                       "translation: the configuration is unchanged)", "#555555"))
     if cfg.shift is not None:
-        notes.append((f"drawn slid by {np.linalg.norm(cfg.shift) / t2.L:.2g} L towards the "
-                      "environment's centre (contacts and their points unchanged)", "#555555"))
+        notes.append((f"drawn slid by {slid:.2g} L towards the environment's centre (contacts "
+                      "and their points unchanged)", "#555555"))
+    if edge is not None:
+        notes.append(("seen along the edge the object tilts on", "#555555"))
     if not cfg.posed:
         notes.append(("no configuration of this ECF in tier 2: the object is drawn at rest",
                       "#9a6700"))
@@ -841,7 +1224,8 @@ def mode_figure(t2: Tier2, mode: Mode, sample: int | None = None, title: str | N
         y -= 0.028 * len(wrapped) + 0.015
     handles = _legend_handles(bool(info.force_arrows), info.sliding_points > 0,
                               info.sticking_points > 0, info.robots, rc,
-                              bool(info.axis_arrows), _robot_names(t2))
+                              bool(info.axis_arrows), _robot_names(sc), "mg",
+                              bool(drawn.capped))
     fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.655, max(y, 0.33)),
                fontsize=8.5, frameon=False)
     fig.text(0.665, 0.02, f"object size L = {t2.L:g}; faces turned away in (brackets)",
@@ -850,13 +1234,80 @@ def mode_figure(t2: Tier2, mode: Mode, sample: int | None = None, title: str | N
     return fig
 
 
+def _strip(sc: Scenario, shots: Sequence[_Shot],
+           boxes: Sequence[tuple[FloatArray, FloatArray]],
+           captions: Sequence[tuple[str, str, str]], title: str
+           ) -> tuple[Any, list[tuple[_Drawn, tuple[float, float],
+                                         tuple[FloatArray, FloatArray] | None]]]:
+    """The strip of frames of a path: one 3-D subplot per shot with its caption (head, body,
+    colour) above it, each frame's own camera, one legend; five frames a row at most."""
+    Figure, _ = _mpl()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    rc = _robot_colours(sc)
+    n = len(shots)
+    rows = 1 if n <= 5 else math.ceil(n / 5)
+    cols = math.ceil(n / rows)
+    fw, fh = 4.0, 3.7
+    fig = Figure(figsize=(fw * cols, fh * rows + 1.0))
+    FigureCanvasAgg(fig)
+    top = 1.0 - 0.75 / (fh * rows + 1.0)
+    bottom = 0.55 / (fh * rows + 1.0)
+    out = []
+    for i, (shot, (lo, hi), (head, body, colour)) in enumerate(zip(shots, boxes, captions)):
+        r, k = divmod(i, cols)
+        h = (top - bottom) / rows
+        ax = fig.add_axes((k / cols, top - (r + 1) * h, 1.0 / cols, h * 0.80), projection="3d")
+        edge = _tilt_edge(shot, float(sc.obj.scale))
+        camera = _camera(sc, lo, hi, edge)
+        pt = _Painter(ax, sc, lo, hi, *camera, rc, compact=True, weight=shot.weight,
+                      unit=shot.unit)
+        out.append((_draw(pt, shot), camera, edge))
+        x0 = (k + 0.5) / cols
+        y0 = top - r * h
+        fig.text(x0, y0 - 0.005, head, ha="center", va="top", fontsize=10.5, fontweight="bold")
+        fig.text(x0, y0 - 0.005 - 0.22 / (fh * rows + 1.0), body, ha="center", va="top",
+                 fontsize=7.5, family="DejaVu Sans Mono", color=colour)
+        ax.set_zorder(-1)  # the captions stay on top of the 3-D axes
+    fig.suptitle(title, fontsize=12, fontweight="bold", x=0.01, ha="left", y=0.995)
+    robots = sorted({tc.other for s in shots for tc in s.touches if tc.kind == "robot"},
+                    key=label_key)
+    states = [tc.state for s in shots for tc in s.touches if tc.kind == "environment"]
+    handles = _legend_handles(any(d.force_arrows for d, _, _ in out), "dn" in states,
+                              "st" in states, robots, rc, any(d.axis_arrows for d, _, _ in out),
+                              _robot_names(sc), shots[0].unit if shots else "mg",
+                              any(d.capped for d, _, _ in out))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7.5,
+               frameon=False, bbox_to_anchor=(0.5, 0.0))
+    return fig, out
+
+
+def _step_head(i: int, n: int, cost: int | None, rule: str | None) -> str:
+    bits = ["sG" if i == n - 1 and n > 1 else f"s{i + 1}"]
+    if cost is not None and i > 0:
+        bits.append(f"cost {cost}")
+    if rule:
+        bits.append(f"rule {rule}")
+    return " · ".join(bits)
+
+
+def _mode_lines(m: Mode) -> list[str]:
+    return (textwrap.wrap("E " + str(m.ecf), 34, break_on_hyphens=False)
+            + textwrap.wrap("R " + str(m.rcf), 34, break_on_hyphens=False))
+
+
 def path_figure(t2: Tier2, path: Sequence[Mode | Mapping[str, Any]],
                 costs: Sequence[int] | None = None, rules: Sequence[str] | None = None
                 ) -> Figure:
-    """A manipulation path as a strip of mode frames, like the paper's Tables 2 and 4.
+    """A manipulation path as a strip of mode frames, like the paper's Tables 2 and 4, at
+    tier-2 configurations with tier 2's multipliers (units of mg; :func:`plan_figure` draws a
+    plan's forces in newtons).
 
-    One 3-D subplot per step, labelled ``s1, s2, …, sG`` with the step's cost and rule, the same
-    view box and camera in every frame; more than five steps wrap onto several rows.
+    One 3-D subplot per step, labelled ``s1, s2, …, sG`` with the step's cost and rule; one
+    force scale in every frame, each frame's own camera (along the edge the object tilts on,
+    when it does); the same view box in every frame when the environment has a centre (the
+    frames slid towards it), else boxes of one size each around its object.  More than five
+    steps wrap onto several rows.
 
     Parameters
     ----------
@@ -880,9 +1331,6 @@ def path_figure(t2: Tier2, path: Sequence[Mode | Mapping[str, Any]],
     >>> fig = path_figure(Tier2(counted.mode_graph), counted.report["search"]["paths"][0])  # doctest: +SKIP
     >>> save(fig, "/tmp/floor-box-path.png")  # doctest: +SKIP
     """
-    Figure, _ = _mpl()
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
     steps = list(path)
     if not steps:
         raise GClosureError("render: a path needs at least one mode")
@@ -897,54 +1345,118 @@ def path_figure(t2: Tier2, path: Sequence[Mode | Mapping[str, Any]],
     modes = [as_mode(s) for s in steps]
     cfgs = [configuration(t2, m, None) for m in modes]
     _align(t2, cfgs)
-    lo, hi = _view_box(t2, cfgs)
-    elev, azim = _camera(t2, lo, hi)
-    rc = _robot_colours(t2)
+    sc = t2.ms.sc
+    shots = [_shot_of_config(sc, c) for c in cfgs]
+    boxes = _frame_boxes(sc, shots, shared=_has_centre(sc))
     n = len(modes)
-    rows = 1 if n <= 5 else math.ceil(n / 5)
-    cols = math.ceil(n / rows)
-    fw, fh = 4.0, 3.7
-    fig = Figure(figsize=(fw * cols, fh * rows + 1.0))
-    FigureCanvasAgg(fig)
-    top = 1.0 - 0.75 / (fh * rows + 1.0)
-    bottom = 0.55 / (fh * rows + 1.0)
-    infos = []
+    captions = []
     for i, (m, cfg) in enumerate(zip(modes, cfgs)):
-        r, k = divmod(i, cols)
-        h = (top - bottom) / rows
-        ax = fig.add_axes((k / cols, top - (r + 1) * h, 1.0 / cols, h * 0.80), projection="3d")
-        infos.append(_draw_frame(ax, t2, cfg, lo, hi, elev, azim, rc, compact=True))
-        name = "sG" if i == n - 1 and n > 1 else f"s{i + 1}"
-        bits = [name]
-        if costs is not None and i > 0:
-            bits.append(f"cost {costs[i]}")
-        if rules is not None and rules[i]:
-            bits.append(f"rule {rules[i]}")
-        head = " · ".join(bits)
         st = {"closed": "closed", "not-closed": "not closed", "undetermined": "undetermined"}[
             cfg.verdict.status]
-        body = "\n".join(textwrap.wrap("E " + str(m.ecf), 34, break_on_hyphens=False)
-                         + textwrap.wrap("R " + str(m.rcf), 34, break_on_hyphens=False))
-        x0 = (k + 0.5) / cols
-        y0 = top - r * h
-        fig.text(x0, y0 - 0.005, head, ha="center", va="top", fontsize=10.5, fontweight="bold")
-        fig.text(x0, y0 - 0.005 - 0.22 / (fh * rows + 1.0), body + f"\ntier 2: {st}",
-                 ha="center", va="top", fontsize=7.5, family="DejaVu Sans Mono",
-                 color={"closed": "#1a4d2e", "not-closed": "#8a1c12"}.get(cfg.verdict.status,
-                                                                          "#6b4f00"))
-        ax.set_zorder(-1)  # the captions stay on top of the 3-D axes
+        colour = {"closed": "#1a4d2e", "not-closed": "#8a1c12"}.get(cfg.verdict.status,
+                                                                    "#6b4f00")
+        captions.append((_step_head(i, n, None if costs is None else costs[i],
+                                    None if rules is None else rules[i]),
+                         "\n".join(_mode_lines(m)) + f"\ntier 2: {st}", colour))
     total = sum(costs[1:]) if costs is not None else None
-    sc = t2.ms.sc
-    fig.suptitle(f"{sc.name}: {n}-mode path" + (f", total cost {total}" if total is not None
-                                                 else ""),
-                 fontsize=12, fontweight="bold", x=0.01, ha="left", y=0.995)
-    handles = _legend_handles(any(i.force_arrows for i in infos),
-                              any(i.sliding_points for i in infos),
-                              any(i.sticking_points for i in infos),
-                              sorted({r for i in infos for r in i.robots}, key=label_key), rc,
-                              any(i.axis_arrows for i in infos), _robot_names(t2))
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7.5,
-               frameon=False, bbox_to_anchor=(0.5, 0.0))
+    title = f"{sc.name}: {n}-mode path" + (f", total cost {total}" if total is not None else "")
+    fig, out = _strip(sc, shots, boxes, captions, title)
+    fig.gclosure_frames = [
+        _frame_info(shot, drawn, m, cfg.verdict.status, float(cfg.verdict.margin), cfg.s,
+                    cfg.samples, camera, edge, cfg.lifted,
+                    0.0 if cfg.shift is None else float(np.linalg.norm(cfg.shift)) / t2.L)
+        for shot, m, cfg, (drawn, camera, edge) in zip(shots, modes, cfgs, out)]
+    return fig
+
+
+def plan_steps(doc: Any, sc: Scenario) -> list[dict[str, Any]]:
+    """The steps of a plan document (:mod:`gclosure.plans`) of scenario ``sc``; a
+    GClosureError when it is not one."""
+    from .plans import FORMAT
+
+    if not isinstance(doc, Mapping) or doc.get("format") != FORMAT:
+        raise GClosureError(f"not a gclosure plan (no 'format': '{FORMAT}')")
+    if doc.get("scenario") != sc.name:
+        raise GClosureError(f"the plan is of scenario {doc.get('scenario')!r}, not "
+                            f"{sc.name!r}")
+    steps = doc.get("steps")
+    if not isinstance(steps, list) or not steps:
+        raise GClosureError("the plan has no steps")
+    return steps
+
+
+def plan_shot(sc: Scenario, entry: Any, weight: float, where: str) -> _Shot:
+    """A plan's configuration as a shot; a GClosureError naming ``where`` when malformed."""
+    try:
+        return _shot_of_plan(sc, entry, weight)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise GClosureError(f"{where} of the plan is malformed ({type(exc).__name__}: "
+                            f"{exc})") from None
+
+
+def plan_figure(doc: Mapping[str, Any], scenario: Scenario, title: str | None = None) -> Figure:
+    """A plan's steps as a strip of frames, at the plan's configurations with its forces in
+    newtons — the figure of what a robot team executes.
+
+    Drawn from the plan document (``DIR/plans/path-K.json`` read with :func:`json.load`, or
+    :func:`gclosure.plans.plan_json`) and its scenario only.  Each frame: the object at the
+    step's position and quaternion, every contact of the step with its points, friction cones
+    and forces, each robot labelled with its force in N; one force scale for the whole figure
+    (the weight mg is the gravity arrow), capped arrows marked and labelled; each frame's own
+    camera, along the edge the object tilts on when it does, and its own view box (of one size
+    for all) around the object where the plan puts it.
+
+    Parameters
+    ----------
+    doc : mapping
+        A plan document (``format`` ``"gclosure-plan"``).
+    scenario : Scenario
+        The scenario it was planned in (``doc["scenario"]`` must be its name).
+    title : str, optional
+        Replaces the default title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig.gclosure_frames`` holds one :class:`FrameInfo` per step (``unit`` ``"N"``).
+
+    Raises
+    ------
+    GClosureError
+        When ``doc`` is not a plan of ``scenario`` or a step is malformed.
+
+    Examples
+    --------
+    >>> doc = json.load(open("results/plans/path-1.json"))  # doctest: +SKIP
+    >>> save(plan_figure(doc, load_scenario(doc["scenario"])), "path-1.png")  # doctest: +SKIP
+    """
+    sc = scenario
+    steps = plan_steps(doc, sc)
+    weight = float(doc.get("weight") or sc.obj.mass * 9.81)
+    shots = [plan_shot(sc, st, weight, f"step {i}") for i, st in enumerate(steps)]
+    boxes = _frame_boxes(sc, shots, shared=False)
+    n = len(steps)
+    modes = [as_mode(st["mode"]) for st in steps]
+    captions = []
+    for i, (st, m) in enumerate(zip(steps, modes)):
+        f = st.get("forces", {})
+        if f.get("status") == "balanced":
+            line = (f"largest robot force {_fmt(float(f['largest_robot_force']), 'N')}"
+                    if m.rcf else "no robot: held by the environment")
+            colour = "#1a4d2e"
+        else:
+            line, colour = f"forces: {f.get('status', 'unknown')}", "#8a1c12"
+        captions.append((_step_head(i, n, st.get("cost"), st.get("rule")),
+                         "\n".join(_mode_lines(m)) + "\n" + line, colour))
+    total = sum(int(st.get("cost") or 0) for st in steps[1:])
+    title = title or (f"{sc.name}: plan of path {doc.get('path', '')}, {n} steps, total cost "
+                      f"{total}; forces in N (mg = {_fmt(weight, 'N')})")
+    fig, out = _strip(sc, shots, boxes, captions, title)
+    infos = []
+    for st, m, shot, (drawn, camera, edge) in zip(steps, modes, shots, out):
+        tier2 = st.get("tier2") or {}
+        infos.append(_frame_info(shot, drawn, m, str(tier2.get("status", "")),
+                                 float(tier2.get("margin") or 0.0), None, 0, camera, edge))
     fig.gclosure_frames = infos
     return fig
 
