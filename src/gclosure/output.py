@@ -29,7 +29,8 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
         raise GClosureError(f"--out {directory}: cannot create the directory "
                             f"({exc.strerror})") from None
     rep = run.report
-    notes: dict[str, str] = {}
+    notes: dict[str, str] = {}   # said on standard error and in the summary
+    quiet: dict[str, str] = {}   # said in the summary only (an optional output not made)
     files = [_write(out / "report.json", run.to_json())]
     files.append(write_classes(run.mode_graph, out / "classes.npz", run.verdicts, rep["scenario"]))
     certs = getattr(run.verdicts, "certificates", None)
@@ -39,11 +40,13 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
         with stage("certificates"):
             files.append(write_certificates(out / "certificates.json", run.mode_graph.ms.sc,
                                             rep["settings"], certs))
+    plans: list[Path] = []
     if run.search is not None and run.search.paths:
         from .plans import write_plans
 
         with stage("plans", total=len(run.search.paths), unit="path"):
-            files += write_plans(run, out)
+            plans = write_plans(run, out)
+        files += plans
     mg = run.searched_graph if run.searched_graph is not None else run.mode_graph
     n = mg.count_modes()
     if n <= GRAPHML_LIMIT:
@@ -60,10 +63,16 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
             notes["figures"] = ("figures not drawn: matplotlib is not installed "
                                 "(pip install 'gclosure[plot]')")
         else:
-            figs = _figures(run, out / "figures")
+            docs = [_read_plan(p) for p in plans]
+            figs = _figures(run, out / "figures", docs)
+            anims, why = _animations(run, out / "figures", docs)
+            figs += anims
+            if why:
+                quiet["mp4"] = why
             files += [out / f for f in figs]
     names = [f.relative_to(out).as_posix() if f.is_relative_to(out) else f.name for f in files]
-    files.append(_write(out / "summary.md", format_summary(rep, figs, notes, names)))
+    files.append(_write(out / "summary.md", format_summary(rep, figs, {**notes, **quiet},
+                                                           names)))
     for msg in notes.values():
         sys.stderr.write(f"gclosure: {msg}\n")
     return files
@@ -77,7 +86,17 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def _figures(run: RunResult, d: Path) -> list[str]:
+def _read_plan(path: Path) -> dict[str, Any]:
+    import json
+
+    try:
+        return dict(json.loads(path.read_text(encoding="utf-8")))
+    except (OSError, ValueError) as exc:
+        raise GClosureError(f"{path}: cannot read the plan back ({exc})") from None
+
+
+def _figures(run: RunResult, d: Path, plans: list[dict[str, Any]]) -> list[str]:
+    """The PNGs; a path's strip drawn from its plan (forces in N) when there is one."""
     from . import render
 
     rep = run.report
@@ -95,13 +114,40 @@ def _figures(run: RunResult, d: Path) -> list[str]:
                             d / f"{which}.png")
                 names.append(f"figures/{which}.png")
                 tick(1)
+        sc = run.mode_graph.ms.sc
         for i, p in enumerate(paths, 1):
-            fig = render.path_figure(t2, [m for m, _, _ in p], costs=[c for _, c, _ in p],
-                                     rules=[r or "" for _, _, r in p])
+            if i <= len(plans):
+                fig = render.plan_figure(plans[i - 1], sc)
+            else:
+                fig = render.path_figure(t2, [m for m, _, _ in p], costs=[c for _, c, _ in p],
+                                         rules=[r or "" for _, _, r in p])
             render.save(fig, d / f"path-{i}.png")
             names.append(f"figures/path-{i}.png")
             tick(1)
     return names
+
+
+def _animations(run: RunResult, d: Path, plans: list[dict[str, Any]]
+                ) -> tuple[list[str], str | None]:
+    """``path-K.gif`` (and ``path-K.mp4`` where ffmpeg is present) for every plan; the second
+    item says why no MP4 was written, None when they were (or there are no plans)."""
+    from .animate import ffmpeg_available, plan_animation
+
+    if not plans:
+        return [], None
+    sc = run.mode_graph.ms.sc
+    mp4 = ffmpeg_available()
+    names = []
+    with stage("animations", total=len(plans), unit="path") as tick:
+        for i, doc in enumerate(plans, 1):
+            anim = plan_animation(doc, sc, d / f"path-{i}.gif", mp4=mp4)
+            names.append(f"figures/path-{i}.gif")
+            if anim.mp4 is not None:
+                names.append(f"figures/path-{i}.mp4")
+            tick(1)
+    why = None if mp4 else ("path-K.mp4 not written: ffmpeg is not available (matplotlib finds "
+                            "no ffmpeg writer); the animated GIFs are")
+    return names, why
 
 
 def _cf(pcs: list[str]) -> str:
@@ -191,6 +237,12 @@ def format_summary(rep: dict[str, Any], figures: list[str] | None = None,
             f = f"figures/path-{i}.png"
             if f in figures:
                 L += ["", f"![path {i}]({f})"]
+            moving = [m for m in (f"figures/path-{i}.gif", f"figures/path-{i}.mp4")
+                      if m in figures]
+            if moving:
+                L += ["", "Animated: " + ", ".join(f"[{Path(m).name}]({m})" for m in moving)
+                      + " (the object through the plan's configurations, with its robots and "
+                      "forces)."]
     L += ["", "## Files", ""]
     desc = {"report.json": "the JSON report (docs/cli.md)",
             "classes.npz": "every tier-1 mode class with its tier-2 status, for planners "

@@ -598,7 +598,7 @@ class _Painter:
 
     def __init__(self, ax: Axes3D, sc: Scenario, lo: FloatArray, hi: FloatArray, elev: float,
                  azim: float, robot_colour: dict[str, str], compact: bool, weight: float = 1.0,
-                 unit: str = "mg", faces: str = "all") -> None:
+                 unit: str = "mg", faces: str = "all", zoom: float | None = None) -> None:
         _, self.Poly = _mpl()
         self.ax, self.sc, self.lo, self.hi = ax, sc, lo, hi
         self.L = float(sc.obj.scale)
@@ -620,7 +620,7 @@ class _Painter:
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(hi - lo), zoom=1.2 if compact else 1.0)
+        ax.set_box_aspect(tuple(hi - lo), zoom=zoom or (1.2 if compact else 1.0))
         ax.set_proj_type("persp", focal_length=0.6)
         ax.set_axis_off()
 
@@ -649,6 +649,15 @@ class _Painter:
         ln.set_zorder(z)
         self._keep(ln)
 
+    def segments(self, segs, colours, lws, z=2.0, alpha=1.0) -> None:
+        """Many line segments as one collection (cheaper to draw than one line each)."""
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+        col = Line3DCollection([np.asarray(q, float) for q in segs], colors=colours,
+                               linewidths=lws, alpha=alpha, capstyle="round")
+        col.set_zorder(z)
+        self._keep(self.ax.add_collection3d(col))
+
     def dot(self, p, colour, s=16, z=5.0, marker="o") -> None:
         self._keep(self.ax.scatter(*p, color=colour, s=s, zorder=z, marker=marker,
                                    depthshade=False))
@@ -676,9 +685,8 @@ class _Painter:
         col = self.Poly(tris, facecolor=colour, edgecolor="none", alpha=0.22)
         col.set_zorder(z)
         self._keep(self.ax.add_collection3d(col))
-        self.line(rim, colour, lw=0.9, z=z + 0.1)
-        for i in (0, 6, 12):
-            self.line([apex, rim[i]], colour, lw=0.6, z=z + 0.1, alpha=0.8)
+        self.segments([rim] + [[apex, rim[i]] for i in (0, 6, 12)], colour,
+                      [0.9, 0.6, 0.6, 0.6], z=z + 0.1, alpha=0.9)
         self.cones += 1
 
     # ------------------------------------------------------------------ label placement
@@ -858,12 +866,13 @@ class _Painter:
                           alpha=0.28, z=2.0)
             else:
                 self.poly(P, _shaded(_OBJECT, shade), edge=_OBJECT_EDGE, alpha=0.42, z=2.0)
+        plain = [X[[a, b]] for ei, (a, b) in enumerate(obj.edge_vertices)
+                 if f"e{ei + 1}" not in env_prim]
+        self.segments(plain, _OBJECT_EDGE, 0.9, z=2.5)
         for ei, (a, b) in enumerate(obj.edge_vertices):
             lab = f"e{ei + 1}"
             if lab in env_prim:
                 self.line(X[[a, b]], _state_colour(env_prim[lab]), lw=4.0, z=2.6)
-            else:
-                self.line(X[[a, b]], _OBJECT_EDGE, lw=0.9, z=2.5)
         for vi in range(len(obj.vertices)):
             lab = f"v{vi + 1}"
             if lab in env_prim:
@@ -990,10 +999,10 @@ class _Painter:
             u = v / drawn
             across = np.cross(u, self.view)
             across = across / max(float(np.linalg.norm(across)), 1e-12)
-            for at in (0.6, 0.67):  # the break mark: two slanted strokes across the shaft
-                c = p + at * v
-                half = 0.06 * self.L * (across + 0.45 * u)
-                self.line([c - half, c + half], colour, lw=1.5, z=6.6)
+            half = 0.06 * self.L * (across + 0.45 * u)
+            # the break mark: two slanted strokes across the shaft
+            self.segments([[p + at * v - half, p + at * v + half] for at in (0.6, 0.67)],
+                          colour, 1.5, z=6.6)
             self.label(p + v, _fmt(n, self.unit), colour=colour,
                        size=7 if self.compact else 8, bold=True, rank=1)
             self.capped += 1
