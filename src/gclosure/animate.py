@@ -17,8 +17,11 @@ force.
 **Moves** between consecutive keyframes are drawn with ``between`` in-between frames: the
 rotation interpolated by :class:`scipy.spatial.transform.Slerp`, the position linearly — the
 position of the *pivot*: the object points in contact with one environment feature at both
-ends, the smallest such set (the edge the object tilts on), so that a tilt turns about its edge
-instead of cutting through the floor; the centre of mass when nothing stays in contact.  A robot
+ends, the smallest such set (the edge the object tilts on); the centre of mass when nothing
+stays in contact.  When the pivot is an object edge on the same face at both ends, the rotation
+is a turn about the face's normal (bringing the edge to its final direction) followed by the
+tilt about the edge, each by Slerp, so the edge stays on the face and a tilt turns about its
+edge instead of cutting through the floor.  A robot
 at both ends moves its contact point linearly on the object, one arriving comes in along its axis
 from 0.35 L away, one leaving backs off the same way.  In-between frames draw the object and
 its robots only: the plan has no forces there, so none are drawn.
@@ -34,6 +37,7 @@ has exactly that many frames).  The same plan gives the same frames, hence the s
 from __future__ import annotations
 
 import contextlib
+import math
 import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -63,7 +67,7 @@ HOLD = (3, 1)
 #: the most frames an animation has (``between`` and the holds are lowered to fit)
 MAX_FRAMES = 120
 #: figure size (inches) and pixels per inch of the files
-SIZE = (6.4, 4.8)
+SIZE = (6.5, 5.0)
 DPI = 72
 #: how far (in object sizes L) an arriving robot starts, a leaving one ends
 APPROACH = 0.35
@@ -223,34 +227,56 @@ def _quaternion(R: Any) -> FloatArray:
 
 
 class _Move:
-    """The motion between two keyframes: Slerp for the rotation, the pivot linearly."""
+    """The motion between two keyframes: the pivot (the object points in contact with one
+    environment feature at both ends, the smallest such set; else the centre of mass) moves
+    linearly, and the rotation is interpolated by Slerp — about that edge when the pivot is an
+    edge on the same face at both ends: first a turn about the face's normal bringing the edge
+    to its final direction, then the tilt about the edge, each by Slerp, so the edge stays on
+    the face throughout."""
 
     def __init__(self, sc: Scenario, a: Mapping[str, Any], b: Mapping[str, Any]) -> None:
         from scipy.spatial.transform import Rotation, Slerp
 
         self.ca, self.Ra = _pose(a)
         self.cb, self.Rb = _pose(b)
-        self.slerp = Slerp([0.0, 1.0], Rotation.concatenate([self.Ra, self.Rb]))
         obj = sc.obj
-        shared: list[set[int]] = []
-        env_b = {c["feature"]: c["primitive"] for c in b["contacts"] if c["kind"] == "environment"}
+        shared: list[tuple[list[int], FloatArray, FloatArray]] = []
+        env_b = {c["feature"]: c for c in b["contacts"] if c["kind"] == "environment"}
         for c in a["contacts"]:
             if c["kind"] == "environment" and c["feature"] in env_b:
+                d = env_b[c["feature"]]
                 common = (set(obj.primitive(c["primitive"]).vertices)
-                          & set(obj.primitive(env_b[c["feature"]]).vertices))
+                          & set(obj.primitive(d["primitive"]).vertices))
                 if common:
-                    shared.append(common)
+                    shared.append((sorted(common), np.asarray(c["normal"], float),
+                                   np.asarray(d["normal"], float)))
+        self.edge = None
         if shared:  # the smallest shared set: the edge (vertex) the object turns about
-            verts = min((sorted(v) for v in shared), key=lambda v: (len(v), v))
+            verts, na, nb = min(shared, key=lambda x: (len(x[0]), x[0]))
             self.r = obj.vertices[verts].mean(axis=0) - obj.center_of_mass
+            if len(verts) == 2 and np.allclose(na, nb, atol=1e-9):
+                u = obj.vertices[verts[1]] - obj.vertices[verts[0]]
+                ua, ub = self.Ra.apply(u), self.Rb.apply(u)
+                n = na / np.linalg.norm(na)
+                phi = math.atan2(float(n @ np.cross(ua, ub)), float(ua @ ub))
+                turn = Rotation.from_rotvec(phi * n)
+                tilt = turn.inv() * self.Rb * self.Ra.inv()  # a rotation about ua
+                one = Rotation.identity()
+                self.edge = (Slerp([0.0, 1.0], Rotation.concatenate([one, turn])),
+                             Slerp([0.0, 1.0], Rotation.concatenate([one, tilt])))
         else:
             self.r = np.zeros(3)
+        self.slerp = Slerp([0.0, 1.0], Rotation.concatenate([self.Ra, self.Rb]))
         self.pa = self.ca + self.Ra.apply(self.r)
         self.pb = self.cb + self.Rb.apply(self.r)
 
     def at(self, s: float) -> tuple[FloatArray, Any]:
         """The centre of mass and rotation ``s`` of the way."""
-        R = self.slerp([s])[0]
+        if self.edge is not None:
+            turn, tilt = self.edge
+            R = turn([s])[0] * tilt([s])[0] * self.Ra
+        else:
+            R = self.slerp([s])[0]
         p = (1.0 - s) * self.pa + s * self.pb
         return p - R.apply(self.r), R
 
