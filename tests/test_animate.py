@@ -89,6 +89,11 @@ def test_frames_go_from_the_first_pose_to_the_last(floor_box, gif):
             obj = gif.keyframes[fr.keyframe].entry["object"]
             assert np.allclose(fr.position, obj["position"], atol=1e-12)
             assert _rot_angle(fr.quaternion, obj["quaternion"]) < 1e-9
+            robots = {c["feature"]: c for c in gif.keyframes[fr.keyframe].entry["contacts"]
+                      if c["kind"] == "robot"}
+            assert sorted(rp.label for rp in fr.robots) == sorted(robots)
+            for rp in fr.robots:  # at their contact points of the plan
+                assert np.allclose(rp.centre, robots[rp.label]["point"])
     seen = [fr.keyframe for fr in gif.frames if fr.keyframe is not None]
     assert seen == sorted(seen) and set(seen) == set(range(len(gif.keyframes)))
 
@@ -118,6 +123,32 @@ def test_moves_turn_about_the_pivot_and_stay_on_the_floor(floor_box, gif):
         away = [_rot_angle(a, f.quaternion) for f in frs]
         left = [_rot_angle(f.quaternion, b) for f in frs]
         assert away == sorted(away) and left == sorted(left, reverse=True), (i, j)
+
+
+def test_robots_arrive_and_leave_along_their_axes(gif, floor_box):
+    """s1 → s2 adds the pusher r1: in the in-between frames it comes in along its axis, from
+    less than APPROACH L away, closer each frame."""
+    _, _, sc = floor_box
+    L = sc.obj.scale
+    arrivals = 0
+    for k in range(len(gif.keyframes) - 1):
+        a, b = (gif.keyframes[i].entry for i in (k, k + 1))
+        ra = {c["feature"] for c in a["contacts"] if c["kind"] == "robot"}
+        rb = {c["feature"]: c for c in b["contacts"] if c["kind"] == "robot"}
+        for lab in set(rb) - ra:  # arriving
+            moving = [f for f in gif.frames if f.move == (k, k + 1)]
+            gaps = []
+            for f in moving:
+                (rp,) = [r for r in f.robots if r.label == lab]
+                end = next(r for r in gif.frames if r.keyframe == k + 1).robots
+                target = next(r for r in end if r.label == lab)
+                # the object does not move here (a robot change): distance to its contact
+                gap = target.centre - rp.centre
+                assert np.allclose(np.cross(gap, target.axis), 0.0, atol=1e-9)  # along the axis
+                gaps.append(float(np.linalg.norm(gap)))
+            assert gaps == sorted(gaps, reverse=True) and gaps[0] < animate.APPROACH * L
+            arrivals += 1
+    assert arrivals >= 1
 
 
 def test_same_plan_same_frames(floor_box, gif):
@@ -225,7 +256,7 @@ def test_capped_arrows_are_marked(floor_box):
                for _, mg, length, c in info.arrows if not c)
     texts = {t.get_text() for t in _frames_3d(fig)[0].texts}
     for _, mg, _, _ in capped:  # each value in a label
-        assert render._fmt(mg * doc["weight"], "N") in texts
+        assert render.format_force(mg * doc["weight"], "N") in texts
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "capped: longer than drawn, value in the label" in legend
 

@@ -16,7 +16,10 @@ from gclosure.export import node_id, read_classes
 mpl = pytest.importorskip("matplotlib")
 from matplotlib.image import imread  # noqa: E402
 
-from gclosure import render  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from gclosure import animate, render  # noqa: E402
+from gclosure.scenario import load_scenario  # noqa: E402
 
 
 def _mode(step: dict) -> Mode:
@@ -55,8 +58,9 @@ def test_out_dir_has_every_file(corner_small):
     figs = sorted(p.name for p in (out / "figures").iterdir())
     rep = json.loads((out / "report.json").read_text())
     n = len(rep["search"]["paths"])
+    moving = ["gif", "mp4"] if animate.ffmpeg_available() else ["gif"]
     assert figs == sorted(["counts.png", "initial.png", "goal.png",
-                           *[f"path-{i}.png" for i in range(1, n + 1)]])
+                           *[f"path-{i}.{x}" for i in range(1, n + 1) for x in ["png", *moving]]])
     # the report in --out is the report of --json (timings aside: the same run, written twice)
     other = json.loads((corner_small / "r.json").read_text())
     assert rep == other
@@ -74,9 +78,11 @@ def test_figures_are_real_images_of_the_run(corner_small):
         with open(out / "figures" / name, "rb") as fh:
             assert fh.read(8) == b"\x89PNG\r\n\x1a\n", name
     img = imread(out / "figures" / "path-1.png")
-    # the strip is the figure render.path_figure draws for this path: same size, one frame per
-    # step, and every frame has content of its own
-    fig = _strip_figure(rep, path)
+    # the strip is the figure render.plan_figure draws from the path's plan file: same size, one
+    # frame per step, and every frame has content of its own
+    doc = json.loads((out / "plans" / "path-1.json").read_text())
+    sc = load_scenario(rep["scenario"])
+    fig = render.plan_figure(doc, sc)
     w, h = fig.get_size_inches() * dpi
     assert img.shape[:2] == (round(h), round(w))
     _not_blank(img, "path-1.png")
@@ -91,28 +97,11 @@ def test_figures_are_real_images_of_the_run(corner_small):
         im = imread(out / "figures" / name)
         assert im.shape[0] >= 300 and im.shape[1] >= 400, (name, im.shape)
         _not_blank(im, name)
-
-
-_T2 = {}
-
-
-def _strip_figure(rep, path):
-    """Re-draw the strip through the public API from the report alone."""
-    if "t2" not in _T2:
-        from gclosure.ecf import EnumerationSettings
-        from gclosure.pipeline import count
-        from gclosure.scenario import load_scenario
-        from gclosure.tier1 import Tier1Settings
-        from gclosure.tier2 import Tier2, Tier2Settings
-
-        sc = load_scenario(rep["scenario"])
-        st = rep["settings"]
-        mg = count(sc, EnumerationSettings(seed=st["seed"]),
-                             tier1=Tier1Settings(samples=st["samples"], seed=st["seed"]),
-                             searching=False).mode_graph
-        _T2["t2"] = Tier2(mg, Tier2Settings(filter="sampled", samples=st["samples"], seed=st["seed"]))
-    return render.path_figure(_T2["t2"], [_mode(s) for s in path],
-                              costs=[s["cost"] for s in path], rules=[s.get("rule", "") for s in path])
+    # the animation of every plan: a GIF with the frames animate plans for it
+    for i in range(1, len(rep["search"]["paths"]) + 1):
+        doc = json.loads((out / "plans" / f"path-{i}.json").read_text())
+        with Image.open(out / "figures" / f"path-{i}.gif") as gif:
+            assert gif.format == "GIF" and gif.n_frames == len(animate.frames(doc, sc))
 
 
 def test_summary_has_the_papers_tables(corner_small):
@@ -125,10 +114,13 @@ def test_summary_has_the_papers_tables(corner_small):
            f"{c['transitions_tier2']:,} |" in md
     for i, p in enumerate(rep["search"]["paths"], 1):
         assert f"### Path {i}" in md and f"](figures/path-{i}.png)" in md
+        assert f"[path-{i}.gif](figures/path-{i}.gif)" in md
         for j, s in enumerate(p):
             name = "s_G" if j == len(p) - 1 else f"s_{j + 1}"
             ecf = "{" + ", ".join(s["ecf"]) + "}" if s["ecf"] else "∅"
             assert f"| {name} | {ecf} |" in md
+    if not animate.ffmpeg_available():  # said in the summary, as other outputs not written
+        assert "path-K.mp4 not written: ffmpeg is not available" in md
 
 
 def test_classes_file_recounts_the_report(corner_small):

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,10 +50,9 @@ from .errors import GClosureError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from .model import Scenario
-    from .render import _Shot, _Touch
 
-__all__ = ["Animation", "Frame", "Keyframe", "ffmpeg_available", "frames", "keyframes",
-           "plan_animation"]
+__all__ = ["Animation", "Frame", "Keyframe", "RobotPlace", "ffmpeg_available", "frames",
+           "keyframes", "plan_animation"]
 
 FloatArray = NDArray[np.float64]
 
@@ -88,10 +86,23 @@ class Keyframe:
 
 
 @dataclass(frozen=True)
+class RobotPlace:
+    """Where a robot is in a frame, world frame: its contact (pad) centre, the points of its
+    generators and its axis into the object; it draws as its contact of keyframe ``keyframe``
+    (model, primitive, state)."""
+
+    label: str
+    keyframe: int
+    centre: FloatArray
+    points: FloatArray
+    axis: FloatArray
+
+
+@dataclass(frozen=True)
 class Frame:
     """One frame: at keyframe ``keyframe`` (``s`` 0), or ``s`` of the way (0 < s < 1) through
     the move from keyframe ``move[0]`` to ``move[1]``; the object's centre of mass ``position``
-    (world, m) and ``quaternion`` (w, x, y, z) there; the caption drawn."""
+    (world, m) and ``quaternion`` (w, x, y, z) there, the robots, and the caption drawn."""
 
     index: int
     keyframe: int | None
@@ -100,6 +111,7 @@ class Frame:
     position: FloatArray
     quaternion: FloatArray
     caption: str
+    robots: tuple[RobotPlace, ...] = ()
 
 
 @dataclass
@@ -305,10 +317,13 @@ def _frames(doc: Mapping[str, Any], sc: Scenario, keys: Sequence[Keyframe], betw
     between, hold = _schedule(keys, between, hold, max_frames)
     out: list[Frame] = []
     n = len(doc["steps"])
+    L = float(sc.obj.scale)
     for k, key in enumerate(keys):
         com, R = _pose(key.entry)
+        robots = tuple(_place(k, c) for c in key.entry["contacts"] if c["kind"] == "robot")
         for _ in range(hold[0] if key.kind == "step" else hold[1]):
-            out.append(Frame(len(out), k, None, 0.0, com, _quaternion(R), _caption(key, n)))
+            out.append(Frame(len(out), k, None, 0.0, com, _quaternion(R), _caption(key, n),
+                             robots))
         if k + 1 == len(keys):
             break
         move = _Move(sc, key.entry, keys[k + 1].entry)
@@ -317,7 +332,8 @@ def _frames(doc: Mapping[str, Any], sc: Scenario, keys: Sequence[Keyframe], betw
         for j in range(1, between + 1):
             s = j / (between + 1)
             c, Rs = move.at(s)
-            out.append(Frame(len(out), None, (k, k + 1), s, c, _quaternion(Rs), text))
+            out.append(Frame(len(out), None, (k, k + 1), s, c, _quaternion(Rs), text,
+                             _robots_between(k, key.entry, keys[k + 1].entry, s, c, Rs, L)))
     return out
 
 
@@ -328,9 +344,9 @@ def _caption(key: Keyframe, n: int) -> str:
     rcf = "{" + ", ".join(mode.get("rcf", [])) + "}" if mode.get("rcf") else "∅"
     f = e.get("forces") or {}
     if f.get("status") == "balanced":
-        from .render import _fmt
+        from .render import format_force
 
-        force = (f"largest robot force {_fmt(float(f['largest_robot_force']), 'N')}"
+        force = (f"largest robot force {format_force(float(f['largest_robot_force']), 'N')}"
                  if mode.get("rcf") else "held by the environment")
     else:
         force = f"forces: {f.get('status', 'unknown')}"
@@ -347,59 +363,56 @@ def _local(R: Any, com: FloatArray, p: Any) -> FloatArray:
     return np.asarray(R.inv().apply(np.asarray(p, float) - com), float)
 
 
-def _robots_between(sc: Scenario, a: _Shot, b: _Shot, s: float, com: FloatArray, R: Any
-                    ) -> list[_Touch]:
-    """The robots ``s`` of the way between two shots, as touches without forces: a robot on
-    the same primitive at both ends slides its contact point on the object linearly; one only
-    at the start backs off along its axis, one only at the end comes in along it."""
-    from dataclasses import replace
+def _place(k: int, c: Mapping[str, Any]) -> RobotPlace:
+    """A robot contact of keyframe ``k`` where the plan puts it; its axis: a pusher's actuator
+    axis, else the primitive's inward normal."""
+    axis = np.asarray(c.get("axis") or c["normal"], float)
+    return RobotPlace(c["feature"], k, np.asarray(c["point"], float),
+                      np.array([p["point"] for p in c["points"]], float).reshape(-1, 3),
+                      axis / np.linalg.norm(axis))
 
-    from scipy.spatial.transform import Rotation
 
-    L = float(sc.obj.scale)
-    Ra, Rb = (Rotation.from_matrix(x.R) for x in (a, b))
-    ra = {t.other: t for t in a.touches if t.kind == "robot"}
-    rb = {t.other: t for t in b.touches if t.kind == "robot"}
+def _robots_between(k: int, a: Mapping[str, Any], b: Mapping[str, Any], s: float,
+                    com: FloatArray, R: Any, L: float) -> tuple[RobotPlace, ...]:
+    """The robots ``s`` of the way from keyframe ``k`` (``a``) to the next (``b``), the object
+    at (``com``, ``R``): a robot on the same primitive at both ends slides its contact point on
+    the object linearly; one only at the start backs off along its axis, one only at the end
+    comes in along it (each over half the move when the robot changes primitive)."""
+    ca, Ra = _pose(a)
+    cb, Rb = _pose(b)
+    ra = {c["feature"]: c for c in a["contacts"] if c["kind"] == "robot"}
+    rb = {c["feature"]: c for c in b["contacts"] if c["kind"] == "robot"}
     out = []
     for lab in sorted(set(ra) | set(rb)):
-        ta, tb = ra.get(lab), rb.get(lab)
-        if ta is not None and tb is not None and ta.primitive == tb.primitive \
-                and len(ta.points) == len(tb.points):
-            assert ta.centre is not None and tb.centre is not None  # set for every robot
-            assert ta.axis is not None and tb.axis is not None
-            la, lb = _local(Ra, a.com, ta.centre), _local(Rb, b.com, tb.centre)
-            pa = np.array([_local(Ra, a.com, p) for p in ta.points])
-            pb = np.array([_local(Rb, b.com, p) for p in tb.points])
-            axis = (1 - s) * Ra.inv().apply(ta.axis) + s * Rb.inv().apply(tb.axis)
-            axis = R.apply(axis / np.linalg.norm(axis))
-            centre = com + R.apply((1 - s) * la + s * lb)
-            points = com + R.apply((1 - s) * pa + s * pb)
-            out.append(replace(ta if s < 0.5 else tb, points=points, centre=centre, axis=axis,
-                               directions=np.tile(axis, (len(points), 1)), forces=None))
+        x, y = ra.get(lab), rb.get(lab)
+        if x is not None and y is not None and x["primitive"] == y["primitive"] \
+                and len(x["points"]) == len(y["points"]):
+            pa, pb = _place(k, x), _place(k + 1, y)
+            axis = (1 - s) * Ra.inv().apply(pa.axis) + s * Rb.inv().apply(pb.axis)
+            local = [(1 - s) * _local(Ra, ca, u) + s * _local(Rb, cb, v)
+                     for u, v in zip([pa.centre, *pa.points], [pb.centre, *pb.points])]
+            W = com + R.apply(np.array(local))
+            out.append(RobotPlace(lab, k if s < 0.5 else k + 1, W[0], W[1:],
+                                  R.apply(axis / np.linalg.norm(axis))))
             continue
-        # only at one end, or on another primitive at the other: the start's robot backs off
-        # (in the first half when there is an end's to come in during the second)
-        both = ta is not None and tb is not None
-        if ta is not None and (not both or s < 0.5):
-            out.append(_away(ta, Ra, a.com, R, com, 2 * s if both else s, L))
-        if tb is not None and (not both or s >= 0.5):
-            out.append(_away(tb, Rb, b.com, R, com, 2 * (1 - s) if both else 1 - s, L))
-    return out
+        both = x is not None and y is not None
+        if x is not None and (not both or s < 0.5):
+            out.append(_away(_place(k, x), Ra, ca, R, com, 2 * s if both else s, L))
+        if y is not None and (not both or s >= 0.5):
+            out.append(_away(_place(k + 1, y), Rb, cb, R, com, 2 * (1 - s) if both else 1 - s,
+                             L))
+    return tuple(out)
 
 
-def _away(t: _Touch, R0: Any, c0: FloatArray, R: Any, com: FloatArray, f: float, L: float
-          ) -> _Touch:
-    """Robot ``t`` of a shot posed (R0, c0), carried to the pose (R, com) and backed off its
-    contact by ``f`` APPROACH L along its axis."""
-    from dataclasses import replace
-
-    assert t.centre is not None and t.axis is not None  # set for every robot
-    axis = R.apply(R0.inv().apply(t.axis))
+def _away(p: RobotPlace, R0: Any, c0: FloatArray, R: Any, com: FloatArray, f: float, L: float
+          ) -> RobotPlace:
+    """Robot ``p`` of a keyframe posed (R0, c0), carried with the object to (R, com) and backed
+    off its contact by ``f`` APPROACH L along its axis."""
+    axis = R.apply(R0.inv().apply(p.axis))
     back = f * APPROACH * L * axis
-    centre = com + R.apply(_local(R0, c0, t.centre)) - back
-    points = com + R.apply(np.array([_local(R0, c0, p) for p in t.points])) - back
-    return replace(t, points=points, centre=centre, axis=axis,
-                   directions=np.tile(axis, (len(points), 1)), forces=None)
+    local = np.array([_local(R0, c0, u) for u in [p.centre, *p.points]])
+    W = com + R.apply(local) - back
+    return RobotPlace(p.label, p.keyframe, W[0], W[1:], axis)
 
 
 def plan_animation(doc: Mapping[str, Any], scenario: Scenario, path: str | Path,
@@ -441,11 +454,9 @@ def plan_animation(doc: Mapping[str, Any], scenario: Scenario, path: str | Path,
     >>> doc = json.load(open("results/plans/path-1.json"))  # doctest: +SKIP
     >>> plan_animation(doc, load_scenario(doc["scenario"]), "path-1.gif").frames[-1]  # doctest: +SKIP
     """
-    from . import render
-
-    Figure, _ = render._mpl()
     from matplotlib.animation import FFMpegWriter, PillowWriter
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from .render import AnimationCanvas
 
     sc = scenario
     keys = keyframes(doc)
@@ -453,9 +464,8 @@ def plan_animation(doc: Mapping[str, Any], scenario: Scenario, path: str | Path,
     for name, v in (("fps", fps), ("dpi", dpi)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise GClosureError(f"animation: {name} must be a positive integer, got {v!r}")
-    weight = float(doc.get("weight") or sc.obj.mass * 9.81)
-    shots = [render.plan_shot(sc, k.entry, weight, k.name) for k in keys]
     plan = _frames(doc, sc, keys, between, hold, max_frames)
+    canvas = AnimationCanvas(doc, sc, keys, plan, SIZE, dpi)
     note = None
     want_mp4 = mp4 is not False
     if want_mp4 and not ffmpeg_available():
@@ -469,25 +479,6 @@ def plan_animation(doc: Mapping[str, Any], scenario: Scenario, path: str | Path,
     except OSError as exc:
         raise GClosureError(f"{gif.parent}: cannot create the directory ({exc.strerror})") \
             from None
-
-    fig = Figure(figsize=SIZE, dpi=dpi)
-    FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.0, 0.1, 1.0, 0.76), projection="3d")
-    lo, hi = render._view_box(sc, shots)
-    camera = render._camera(sc, lo, hi)
-    pt = render._Painter(ax, sc, lo, hi, *camera, render._robot_colours(sc), compact=True,
-                         weight=weight, unit="N", faces="contact", zoom=1.3)
-    X = np.concatenate([s.vertices(sc.obj) for s in shots])
-    pt.avoid(X)
-    pt.triad(float(X[:, 2].min()))
-    pt.environment({})
-    pt.layout()
-    static, boxes = len(pt.artists), len(pt.boxes)
-    fig.text(0.015, 0.985, f"{sc.name}: plan of path {doc.get('path', '')} — forces in N "
-             f"(mg = {render._fmt(weight, 'N')})", fontsize=9, fontweight="bold", va="top")
-    caption = fig.text(0.015, 0.945, "", fontsize=7.5, va="top", family="DejaVu Sans Mono")
-    marker = _timeline(fig, keys, plan)
-
     writers: list[Any] = [PillowWriter(fps=fps)]
     outputs: list[Path] = [gif]
     if movie is not None:
@@ -496,60 +487,12 @@ def plan_animation(doc: Mapping[str, Any], scenario: Scenario, path: str | Path,
     try:
         with contextlib.ExitStack() as stack:
             for w, out in zip(writers, outputs):
-                stack.enter_context(w.saving(fig, str(out), dpi))
+                stack.enter_context(w.saving(canvas.fig, str(out), dpi))
             for fr in plan:
-                if fr.keyframe is not None:
-                    shot = shots[fr.keyframe]
-                else:
-                    assert fr.move is not None  # a frame between two keyframes
-                    a, b = shots[fr.move[0]], shots[fr.move[1]]
-                    R = _rotation_of(fr.quaternion)
-                    Rm = R.as_matrix()
-                    shot = render._Shot(Rm, fr.position - Rm @ sc.obj.center_of_mass,
-                                        fr.position,
-                                        _robots_between(sc, a, b, fr.s, fr.position, R),
-                                        "N", weight, False, a.gravity, moving=True)
-                render._draw_body(pt, shot)
-                caption.set_text("\n".join(textwrap.fill(line, 92)
-                                           for line in fr.caption.split("\n")))
-                marker.set_xdata([fr.index, fr.index])
+                canvas.show(fr)
                 for w in writers:
                     w.grab_frame()
-                for art in pt.artists[static:]:
-                    art.remove()
-                del pt.artists[static:]
-                del pt.boxes[boxes:]
     except OSError as exc:
         raise GClosureError(f"{gif}: cannot write the animation ({exc})") from None
     return Animation(gif, movie, list(keys), plan, int(fps), note)
-
-
-def _rotation_of(q: FloatArray) -> Any:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_quat(np.asarray(q, float), scalar_first=True)
-
-
-def _timeline(fig: Any, keys: Sequence[Keyframe], plan: Sequence[Frame]) -> Any:
-    """A strip under the picture: a tick per keyframe (steps named), and the marker of the
-    frame shown (returned; its x is the frame's index)."""
-    tl = fig.add_axes((0.05, 0.035, 0.9, 0.04))
-    n = len(plan)
-    tl.set_xlim(-0.5, max(n - 0.5, 0.5))
-    tl.set_ylim(0, 1)
-    tl.axis("off")
-    tl.plot([-0.5, n - 0.5], [0.5, 0.5], color="#bbbbbb", lw=1.0)
-    first: dict[int, int] = {}
-    for fr in plan:
-        if fr.keyframe is not None:
-            first.setdefault(fr.keyframe, fr.index)
-    for k, i in first.items():
-        step = keys[k].kind == "step"
-        tl.plot([i, i], [0.2, 0.8] if step else [0.35, 0.65], color="#555555",
-                lw=1.2 if step else 0.7)
-        if step:
-            tl.text(i, 1.05, keys[k].name, ha="center", va="bottom", fontsize=6.5,
-                    color="#333333")
-    (marker,) = tl.plot([0, 0], [0.0, 1.0], color="#d6277e", lw=2.5)
-    return marker
 

@@ -98,7 +98,8 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from .scene import Pose
     from .tier2 import Tier2
 
-__all__ = ["FrameInfo", "counts_figure", "mode_figure", "path_figure", "plan_figure", "save"]
+__all__ = ["AnimationCanvas", "FrameInfo", "counts_figure", "format_force", "mode_figure",
+           "path_figure", "plan_figure", "plan_steps", "save"]
 
 FloatArray = NDArray[np.float64]
 
@@ -905,7 +906,7 @@ class _Painter:
         self.arrow(com, g, _GRAVITY, lw=2.0, z=7.0)
         right = np.cross([0.0, 0.0, 1.0], self.view)
         right /= max(float(np.linalg.norm(right)), 1e-9)
-        text = "mg" if self.unit == "mg" else f"mg {_fmt(self.weight, self.unit)}"
+        text = "mg" if self.unit == "mg" else f"mg {format_force(self.weight, self.unit)}"
         self.label(com + 0.75 * g + 0.13 * self.L * right, text, colour=_GRAVITY, size=size,
                    bold=True, rank=1)
 
@@ -941,7 +942,7 @@ class _Painter:
             self.dot(tail, col, s=30, z=5.1, marker="s")
             text = f"{tc.other} {tc.state}"
             if shot.forces and tc.forces is not None and not shot.moving:
-                text += f" · {_fmt(float(np.linalg.norm(tc.forces.sum(axis=0))), shot.unit)}"
+                text += f" · {format_force(float(np.linalg.norm(tc.forces.sum(axis=0))), shot.unit)}"
             self.label(tail - 0.14 * self.L * axis, text, colour=col, size=size, bold=True,
                        rank=0)
             if tc.model == "six-axis" and len(tc.points) == 4:
@@ -1003,13 +1004,13 @@ class _Painter:
             # the break mark: two slanted strokes across the shaft
             self.segments([[p + at * v - half, p + at * v + half] for at in (0.6, 0.67)],
                           colour, 1.5, z=6.6)
-            self.label(p + v, _fmt(n, self.unit), colour=colour,
+            self.label(p + v, format_force(n, self.unit), colour=colour,
                        size=7 if self.compact else 8, bold=True, rank=1)
             self.capped += 1
         self.arrows.append((key, n / self.weight, drawn / self.L, capped))
 
 
-def _fmt(v: float, unit: str) -> str:
+def format_force(v: float, unit: str) -> str:
     """A force for a label: newtons (kN from 1000 N) or units of the weight; below what the
     label's precision shows (a solver's 10⁻⁸ N), 0."""
     if abs(v) < (0.05 if unit == "N" else 0.005):
@@ -1394,7 +1395,7 @@ def plan_steps(doc: Any, sc: Scenario) -> list[dict[str, Any]]:
     return steps
 
 
-def plan_shot(sc: Scenario, entry: Any, weight: float, where: str) -> _Shot:
+def _plan_shot(sc: Scenario, entry: Any, weight: float, where: str) -> _Shot:
     """A plan's configuration as a shot; a GClosureError naming ``where`` when malformed."""
     try:
         return _shot_of_plan(sc, entry, weight)
@@ -1442,7 +1443,7 @@ def plan_figure(doc: Mapping[str, Any], scenario: Scenario, title: str | None = 
     sc = scenario
     steps = plan_steps(doc, sc)
     weight = float(doc.get("weight") or sc.obj.mass * 9.81)
-    shots = [plan_shot(sc, st, weight, f"step {i}") for i, st in enumerate(steps)]
+    shots = [_plan_shot(sc, st, weight, f"step {i}") for i, st in enumerate(steps)]
     boxes = _frame_boxes(sc, shots, shared=False)
     n = len(steps)
     modes = [as_mode(st["mode"]) for st in steps]
@@ -1450,7 +1451,7 @@ def plan_figure(doc: Mapping[str, Any], scenario: Scenario, title: str | None = 
     for i, (st, m) in enumerate(zip(steps, modes)):
         f = st.get("forces", {})
         if f.get("status") == "balanced":
-            line = (f"largest robot force {_fmt(float(f['largest_robot_force']), 'N')}"
+            line = (f"largest robot force {format_force(float(f['largest_robot_force']), 'N')}"
                     if m.rcf else "no robot: held by the environment")
             colour = "#1a4d2e"
         else:
@@ -1459,7 +1460,7 @@ def plan_figure(doc: Mapping[str, Any], scenario: Scenario, title: str | None = 
                          "\n".join(_mode_lines(m)) + "\n" + line, colour))
     total = sum(int(st.get("cost") or 0) for st in steps[1:])
     title = title or (f"{sc.name}: plan of path {doc.get('path', '')}, {n} steps, total cost "
-                      f"{total}; forces in N (mg = {_fmt(weight, 'N')})")
+                      f"{total}; forces in N (mg = {format_force(weight, 'N')})")
     fig, out = _strip(sc, shots, boxes, captions, title)
     infos = []
     for st, m, shot, (drawn, camera, edge) in zip(steps, modes, shots, out):
@@ -1468,6 +1469,98 @@ def plan_figure(doc: Mapping[str, Any], scenario: Scenario, title: str | None = 
                                  float(tier2.get("margin") or 0.0), None, 0, camera, edge))
     fig.gclosure_frames = infos
     return fig
+
+
+class AnimationCanvas:
+    """The figure a plan's animation is drawn on (:mod:`gclosure.animate` writes it): the
+    environment around every keyframe, the title and a timeline drawn once; :meth:`show` draws
+    one frame — at a keyframe everything of the plan (contacts, cones, forces in N at one
+    scale, robots with their forces), between two the object at the frame's pose with its robots
+    where the frame puts them — and clears the frame before.
+
+    ``keyframes`` and ``frames`` are :func:`gclosure.animate.keyframes` and
+    :func:`gclosure.animate.frames` of ``doc``; ``size`` is in inches."""
+
+    def __init__(self, doc: Mapping[str, Any], scenario: Scenario, keyframes: Sequence[Any],
+                 frames: Sequence[Any], size: tuple[float, float], dpi: int) -> None:
+        Figure, _ = _mpl()
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        sc = self.sc = scenario
+        plan_steps(doc, sc)
+        self.weight = float(doc.get("weight") or sc.obj.mass * 9.81)
+        self.shots = [_plan_shot(sc, k.entry, self.weight, k.name) for k in keyframes]
+        fig = self.fig = Figure(figsize=size, dpi=dpi)
+        FigureCanvasAgg(fig)
+        ax = fig.add_axes((0.0, 0.1, 1.0, 0.76), projection="3d")
+        lo, hi = _view_box(sc, self.shots)
+        pt = self.painter = _Painter(ax, sc, lo, hi, *_camera(sc, lo, hi), _robot_colours(sc),
+                                     compact=True, weight=self.weight, unit="N",
+                                     faces="contact", zoom=1.3)
+        X = np.concatenate([s.vertices(sc.obj) for s in self.shots])
+        pt.avoid(X)
+        pt.triad(float(X[:, 2].min()))
+        pt.environment({})
+        pt.layout()
+        self.static = (len(pt.artists), len(pt.boxes))
+        fig.text(0.015, 0.985, f"{sc.name}: plan of path {doc.get('path', '')} — forces in N "
+                 f"(mg = {format_force(self.weight, 'N')})", fontsize=9, fontweight="bold",
+                 va="top")
+        self.caption = fig.text(0.015, 0.945, "", fontsize=7.5, va="top",
+                                family="DejaVu Sans Mono")
+        self.marker = self._timeline(keyframes, frames)
+
+    def _timeline(self, keys: Sequence[Any], frames: Sequence[Any]) -> Any:
+        """A strip under the picture: a tick per keyframe (the steps named), and the marker of
+        the frame shown (returned; its x is the frame's index)."""
+        tl = self.fig.add_axes((0.05, 0.035, 0.9, 0.04))
+        n = len(frames)
+        tl.set_xlim(-0.5, max(n - 0.5, 0.5))
+        tl.set_ylim(0, 1)
+        tl.axis("off")
+        tl.plot([-0.5, n - 0.5], [0.5, 0.5], color="#bbbbbb", lw=1.0)
+        first: dict[int, int] = {}
+        for fr in frames:
+            if fr.keyframe is not None:
+                first.setdefault(fr.keyframe, fr.index)
+        for k, i in first.items():
+            step = keys[k].kind == "step"
+            tl.plot([i, i], [0.2, 0.8] if step else [0.35, 0.65], color="#555555",
+                    lw=1.2 if step else 0.7)
+            if step:
+                tl.text(i, 1.05, keys[k].name, ha="center", va="bottom", fontsize=6.5,
+                        color="#333333")
+        (marker,) = tl.plot([0, 0], [0.0, 1.0], color="#d6277e", lw=2.5)
+        return marker
+
+    def show(self, frame: Any) -> None:
+        """Draw ``frame`` (a :class:`gclosure.animate.Frame`) in place of the one before."""
+        from dataclasses import replace
+
+        pt = self.painter
+        n_artists, n_boxes = self.static
+        for art in pt.artists[n_artists:]:
+            art.remove()
+        del pt.artists[n_artists:]
+        del pt.boxes[n_boxes:]
+        if frame.move is None and frame.keyframe is not None:
+            shot = self.shots[frame.keyframe]
+        else:
+            R = _rotation(frame.quaternion)
+            com = np.asarray(frame.position, float)
+            touches = []
+            for rp in frame.robots:
+                t = next(x for x in self.shots[rp.keyframe].touches
+                         if x.kind == "robot" and x.other == rp.label)
+                touches.append(replace(t, points=rp.points, centre=rp.centre, axis=rp.axis,
+                                       directions=np.tile(rp.axis, (len(rp.points), 1)),
+                                       forces=None))
+            shot = _Shot(R, com - R @ self.sc.obj.center_of_mass, com, touches, "N",
+                         self.weight, False, np.array([0.0, 0.0, -self.weight]), moving=True)
+        _draw_body(pt, shot)
+        self.caption.set_text("\n".join(textwrap.fill(line, 92)
+                                        for line in frame.caption.split("\n")))
+        self.marker.set_xdata([frame.index, frame.index])
 
 
 _COUNT_KEYS = [("combinations", "combinations\n(ECF × RCF)"), ("modes_tier1", "modes\ntier 1"),
