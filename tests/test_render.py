@@ -255,6 +255,33 @@ def test_path_strip_of_the_least_cost_path(floor_box, tmp_path):
     assert [t.get_text() for t in again.texts][:3] == texts[:3]
 
 
+def _overlapping_labels(fig) -> list[tuple[str, str]]:
+    """Pairs of labels of one 3-D frame whose drawn boxes overlap."""
+    import itertools
+
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    bad = []
+    for ax in fig.axes:
+        if getattr(ax, "name", "") != "3d":
+            continue
+        boxes = [(t.get_text(), t.get_window_extent(r)) for t in ax.texts if t.get_text()]
+        bad += [(a, b) for (a, x), (b, y) in itertools.combinations(boxes, 2) if x.overlaps(y)]
+    return bad
+
+
+def test_labels_do_not_overlap_in_tier2_figures(floor_box, corner_small):
+    report, t2 = floor_box
+    assert _overlapping_labels(render.path_figure(t2, report["search"]["paths"][0])) == []
+    assert _overlapping_labels(render.mode_figure(t2, M("(e1,F1)st", "(f2,r1)ac, (f5,r2)ac"))) == []
+    sc = corner_small.ms.sc
+    fig = render.mode_figure(corner_small, sc.initial)
+    assert _overlapping_labels(fig) == []
+    # a corner of walls has a centre: the frame may be slid towards it, and then says so
+    info = fig.gclosure_frames[0]
+    assert (info.slid > 0) == any("slid" in t.get_text() for t in fig.texts)
+
+
 def test_long_paths_wrap_and_bad_paths_are_refused(floor_box):
     report, t2 = floor_box
     p = report["search"]["paths"][0]

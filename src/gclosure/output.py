@@ -1,5 +1,7 @@
 """``gclosure run --out DIR``: the report, a Markdown summary, the mode classes, the explicit
-graph of a small scenario and the figures, in one directory (docs/getting-started.md)."""
+graph of a small scenario, the plans, the figures and the plans' animations, in one directory
+(docs/getting-started.md).  The path figures and animations are drawn from the plan files as
+written, so they show what the plans say."""
 
 from __future__ import annotations
 

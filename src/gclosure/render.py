@@ -618,12 +618,19 @@ class _Painter:
         self.reset()
         ax.computed_zorder = False
         ax.view_init(elev=elev, azim=azim)
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(hi - lo), zoom=zoom or (1.2 if compact else 1.0))
+        self.zoom = zoom or (1.2 if compact else 1.0)
+        self.set_box(lo, hi)
         ax.set_proj_type("persp", focal_length=0.6)
         ax.set_axis_off()
+
+    def set_box(self, lo: FloatArray, hi: FloatArray) -> None:
+        """Frame the view box [lo, hi] (an animation that follows its object moves it)."""
+        self.lo, self.hi = lo, hi
+        self.ax.set_xlim(lo[0], hi[0])
+        self.ax.set_ylim(lo[1], hi[1])
+        self.ax.set_zlim(lo[2], hi[2])
+        self.ax.set_box_aspect(tuple(hi - lo), zoom=self.zoom)
+        self.placed = []
 
     def reset(self) -> None:
         """Start a frame's counts."""
@@ -1473,7 +1480,9 @@ def plan_figure(doc: Mapping[str, Any], scenario: Scenario, title: str | None = 
 
 class AnimationCanvas:
     """The figure a plan's animation is drawn on (:mod:`gclosure.animate` writes it): the
-    environment around every keyframe, the title and a timeline drawn once; :meth:`show` draws
+    environment around every keyframe, the title and a timeline drawn once — or, for a plan
+    that travels more than four times its frame's size, a view box of that size following the
+    object, the environment drawn around it in every frame; :meth:`show` draws
     one frame — at a keyframe everything of the plan (contacts, cones, forces in N at one
     scale, robots with their forces), between two the object at the frame's pose with its robots
     where the frame puts them — and clears the frame before.
@@ -1494,14 +1503,22 @@ class AnimationCanvas:
         FigureCanvasAgg(fig)
         ax = fig.add_axes((0.0, 0.1, 1.0, 0.76), projection="3d")
         lo, hi = _view_box(sc, self.shots)
+        boxes = _frame_boxes(sc, self.shots, shared=False)
+        self.half = 0.5 * (boxes[0][1] - boxes[0][0])
+        # a plan that travels far (along a wall, metres) is followed by a view box of one
+        # frame's size; else one box holds every keyframe and the environment is drawn once
+        self.follow = bool(np.any(hi - lo > 4.0 * self.half))
+        if self.follow:
+            lo, hi = boxes[0]
         pt = self.painter = _Painter(ax, sc, lo, hi, *_camera(sc, lo, hi), _robot_colours(sc),
                                      compact=True, weight=self.weight, unit="N",
                                      faces="contact", zoom=1.3)
-        X = np.concatenate([s.vertices(sc.obj) for s in self.shots])
-        pt.avoid(X)
-        pt.triad(float(X[:, 2].min()))
-        pt.environment({})
-        pt.layout()
+        if not self.follow:
+            X = np.concatenate([s.vertices(sc.obj) for s in self.shots])
+            pt.avoid(X)
+            pt.triad(float(X[:, 2].min()))
+            pt.environment({})
+            pt.layout()
         self.static = (len(pt.artists), len(pt.boxes))
         fig.text(0.015, 0.985, f"{sc.name}: plan of path {doc.get('path', '')} — forces in N "
                  f"(mg = {format_force(self.weight, 'N')})", fontsize=9, fontweight="bold",
@@ -1557,6 +1574,13 @@ class AnimationCanvas:
                                        forces=None))
             shot = _Shot(R, com - R @ self.sc.obj.center_of_mass, com, touches, "N",
                          self.weight, False, np.array([0.0, 0.0, -self.weight]), moving=True)
+        if self.follow:
+            X = shot.vertices(self.sc.obj)
+            c = 0.5 * (X.min(axis=0) + X.max(axis=0))
+            pt.set_box(c - self.half, c + self.half)
+            pt.avoid(X)
+            pt.triad(float(X[:, 2].min()))
+            pt.environment({})
         _draw_body(pt, shot)
         self.caption.set_text("\n".join(textwrap.fill(line, 92)
                                         for line in frame.caption.split("\n")))
