@@ -1,7 +1,7 @@
 """Figures: one mode at a tier-2 configuration, a manipulation path as a strip of such frames
 (the shape of the paper's Tables 2 and 4), a plan's steps as such a strip with its forces in
 newtons, and the counts of a report (matplotlib, headless).  The animation of a plan is
-:mod:`gclosure.animate`, drawn with the same painter.
+:mod:`gclosure.animate`, drawn on an :class:`AnimationCanvas` by the same painter.
 
 Every figure is a :class:`matplotlib.figure.Figure` drawn with the Agg canvas directly — never
 ``pyplot``, never a global backend change — so it works without a display and in threads.
