@@ -1,5 +1,7 @@
 """``gclosure run --out DIR``: the report, a Markdown summary, the mode classes, the explicit
-graph of a small scenario and the figures, in one directory (docs/getting-started.md)."""
+graph of a small scenario, the plans, the figures and the plans' animations, in one directory
+(docs/getting-started.md).  The path figures and animations are drawn from the plan files as
+written, so they show what the plans say."""
 
 from __future__ import annotations
 
@@ -30,7 +32,8 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
         raise GClosureError(f"--out {directory}: cannot create the directory "
                             f"({exc.strerror})") from None
     rep = run.report
-    notes: dict[str, str] = {}
+    notes: dict[str, str] = {}   # said on standard error and in the summary
+    quiet: dict[str, str] = {}   # said in the summary only (an optional output not made)
     files = [_write(out / "report.json", run.to_json())]
     files.append(write_classes(run.mode_graph, out / "classes.npz", run.verdicts, rep["scenario"]))
     certs = getattr(run.verdicts, "certificates", None)
@@ -40,14 +43,14 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
         with stage("certificates"):
             files.append(write_certificates(out / "certificates.json", run.mode_graph.ms.sc,
                                             rep["settings"], certs))
-    plan_docs: list[dict[str, Any]] = []
+    plans: list[Path] = []
     if run.search is not None and run.search.paths:
         from .plans import write_plans
 
         with stage("plans", total=len(run.search.paths), unit="path"):
-            written = write_plans(run, out)
-        files += written
-        plan_docs = [json.loads(f.read_text(encoding="utf-8")) for f in written]
+            plans = write_plans(run, out)
+        files += plans
+    plan_docs = [_read_plan(p) for p in plans]
     mg = run.searched_graph if run.searched_graph is not None else run.mode_graph
     n = mg.count_modes()
     if n <= GRAPHML_LIMIT:
@@ -64,11 +67,15 @@ def write_out(run: RunResult, directory: str | Path, figures: bool = True) -> li
             notes["figures"] = ("figures not drawn: matplotlib is not installed "
                                 "(pip install 'gclosure[plot]')")
         else:
-            figs = _figures(run, out / "figures")
+            figs = _figures(run, out / "figures", plan_docs)
+            anims, why = _animations(run, out / "figures", plan_docs)
+            figs += anims
+            if why:
+                quiet["mp4"] = why
             files += [out / f for f in figs]
     names = [f.relative_to(out).as_posix() if f.is_relative_to(out) else f.name for f in files]
-    files.append(_write(out / "summary.md", format_summary(rep, figs, notes, names,
-                                                                 plan_docs)))
+    files.append(_write(out / "summary.md", format_summary(rep, figs, {**notes, **quiet},
+                                                           names, plan_docs)))
     for msg in notes.values():
         sys.stderr.write(f"gclosure: {msg}\n")
     return files
@@ -82,7 +89,15 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def _figures(run: RunResult, d: Path) -> list[str]:
+def _read_plan(path: Path) -> dict[str, Any]:
+    try:
+        return dict(json.loads(path.read_text(encoding="utf-8")))
+    except (OSError, ValueError) as exc:
+        raise GClosureError(f"{path}: cannot read the plan back ({exc})") from None
+
+
+def _figures(run: RunResult, d: Path, plans: list[dict[str, Any]]) -> list[str]:
+    """The PNGs; a path's strip drawn from its plan (forces in N) when there is one."""
     from . import render
 
     rep = run.report
@@ -100,9 +115,13 @@ def _figures(run: RunResult, d: Path) -> list[str]:
                             d / f"{which}.png")
                 names.append(f"figures/{which}.png")
                 tick(1)
+        sc = run.mode_graph.ms.sc
         for i, p in enumerate(paths, 1):
-            fig = render.path_figure(t2, [m for m, _, _ in p], costs=[c for _, c, _ in p],
-                                     rules=[r or "" for _, _, r in p])
+            if i <= len(plans):
+                fig = render.plan_figure(plans[i - 1], sc)
+            else:
+                fig = render.path_figure(t2, [m for m, _, _ in p], costs=[c for _, c, _ in p],
+                                         rules=[r or "" for _, _, r in p])
             render.save(fig, d / f"path-{i}.png")
             names.append(f"figures/path-{i}.png")
             tick(1)
@@ -117,6 +136,29 @@ def _force(step: dict[str, Any], s: dict[str, Any]) -> str:
     if f.get("status") != "balanced":
         return f"no balance ({f.get('status', 'not closed')})"
     return f"{f['largest_robot_force']:.1f} N ({f['largest_robot_force_mg']:.2f} mg)"
+
+
+def _animations(run: RunResult, d: Path, plans: list[dict[str, Any]]
+                ) -> tuple[list[str], str | None]:
+    """``path-K.gif`` (and ``path-K.mp4`` where ffmpeg is present) for every plan; the second
+    item says why no MP4 was written, None when they were (or there are no plans)."""
+    from .animate import ffmpeg_available, plan_animation
+
+    if not plans:
+        return [], None
+    sc = run.mode_graph.ms.sc
+    mp4 = ffmpeg_available()
+    names = []
+    with stage("animations", total=len(plans), unit="path") as tick:
+        for i, doc in enumerate(plans, 1):
+            anim = plan_animation(doc, sc, d / f"path-{i}.gif", mp4=mp4)
+            names.append(f"figures/path-{i}.gif")
+            if anim.mp4 is not None:
+                names.append(f"figures/path-{i}.mp4")
+            tick(1)
+    why = None if mp4 else ("path-K.mp4 not written: ffmpeg is not available (matplotlib finds "
+                            "no ffmpeg writer); the animated GIFs are")
+    return names, why
 
 
 def _cf(pcs: list[str]) -> str:
@@ -213,6 +255,12 @@ def format_summary(rep: dict[str, Any], figures: list[str] | None = None,
             f = f"figures/path-{i}.png"
             if f in figures:
                 L += ["", f"![path {i}]({f})"]
+            moving = [m for m in (f"figures/path-{i}.gif", f"figures/path-{i}.mp4")
+                      if m in figures]
+            if moving:
+                L += ["", "Animated: " + ", ".join(f"[{Path(m).name}]({m})" for m in moving)
+                      + " (the object through the plan's configurations, with its robots and "
+                      "forces)."]
     L += ["", "## Files", ""]
     desc = {"report.json": "the JSON report (docs/cli.md)",
             "classes.npz": "every tier-1 mode class with its tier-2 status, for planners "
