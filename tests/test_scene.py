@@ -146,3 +146,33 @@ def test_no_module_reaches_into_the_enumerator():
                 offenders += [f"{path.name}: {a.name}" for a in node.names
                               if a.name.startswith("_")]
     assert not offenders, offenders
+
+
+@pytest.mark.parametrize("theta", [1e-4, 1e-2, 0.3])
+def test_a_face_on_an_edge_touches_along_the_edge_even_nearly_flush(theta):
+    """The step's block (x >= 0, z <= 0.15) and its edge E2 (x = 0, z = 0.15, along y); the box's
+    face f1 leans on the edge, its plane through the edge line and tilted by ``theta`` from the
+    riser.  The contact points tier 2 uses lie on the edge line (both of E2's planes) and on f1:
+    the clip of the face against the block alone keeps a sliver within the contact tolerance of
+    the riser, tolerance / theta wide, which for a nearly flush face is far off the edge."""
+    from gclosure.contacts import parse_cf
+    from gclosure.scenario import load_scenario
+    from gclosure.scene import Pose, Scene
+    from gclosure.wrenches import env_contacts
+
+    sc = load_scenario("step")
+    ctx = Scene(sc.obj, sc.env)
+    c, s = np.cos(theta), np.sin(theta)
+    R = np.array([[0.0, -c, s], [1.0, 0.0, 0.0], [0.0, s, c]])  # x → y (the edge), −y → n
+    n = np.array([c, 0.0, -s])                                    # f1's outward normal
+    assert np.allclose(R @ np.array([0.0, -1.0, 0.0]), n) and np.isclose(np.linalg.det(R), 1)
+    w = R[:, 2]
+    t = np.array([0.0, 0.0, 0.15]) + 0.1 * w - R @ np.array([0.0, -0.3, 0.0])
+    (ct,) = env_contacts(ctx, parse_cf("(f1,E2)st"), Pose.of(R, t))
+    S = sc.env.solids[1]
+    X = ct.points @ R.T + t            # relative to the centre of mass, which is the origin
+    assert len(X) == 2
+    assert np.abs(X @ S.A.T - S.b).max() < 1e-12
+    assert np.abs(ct.points @ sc.obj.face_normals[0] - sc.obj.face_offsets[0]).max() < 1e-12
+    assert np.isclose(abs(X[0, 1] - X[1, 1]), 0.8)  # the face's whole width along the edge
+    assert np.allclose(R @ ct.normal, -n)

@@ -170,3 +170,43 @@ def test_the_certificates_do_not_depend_on_the_number_of_workers(tmp_path):
         runs.append((out / "certificates.json").read_bytes())
     assert runs[0] == runs[1]
     assert verify_dir(tmp_path / "out2")[0] == 0
+
+
+def test_contacts_with_an_environment_edge_re_check(tmp_path):
+    """The step's box with its face f1 on the block's edge E2 and a pusher on f6 (tier 2
+    closes it): the certificate re-checks — its contact points on E2's line and on f1, its
+    normal one both features allow — and moving a point off the edge or turning the normal is
+    caught."""
+    from gclosure.certificates import ecf_entries
+    from gclosure.ecf import enumerate_ecfs
+    from gclosure.gcr import gcr_into
+
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ecf, rcf = parse_cf("(f1,E2)st"), parse_cf("(f6,r1)ac")
+    ms = ModeSpace(sc, res, only=ecf.primitive())
+    mg = ModeGraph(ms, gcr_into(res, ecf.primitive(), 0))
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    e, c = mg.locate(Mode(ecf, rcf))
+    mv = t2.decide(e, c)
+    assert str(mv.status) == "closed"
+    closed = np.zeros(mg.M.shape[1], bool)
+    closed[c] = True
+    entry = ecf_entries(t2, e, {c: ("config", mv.config, mv.verdict)}, closed)
+    good = tmp_path / "good"
+    good.mkdir()
+    write_certificates(good / "certificates.json", sc, {}, {e: entry})
+    assert verify_dir(good)[0] == 0
+    doc = json.loads((good / "certificates.json").read_text())
+    srcs = doc["classes"][0]["configuration"]["sources"]
+    i = next(k for k, s in enumerate(srcs) if s["what"] == "(f1,E2)st")
+    for change, message in [(lambda s: s.update(direction=[-x for x in s["direction"]]),
+                             "is not a contact normal of f1 on E2"),
+                            (lambda s: s.update(point=[s["point"][0], s["point"][1],
+                                                       s["point"][2] + 1e-3]),
+                             "not on environment edge E2")]:
+        bad = json.loads(json.dumps(doc))
+        change(bad["classes"][0]["configuration"]["sources"][i])
+        (good / "certificates.json").write_text(json.dumps(bad))
+        code, msg = verify_dir(good)
+        assert code == 1 and message in msg, msg

@@ -264,21 +264,25 @@ class _Checker:
                     raise Failed(f"{w}: {what} is not a contact of the ECF")
                 b = self.env.feature(pc.other)
                 S = self.env.solids[b.solid]
-                if b.kind != "face":
-                    raise Failed(f"{w}: only contacts with environment faces can be re-checked")
-                k = next(iter(b.planes))
-                a, off = S.A[k], S.b[k]
-                if abs(a @ world - off) > GEOM_TOL * self.L:
-                    raise Failed(f"{w}: the point is not on environment face {pc.other}")
+                planes = sorted(b.planes)
+                if np.abs(S.A[planes] @ world - S.b[planes]).max() > GEOM_TOL * self.L \
+                        or (S.A @ world - S.b).max() > GEOM_TOL * self.L:
+                    raise Failed(f"{w}: the point is not on environment {b.kind} {pc.other}")
                 prim = self.obj.primitive(pc.obj)
-                fo = self.obj.face_offsets[sorted(prim.faces)]
-                fnorm = self.obj.face_normals[sorted(prim.faces)]
+                on = sorted(prim.faces)
+                fo = self.obj.face_offsets[on]
+                fnorm = self.obj.face_normals[on]
                 if np.abs(fnorm @ (p + com) - fo).max() > GEOM_TOL * self.L \
                         or (self.obj.face_normals @ (p + com) - self.obj.face_offsets).max() \
                         > GEOM_TOL * self.L:
                     raise Failed(f"{w}: the point is not on object feature {pc.obj}")
-                if np.abs(d - R.T @ a).max() > GEOM_TOL:
-                    raise Failed(f"{w}: the direction is not the normal of {pc.other}")
+                # a contact normal (the push on the object, object frame) is one both features
+                # allow: in the cone of the environment feature's outward normals, and its
+                # opposite in the cone of the object feature's outward normals (for two faces:
+                # the face normal; for an edge on an edge: their common normal, its sign fixed)
+                if not (_in_cone(R @ d, S.A[planes]) and _in_cone(-d, fnorm)):
+                    raise Failed(f"{w}: the direction is not a contact normal of {pc.obj} on "
+                                 f"{pc.other}")
                 cone = pc.state == "st" and float(b.mu) > 0
                 if kind != ("cone" if cone else "ray") or (cone and abs(mu - b.mu) > 1e-12):
                     raise Failed(f"{w}: {what} with μ = {b.mu} is a "
@@ -575,3 +579,11 @@ def _check_entry(ck: _Checker, entries: list, index: dict, n: int, seen: set) ->
     else:
         ck.pruned(ecf, robots, d.get("cover"), where)
     ck.done[n] = True
+
+
+def _in_cone(d: np.ndarray, gens: np.ndarray) -> bool:
+    """Whether unit vector ``d`` lies in the cone of the rows of ``gens`` (to GEOM_TOL)."""
+    from scipy.optimize import nnls
+
+    _, res = nnls(np.asarray(gens, float).T, np.asarray(d, float))
+    return bool(res <= GEOM_TOL)

@@ -125,6 +125,13 @@ def env_contacts(ctx: Scene, ecf: CF, pose: Pose, all_points: bool = False
             K = clip_halfspace(K, S.A[k], S.b[k] + ctx.tol)
         if len(K) == 0:
             K = X[ids[:1]]
+        if a.kind == "face" and feat.kind == "edge":
+            # the contact is the stretch of the edge's line inside the face: the clip above also
+            # keeps the sliver of the face within the tolerance of the edge's faces, which for a
+            # face nearly flush with one of them reaches tolerance / angle away from the line
+            u = np.asarray(feat.direction, float)
+            p0 = np.asarray(feat.point, float)
+            K = p0 + np.outer((K - p0) @ u, u)
         pts = _pick_points(K, a.kind, feat.kind, all_points)
         out.append(EnvContact((pts - com) @ R, R.T @ normal, pc.state == "st"))
     return out
