@@ -202,3 +202,35 @@ def test_verify_rechecks_the_plans_of_a_run_directory(tmp_path, capsys):
     assert main(["verify", str(out)]) == 1
     err = capsys.readouterr().err
     assert "plan does not hold: path-1.json: step" in err and err.count("\n") == 1
+
+
+def test_a_pusher_chooses_its_axis_to_hold_a_box_off_the_floor_against_two_walls():
+    """corner-small's box (0.7 × 0.6 × 1.5 m, 60 kg) off the floor against the frictionless
+    walls F1 (its face f6) and F2 (f1), held by one pusher at the centre of f3 whose axis may lie
+    anywhere in its friction cone (μ = 0.5).  Only the pusher carries weight: its vertical part
+    is mg, at most (1 − δ)μ of its normal part, so the least force is
+    mg·√(1 + 1/((1 − δ)μ)²) — 2.69·mg at the friction margin δ = 0.2 — and the wall F1 takes the
+    horizontal push at a height that balances the torque (0.35·(1 − δ)μ = 0.14 m above the
+    centre, inside f6).  With the axis fixed along the normal there is no balance at all."""
+    from gclosure.plans import free_axes
+
+    sc = load_scenario("corner-small")
+    mass, mu = sc.obj.mass, 0.5
+    gens = [Generator("ray", np.array([-0.35, y, z]), np.array([1.0, 0.0, 0.0]), 0.0, "env",
+                      parse_pc("(f6,F1)dn")) for y in (-0.3, 0.3) for z in (-0.75, 0.75)]
+    gens += [Generator("ray", np.array([x, -0.3, z]), np.array([0.0, 1.0, 0.0]), 0.0, "env",
+                       parse_pc("(f1,F2)dn")) for x in (-0.35, 0.35) for z in (-0.75, 0.75)]
+    gens.append(Generator("ray", np.array([0.35, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), 0.0,
+                          "robot", parse_pc("(f3,r1)ac"), "r1"))
+    gens.append(Generator("ray", np.zeros(3), np.array([0.0, 0.0, -1.0]), 0.0, "gravity"))
+    assert distribute(gens, mass).status == "infeasible"
+    freed = free_axes(sc, gens, {})
+    assert [g.kind for g in freed if g.source == "robot"] == ["cone"]
+    got = distribute(freed, mass)
+    assert got.status == "balanced" and got.friction_margin == MARGINS[0]
+    want = mass * G * np.sqrt(1 + 1 / ((1 - MARGINS[0]) * mu) ** 2)
+    assert got.largest_robot_force == pytest.approx(want, rel=1e-4)
+    (push,) = [c for c in got.contacts if c.kind == "robot"]
+    f = push.force / np.linalg.norm(push.force)
+    assert f @ np.array([0.0, 0.0, 1.0]) == pytest.approx((1 - MARGINS[0]) * mu / np.sqrt(
+        1 + ((1 - MARGINS[0]) * mu) ** 2), rel=1e-4)

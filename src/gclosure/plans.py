@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from .errors import GClosureError
 
-__all__ = ["FORMAT", "VERSION", "check_plan", "plan_json", "write_plans"]
+__all__ = ["FORMAT", "VERSION", "check_plan", "free_axes", "plan_json", "write_plans"]
 
 FORMAT = "gclosure-plan"
 VERSION = 1
@@ -62,7 +62,8 @@ def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> di
     sc = t2.ms.sc
     cfg = configuration(t2, mode, None)
     closed = str(cfg.verdict.status) == "closed" and cfg.posed
-    obj, contacts, forces = _at(sc, cfg.pose, cfg.gens, cfg.placements, closed)
+    obj, contacts, forces = _at(sc, cfg.pose, cfg.gens, cfg.placements, closed,
+                                choose_axes=True)
     if not cfg.posed:
         forces = {"status": "no-configuration"}
     # among the configurations tier 2 knows for the mode (the one it decided at and its
@@ -74,7 +75,7 @@ def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> di
         alt = configuration(t2, mode, s)
         if not (alt.posed and str(alt.verdict.status) == "closed"):
             continue
-        got = _at(sc, alt.pose, alt.gens, alt.placements, True)
+        got = _at(sc, alt.pose, alt.gens, alt.placements, True, choose_axes=True)
         f = got[2]
         if f.get("status") == "balanced" and (best is None or f["largest_robot_force"] < best):
             best, cfg, (obj, contacts, forces) = f["largest_robot_force"], alt, got
@@ -111,10 +112,31 @@ def transition_json(verifier: Any, a: Any, b: Any, rule: str, index: int) -> dic
     return out
 
 
-def _at(sc: Any, pose: Any, gens: list[Any], placements: dict[str, Any], closed: bool
-        ) -> tuple[dict[str, Any], list[dict[str, Any]], dict[str, Any]]:
-    """The object, the contacts and the forces of one configuration, world frame."""
-    from .forces import distribute
+def free_axes(sc: Any, gens: list[Any], placements: dict[str, Any]) -> list[Any]:
+    """``gens`` with every pusher on a face free to choose its axis: an ``actuator-line``
+    robot's force is along its axis, and the axis may lie anywhere inside the robot's friction
+    cone about the face's inward normal (tier 2's axis set), so at a step the plan takes the
+    force direction as the axis — the pusher's ray becomes that cone."""
+    from dataclasses import replace
+
+    out = []
+    for g in gens:
+        if g.source == "robot" and g.kind == "ray":
+            rt = sc.robot(str(g.robot)).type
+            prim = sc.obj.primitive(g.pc.obj)
+            if rt.model == "actuator-line" and prim.kind == "face" and rt.mu > 0:
+                nrm = placements.get(str(g.robot), (None, None, None))[1]
+                n = _inward_normal(sc.obj, g.pc.obj) if nrm is None else np.asarray(nrm, float)
+                g = replace(g, kind="cone", direction=n / np.linalg.norm(n), mu=float(rt.mu))
+        out.append(g)
+    return out
+
+
+def _at(sc: Any, pose: Any, gens: list[Any], placements: dict[str, Any], closed: bool,
+        choose_axes: bool = False) -> tuple[dict[str, Any], list[dict[str, Any]], dict[str, Any]]:
+    """The object, the contacts and the forces of one configuration, world frame; with
+    ``choose_axes`` the pushers on faces choose their axes (:func:`free_axes`)."""
+    from .forces import ForceDistribution, distribute
 
     R, t = pose.rotation, pose.translation
     com = sc.obj.center_of_mass
@@ -124,7 +146,16 @@ def _at(sc: Any, pose: Any, gens: list[Any], placements: dict[str, Any], closed:
 
     limits = {lab: rt.max_force for rt in sc.robot_types for lab in rt.labels
               if getattr(rt, "max_force", None) is not None}
-    dist = distribute(gens, sc.obj.mass, limits) if closed else None
+    dist: ForceDistribution | None = None
+    if choose_axes and closed:
+        freed = free_axes(sc, gens, placements)
+        dist = distribute(freed, sc.obj.mass, limits)
+        if dist.status == "balanced":
+            gens = freed
+        else:  # solver trouble with the freed axes: the configuration's own axes
+            dist = distribute(gens, sc.obj.mass, limits)
+    elif closed:
+        dist = distribute(gens, sc.obj.mass, limits)
     act = [g for g in gens if g.source != "gravity"]
     per_gen = dist.generator_forces if dist is not None and dist.status == "balanced" else None
     weight = sc.obj.mass * 9.81
@@ -157,6 +188,11 @@ def _at(sc: Any, pose: Any, gens: list[Any], placements: dict[str, Any], closed:
                     p = g0.point
             n = R @ (np.asarray(nrm, float) / np.linalg.norm(nrm))
             at = None if p is None else world_point(p)
+            if g0.kind == "cone" and rt.model == "actuator-line" and per_gen is not None:
+                f = sum((per_gen[i] for i in idx), np.zeros(3))  # the axis the plan chose
+                # (a robot that only touches keeps the normal: a zero force has no direction)
+                axis = f / np.linalg.norm(f) if np.linalg.norm(f) > CONE_TOL * weight else \
+                    np.asarray(g0.direction, float)
             entry.update({"feature": name, "robot_type": rt.name, "model": rt.model,
                           "primitive": pc.obj, "state": pc.state, "mu": _r(rt.mu),
                           "axis": _r(None if axis is None else R @ np.asarray(axis, float))})
@@ -384,6 +420,16 @@ def _check_step(st: dict[str, Any], weight: float, sc: Any, where: str) -> list[
         bad.append(f"{where}: forces do not balance the weight (residual {np.linalg.norm(F):.3g} N)")
     if np.linalg.norm(M) > BALANCE_TOL * scale:
         bad.append(f"{where}: torques do not balance (residual {np.linalg.norm(M):.3g} N·m)")
+    for c in st["contacts"]:
+        if c["kind"] == "robot" and c.get("model") == "actuator-line" and c.get("axis"):
+            # a pusher pushes along its axis, and its axis lies inside its friction cone
+            u, n = np.asarray(c["axis"], float), np.asarray(c["normal"], float)
+            f = np.asarray(c["force"], float)
+            if float(np.linalg.norm(np.cross(f, u))) > CONE_TOL * weight \
+                    or f @ u < -CONE_TOL * weight:
+                bad.append(f"{where}: {c['feature']}: a pusher's force is not along its axis")
+            if float(np.linalg.norm(np.cross(u, n))) > float(c["mu"]) * float(u @ n) + CONE_TOL:
+                bad.append(f"{where}: {c['feature']}: its axis is outside its friction cone")
     if sc is not None:
         for c in st["contacts"]:
             if c["kind"] == "robot":
