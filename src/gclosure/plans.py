@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from .errors import GClosureError
 
-__all__ = ["FORMAT", "VERSION", "check_plan", "free_axes", "plan_json", "write_plans"]
+__all__ = ["FORMAT", "VERSION", "centred_robots", "check_plan", "free_axes", "plan_json", "write_plans"]
 
 FORMAT = "gclosure-plan"
 VERSION = 1
@@ -79,17 +79,62 @@ def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> di
         f = got[2]
         if f.get("status") == "balanced" and (best is None or f["largest_robot_force"] < best):
             best, cfg, (obj, contacts, forces) = f["largest_robot_force"], alt, got
+    # and at the chosen pose, the robots on faces moved to their faces' centres (a push through
+    # the middle of a face often needs the least torque from the others)
+    if best is not None and best > 0.0 and cfg.posed:
+        gens, placed = centred_robots(sc, cfg.gens, cfg.placements)
+        if gens is not None:
+            got = _at(sc, cfg.pose, gens, placed, True, choose_axes=True)
+            f = got[2]
+            if f.get("status") == "balanced" and f["largest_robot_force"] < best:
+                best, (obj, contacts, forces) = f["largest_robot_force"], got
+                how = cfg.found if cfg.s is None else f"structured sample {cfg.s}"
+                cfg_how = f"{how}, robots moved to their faces' centres"
+                return _step(index, mode, rule, cost, cfg, obj, contacts, forces, cfg_how)
+    return _step(index, mode, rule, cost, cfg, obj, contacts, forces,
+                 cfg.found if cfg.s is None else f"structured sample {cfg.s}")
+
+
+def _step(index: int, mode: Any, rule: str | None, cost: int, cfg: Any, obj: dict[str, Any],
+          contacts: list[dict[str, Any]], forces: dict[str, Any], how: Any) -> dict[str, Any]:
     return {
         "index": index,
         "mode": {"ecf": mode.ecf.strings(), "rcf": mode.rcf.strings()},
         "rule": rule,
         "cost": cost,
         "tier2": {"status": str(cfg.verdict.status), "margin": _r(cfg.verdict.margin, 9),
-                  "how": cfg.found if cfg.s is None else f"structured sample {cfg.s}"},
+                  "how": how},
         "object": obj,
         "contacts": contacts,
         "forces": forces,
     }
+
+
+def centred_robots(sc: Any, gens: list[Any], placements: dict[str, Any]
+                   ) -> tuple[list[Any] | None, dict[str, Any]]:
+    """``gens`` with every single-point robot (a pusher, a transporter) on a face moved to the
+    face's centroid, with its placements; (None, placements) when no robot moves.  A pusher's
+    axis is then left to :func:`free_axes`."""
+    from dataclasses import replace
+
+    com = sc.obj.center_of_mass
+    out, placed, moved = [], dict(placements), False
+    counts: dict[str, int] = {}
+    for g in gens:
+        if g.source == "robot":
+            counts[str(g.robot)] = counts.get(str(g.robot), 0) + 1
+    for g in gens:
+        if g.source == "robot" and counts[str(g.robot)] == 1:
+            prim = sc.obj.primitive(g.pc.obj)
+            if prim.kind == "face":
+                c = sc.obj.vertices[sorted(prim.vertices)].mean(axis=0) - com
+                g = replace(g, point=c)
+                p, n, axis = placed.get(str(g.robot), (None, None, None))
+                placed[str(g.robot)] = (c, _inward_normal(sc.obj, g.pc.obj) if n is None else n,
+                                        axis)
+                moved = True
+        out.append(g)
+    return (out if moved else None), placed
 
 
 def transition_json(verifier: Any, a: Any, b: Any, rule: str, index: int) -> dict[str, Any]:
