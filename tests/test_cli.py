@@ -74,7 +74,8 @@ def test_readme_commands_and_snippet():
     readme = (ROOT / "README.md").read_text()
     cmds = re.findall(r"```bash\n(.*?)```", readme, re.DOTALL)[0].strip().splitlines()
     assert cmds[0] == "python -m pip install -e . && gclosure count corner"
-    assert cmds[1] == 'python -m pip install -e ".[dev]" && python -m mypy src && python -m pytest -q'
+    assert cmds[1] == ('python -m pip install -e ".[dev]" && python -m mypy src && '
+                       'python -m pytest -q -n 2 --dist loadfile')
     assert cmds[1] in (ROOT / ".ci/run").read_text()
     snippet = re.findall(r"```python\n(.*?)```", readme, re.DOTALL)[0]
     r = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True)
