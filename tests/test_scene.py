@@ -176,3 +176,31 @@ def test_a_face_on_an_edge_touches_along_the_edge_even_nearly_flush(theta):
     assert np.abs(ct.points @ sc.obj.face_normals[0] - sc.obj.face_offsets[0]).max() < 1e-12
     assert np.isclose(abs(X[0, 1] - X[1, 1]), 0.8)  # the face's whole width along the edge
     assert np.allclose(R @ ct.normal, -n)
+
+
+@pytest.mark.parametrize("theta", [1e-5, 1e-2, 0.7])
+def test_an_edge_crossing_an_edge_touches_at_the_crossing_even_nearly_parallel(theta):
+    """The box's edge between f1 and f2 crosses the step's edge E2 at an angle ``theta``: the
+    contact point tier 2 uses is the crossing, on both lines, however small the angle (the clip
+    keeps a stretch of the object's edge tolerance / angle long)."""
+    from gclosure.contacts import parse_cf
+    from gclosure.scenario import load_scenario
+    from gclosure.scene import Pose, Scene
+    from gclosure.wrenches import env_contacts
+
+    sc = load_scenario("step")
+    obj = sc.obj
+    ctx = Scene(obj, sc.env)
+    (edge,) = [lab for lab in obj.labels() if obj.primitive(lab).kind == "edge"
+               and set(obj.primitive(lab).faces) == {0, 1}]
+    c, s = np.cos(theta), np.sin(theta)
+    eu, ep = np.array([s, c, 0.0]), np.array([c, -s, 0.0])
+    R = np.column_stack([eu, -ep, np.array([0.0, 0.0, 1.0])])
+    assert np.isclose(np.linalg.det(R), 1)
+    t = np.array([0.0, 0.0, 0.15]) - R @ np.array([0.1, -0.3, -0.25])
+    (ct,) = env_contacts(ctx, parse_cf(f"({edge},E2)st"), Pose.of(R, t))
+    (p,) = ct.points
+    S = sc.env.solids[1]
+    assert np.abs(S.A @ (R @ p + t) - S.b).max() < 1e-12          # on E2's line
+    assert abs(p[1] + 0.3) < 1e-12 and abs(p[2] + 0.25) < 1e-12   # on the box's edge
+    assert abs(p[0] - 0.1) < 1e-9

@@ -125,7 +125,25 @@ def env_contacts(ctx: Scene, ecf: CF, pose: Pose, all_points: bool = False
             K = clip_halfspace(K, S.A[k], S.b[k] + ctx.tol)
         if len(K) == 0:
             K = X[ids[:1]]
-        if a.kind == "face" and feat.kind == "edge":
+        if a.kind == "vertex":
+            K = X[ids[:1]]                                   # the vertex itself
+        elif feat.kind == "vertex":
+            K = np.asarray(feat.point, float)[None]          # the environment's vertex
+        elif a.kind == "edge" and feat.kind == "edge":
+            # the crossing: the closest points of the two lines (the clip keeps a stretch of
+            # the object's edge within tolerance, long for nearly parallel edges)
+            u = np.asarray(feat.direction, float)
+            p0 = np.asarray(feat.point, float)
+            q0, q1 = X[ids[0]], X[ids[1]]
+            v = (q1 - q0) / np.linalg.norm(q1 - q0)
+            w0 = q0 - p0
+            b = float(u @ v)
+            den = 1.0 - b * b
+            if den > 1e-12:
+                s_ = (float(u @ w0) - b * float(v @ w0)) / den
+                t_ = (b * float(u @ w0) - float(v @ w0)) / den
+                K = (0.5 * (p0 + s_ * u + q0 + t_ * v))[None]
+        elif a.kind == "face" and feat.kind == "edge":
             # the contact is the stretch of the edge's line inside the face: the clip above also
             # keeps the sliver of the face within the tolerance of the edge's faces, which for a
             # face nearly flush with one of them reaches tolerance / angle away from the line
