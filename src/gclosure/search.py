@@ -209,15 +209,7 @@ def _verified_class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[i
             res = _class_search(mg, initial, goal, s0, sg, k, tier, banned, allowed)
             break
         banned |= np.isin(pair, list(bad))
-    checked, rejected = len(verdict), sum(not v for v in verdict.values())
-    res.transitions = {"checked": checked, "rejected": rejected, "rounds": rounds,
-                       "unverified": {"least_cost": first.least_cost, "steps": first.steps,
-                                      "least_cost_paths": first.least_cost_paths}}
-    if res.least_cost is None and first.least_cost is not None:
-        res.reason = (f"every least-cost path found uses a transition that could not be "
-                      f"verified ({rejected} of {checked} checked were rejected; the unverified "
-                      f"least cost is {first.least_cost})")
-    return res
+    return _verified(res, first, verdict, rounds)
 
 
 def _verified_labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, tier: int,
@@ -250,6 +242,13 @@ def _verified_labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, 
         if not bad:
             res = _labelled_search(mg, initial, goal, k, tier, banned)
             break
+    return _verified(res, first, verdict, rounds)
+
+
+def _verified(res: SearchResult, first: SearchResult, verdict: dict[Any, bool], rounds: int
+              ) -> SearchResult:
+    """The lazy loop's answer with what it checked (``verdict``: per pair of class states) and
+    the unverified optimum it started from."""
     checked, rejected = len(verdict), sum(not v for v in verdict.values())
     res.transitions = {"checked": checked, "rejected": rejected, "rounds": rounds,
                        "unverified": {"least_cost": first.least_cost, "steps": first.steps,
