@@ -74,6 +74,8 @@ BAD = [
      "robots[1].model: 'jetpack' is not one of"),
     ("unknown role", BASE.replace('role = "active"', 'role = "lazy"'), "robots[1].role"),
     ("count < 1", BASE.replace("count = 2", "count = 0"), "robots[1].count: must be >= 1"),
+    ("empty robot type name", BASE.replace('name = "pusher"', 'name = ""'),
+     "robots[1].name: must be a non-empty string"),
     ("robot primitive the object lacks", BASE.replace('primitives = "faces"', 'primitives = ["f9"]'),
      "robots[1].primitives: 'f9' is not a primitive of the object"),
     ("unknown label in task", BASE.replace('"(f3,F1)st"', '"(f3,F7)st"'),

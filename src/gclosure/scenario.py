@@ -352,6 +352,8 @@ def _robots(c: _Ctx, raw: Any, obj: ConvexObject) -> list[RobotType]:
         c.keys(rd, key, {"name", "role", "model", "count", "primitives", "max_per_primitive",
                          "mu", "pad", "max_force"})
         name = c.string(rd, "name", key)
+        if not name.strip():
+            raise c.err(f"{key}.name", "must be a non-empty string")
         if name in names:
             raise c.err(f"{key}.name", f"robot type '{name}' is defined twice")
         names.add(name)
