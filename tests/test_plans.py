@@ -172,6 +172,17 @@ def test_check_plan_catches_tampering(floor_box_run):
     assert any("do not balance" in b for b in tampered(push_harder))
     assert any("off f" in b for b in tampered(move_off))
     assert any("outside its friction cone" in b for b in tampered(slip))
+
+    def tilt_axis(st):  # a pusher's axis turned to lie in its face: outside its cone
+        c = st["contacts"][contact]
+        n = np.asarray(c["normal"], float)
+        t = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
+        c["axis"] = list(t / np.linalg.norm(t))
+
+    bad = tampered(tilt_axis)
+    assert any("its axis is outside its friction cone" in b for b in bad), bad
+    if np.linalg.norm(doc["steps"][i]["contacts"][contact]["force"]) > 1e-3:
+        assert any("not along its axis" in b for b in bad), bad
     assert check_plan({"format": "x"}) == ["not a gclosure plan (format tag missing)"]
 
 

@@ -87,7 +87,7 @@ def step_json(t2: Any, mode: Any, cost: int, rule: str | None, index: int) -> di
             got = _at(sc, cfg.pose, gens, placed, True, choose_axes=True)
             f = got[2]
             if f.get("status") == "balanced" and f["largest_robot_force"] < best:
-                best, (obj, contacts, forces) = f["largest_robot_force"], got
+                obj, contacts, forces = got
                 how = cfg.found if cfg.s is None else f"structured sample {cfg.s}"
                 cfg_how = f"{how}, robots moved to their faces' centres"
                 return _step(index, mode, rule, cost, cfg, obj, contacts, forces, cfg_how)
