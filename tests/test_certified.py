@@ -326,6 +326,39 @@ def test_a_transporter_point_is_moved_by_the_block_step(corner_small_no_gcr):
     assert moved > 0
 
 
+@pytest.mark.parametrize("ecf, rcf", [("(v1,F2)dn, (v6,F1)dn, (v7,F3)st", "(f1,r1)ac"),
+                                       ("(e7,F1)dn, (v8,F3)st", "(f2,r1)ac, (f6,r2)ac"),
+                                       ("(v4,F3)dn, (v6,F2)dn", "(f6,r1)ac, (f2,r3)ps")])
+def test_a_shut_pose_has_no_closing_placement(corner_small_no_gcr, ecf, rcf):
+    """Tier2._shut: a pose whose relaxation (each robot's cones at the corners of its face) is
+    separated holds no closing placement — 40 placements drawn the way the random search draws
+    them (points uniform in the face, axes uniform in 0.95 of the cone), each built as an
+    explicit configuration and tested, none closes — and the kept wrench is reused: asking
+    again costs no solve.  Not vacuous: some pose of the first 16 is shut and some is not."""
+    from gclosure.tier2 import _disc
+
+    mg = corner_small_no_gcr
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    e, c = mg.locate(Mode(parse_cf(ecf), parse_cf(rcf)))
+    robots, frames = t2._robots_of(c)
+    rng = np.random.default_rng(7)
+    seen = set()
+    for pose in t2.pose_pool(e, 16):
+        shut, n = t2._shut(e, pose, robots, frames)
+        seen.add(shut)
+        assert n == 1 or (shut and n == 0)
+        if not shut:
+            continue
+        assert t2._shut(e, pose, robots, frames) == (True, 0)
+        for _ in range(40):
+            rob = [(fr.to3((rng.dirichlet(np.ones(len(fr.poly))) @ fr.poly)[None])[0],
+                    _disc(rng) if rs.model == "actuator-line" else None)
+                   for rs, fr in zip(robots, frames)]
+            g = t2.configuration(e, pose, robots, frames, rob)["generators"]
+            assert closure(g).status != "closed"
+    assert seen == {True, False}, seen
+
+
 def _inside(q, P) -> bool:
     P = np.asarray(P, float)
     d = np.roll(P, -1, axis=0) - P

@@ -35,13 +35,13 @@ def _faulty(monkeypatch, every: int, kind: str):
     real = t2mod._Shape.solve
     calls = {"n": 0}
 
-    def solve(self, gens, mu_scale):
+    def solve(self, gens, mu_scale, G=None):
         calls["n"] += 1
         if calls["n"] % every:
-            return real(self, gens, mu_scale)
+            return real(self, gens, mu_scale, G)
         if kind == "error":
             raise RuntimeError("injected solver crash")
-        sol, data = real(self, gens, mu_scale)
+        sol, data = real(self, gens, mu_scale, G)
         return _Sol(kind, len(np.asarray(sol.x)), len(np.asarray(sol.z))), data
 
     monkeypatch.setattr(t2mod._Shape, "solve", solve)

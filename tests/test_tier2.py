@@ -139,7 +139,7 @@ def test_inclined_floor_friction_angle(tan, angle_deg, socp, lp):
 
 
 def test_solver_failure_is_undetermined_and_kept(monkeypatch):
-    def boom(self, gens, mu_scale):
+    def boom(self, gens, mu_scale, G=None):
         raise RuntimeError("simulated solver crash")
 
     monkeypatch.setattr(t2._Shape, "solve", boom)
@@ -156,7 +156,7 @@ def test_odd_solver_status_is_undetermined(monkeypatch):
         x = np.zeros(4 * 3 + 1 + 1)
         z = np.zeros(40)
 
-    monkeypatch.setattr(t2._Shape, "solve", lambda self, g, m: (Fake(), np.zeros(1)))
+    monkeypatch.setattr(t2._Shape, "solve", lambda self, g, m, G=None: (Fake(), np.zeros(1)))
     v = closure(box_on_floor(0.5))
     assert v.status == "undetermined" and "MaxIterations" in v.reason
 
@@ -169,8 +169,8 @@ def test_a_certificate_that_does_not_check_is_undetermined(monkeypatch):
     real = t2._Shape.solve
 
     def fake(status):
-        def solve(self, gens, mu_scale):
-            sol, data = real(self, gens, mu_scale)
+        def solve(self, gens, mu_scale, G=None):
+            sol, data = real(self, gens, mu_scale, G)
 
             class S:
                 pass

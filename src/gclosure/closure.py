@@ -103,7 +103,7 @@ class Generators:
             self.add_ray(p, n, L)
             return
         t1, t2 = tangents(n)
-        self.cone_w.append(np.stack([wrench(p, n, L), wrench(p, t1, L), wrench(p, t2, L)], 1))
+        self.cone_w.append(wrench(p, np.stack([n, t1, t2]), L).T)  # columns: normal, t1, t2
         self.cone_mu.append(float(mu))
 
     def add_ray(self, p: FloatArray, u: FloatArray, L: float) -> None:
@@ -244,9 +244,10 @@ class _Shape:
         self.cones = cones
         self.solver: Any = None
 
-    def solve(self, gens: Generators, mu_scale: float) -> tuple[Any, FloatArray]:
+    def solve(self, gens: Generators, mu_scale: float, G: FloatArray | None = None
+              ) -> tuple[Any, FloatArray]:
         vals = self.vals.copy()
-        G = gens.matrix()
+        G = gens.matrix() if G is None else G
         vals[self.g_pos] = G.T.reshape(-1)  # column by column, rows 0..5
         for i, mu in enumerate(gens.cone_mu):
             for p in self.mu_pos[i]:
@@ -302,35 +303,33 @@ def closure(gens: Generators, method: str = "socp", pyramid: int = 8) -> Verdict
 
 
 def _closure(gens: Generators, method: str, pyramid: int) -> Verdict:
-    if 3 * len(gens.cone_w) + len(gens.rays) < 6 or _rank(gens) < 6:
+    G = gens.matrix()  # built once: the rank test, the program and the re-check share it
+    sv = np.linalg.svd(G, compute_uv=False) if G.shape[1] >= 6 else np.zeros(0)
+    if len(sv) < 6 or int(np.count_nonzero(sv > RANK_TOL)) < 6:  # numpy's matrix_rank, tol=RANK_TOL
         return Verdict(Status.NOT_CLOSED, 0.0, "the generators span fewer than 6 dimensions",
                        certificate=_null_wrench(gens))
-    v = _closed_verdict(gens, method, pyramid)
+    v = _closed_verdict(gens, method, pyramid, G)
     if v.status == Status.CLOSED:
-        smin = float(np.linalg.svd(gens.matrix(), compute_uv=False)[5])
+        smin = float(sv[5])
         if smin <= TOL.closure_rank:
             return Verdict(Status.UNDETERMINED, 0.0, "a strictly interior balance, but the "
                            f"generators are nearly rank-deficient (σ₆ = {smin:.2g})")
     return v
 
 
-def _closed_verdict(gens: Generators, method: str, pyramid: int) -> Verdict:
+def _closed_verdict(gens: Generators, method: str, pyramid: int, G: FloatArray) -> Verdict:
     if method == "socp":
-        return _solve(gens, "socp", pyramid, 1.0, "exact cones")
+        return _solve(gens, "socp", pyramid, 1.0, "exact cones", G)
     if method != "lp":
         raise ValueError(f"unknown tier-2 method {method!r} (socp or lp)")
-    inner = _solve(gens, "lp", pyramid, math.cos(math.pi / pyramid), "inner pyramid")
+    inner = _solve(gens, "lp", pyramid, math.cos(math.pi / pyramid), "inner pyramid", G)
     if inner.status == "closed":
         return inner
-    outer = _solve(gens, "lp", pyramid, 1.0, "outer pyramid")
+    outer = _solve(gens, "lp", pyramid, 1.0, "outer pyramid", G)
     if outer.status == "not-closed":
         return outer
     return Verdict(Status.UNDETERMINED, 0.0, f"inner pyramid: {inner.reason}; outer pyramid: "
                    f"{outer.reason}")
-
-
-def _rank(gens: Generators) -> int:
-    return int(np.linalg.matrix_rank(gens.matrix(), tol=RANK_TOL))
 
 
 def _null_wrench(gens: Generators) -> FloatArray:
@@ -383,11 +382,12 @@ def _separating(gens: Generators, z: FloatArray) -> FloatArray | None:
     return None
 
 
-def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str) -> Verdict:
+def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str,
+           G: FloatArray) -> Verdict:
     nc, nr = len(gens.cone_w), len(gens.rays)
     shape = _shape(nc, nr, method, k)
     try:
-        sol, data = shape.solve(gens, mu_scale)
+        sol, data = shape.solve(gens, mu_scale, G)
     except Exception as exc:  # a solver failure is never a verdict
         return Verdict(Status.UNDETERMINED, 0.0, f"{what}: solver error {type(exc).__name__}")
     status = str(sol.status)
@@ -403,7 +403,7 @@ def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str) ->
     if status == "Solved":
         t = float(x[-1])
         if t > MARGIN_TOL / N:
-            ok, m = _check_primal(gens, x, mu_scale, method, k)
+            ok, m = _check_primal(gens, x, mu_scale, method, k, G)
             if ok and m > MARGIN_TOL:
                 return Verdict(Status.CLOSED, float(m), f"{what}: strictly interior balance, "
                                f"margin {m:.3g}", x[:-1].copy())
@@ -427,10 +427,9 @@ def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str) ->
     return Verdict(Status.UNDETERMINED, 0.0, f"{what}: infeasibility certificate does not check")
 
 
-def _check_primal(gens: Generators, x: FloatArray, mu_scale: float, method: str, k: int
-                  ) -> tuple[bool, float]:
+def _check_primal(gens: Generators, x: FloatArray, mu_scale: float, method: str, k: int,
+                  G: FloatArray) -> tuple[bool, float]:
     nc, nr = len(gens.cone_w), len(gens.rays)
-    G = gens.matrix()
     lam = x[:-1]
     scale = sum(lam[3 * i] for i in range(nc)) + lam[3 * nc:].sum()
     if scale <= 0:

@@ -122,6 +122,9 @@ class ModeVerdict:
 #: 0, so only the counting certificate on the root cells (no conic program)
 _QUICK_CELLS = 0
 
+#: (ECF, pose) entries of the environment-generator cache before it is emptied
+_ENV_CACHE = 4096
+
 #: object poses settled together when an ECF's pose pool grows (any size gives the same pool)
 _POOL_BATCH = 24
 
@@ -192,6 +195,8 @@ class Tier2:
                     seq.append(nbr[i][2])
             self.poses.append(seq)
         self._robot_cache: dict = {}
+        self._env_cache: dict = {}
+        self._shut_cache: dict = {}
 
     # -------------------------------------------------------------- configuration pieces
     def env_generators(self, e: int, s: int) -> Generators | None:
@@ -207,7 +212,19 @@ class Tier2:
         """The generators of ECF ``e``'s contacts at ``pose`` (friction cones at every corner of
         each contact polygon or segment end for static contacts, normal rays for dynamic ones)
         and gravity; and the contacts as (PC, points, normal, μ, "cone" or "ray"), object
-        frame (points from the centre of mass)."""
+        frame (points from the centre of mass).  A fresh Generators each call (callers add the
+        robots to it); the geometry is computed once per ECF and pose (the searches of an ECF's
+        classes visit the same poses again and again)."""
+        key = (e, pose.rotation.tobytes(), pose.translation.tobytes())
+        got = self._env_cache.get(key)
+        if got is None:
+            if len(self._env_cache) > _ENV_CACHE:
+                self._env_cache.clear()
+            got = self._env_cache[key] = self._env_at(e, pose)
+        g, contacts = got
+        return Generators(list(g.cone_w), list(g.cone_mu), list(g.rays)), list(contacts)
+
+    def _env_at(self, e: int, pose) -> tuple[Generators, list]:
         from .wrenches import env_contacts
 
         ms = self.ms
@@ -382,6 +399,8 @@ class Tier2:
         enumeration and tier-1 tables (for corner: ~2 MB instead of ~16 MB to send)."""
         d = dict(self.__dict__)
         d["_robot_cache"] = {}
+        d["_env_cache"] = {}
+        d["_shut_cache"] = {}
         K = self.st.samples  # sample s < K uses pose s % len: beyond K poses none is used
         if self.st.filter == "sampled":
             d["poses"] = [seq if len(seq) <= K else seq[:K] for seq in self.poses]
@@ -753,11 +772,46 @@ class Tier2:
                 P2 = fr.poly
                 rob.append((fr.to3((rng.dirichlet(np.ones(len(P2))) @ P2)[None])[0],
                             _disc(rng) if rs.model == "actuator-line" else None))
+            shut, n = self._shut(e, pose, robots, frames)
+            solves += n
+            if shut:  # no placement of these robots closes at this pose: nothing to polish
+                continue
             got, n = self._polish(e, pose, None, robots, frames, rob)
             solves += n
             if got is not None:
                 return got, solves
         return None, solves
+
+    def _shut(self, e: int, pose, robots: list, frames: list) -> tuple[bool, int]:
+        """Whether no placement of ``robots`` closes ECF ``e`` at ``pose``, proved by one
+        separating wrench of the pose's *relaxation*: each robot's generators at every vertex of
+        its face polygon (a universal joint: its friction cone; an actuator: the cone of its
+        allowed axes, half-angle atan 0.95 μ).  A robot's wrench at a point of the polygon is a
+        convex combination of the same force at the vertices, so the relaxation's cone holds
+        every wrench :meth:`_polish` can try at this pose; a wrench separating it separates them
+        all.  Wrenches found at a pose are kept and tried first on the next class at the same
+        pose (a matrix product).  Returns (shut, solves); never shut for pad robots or robots
+        on edges and vertices (no relaxation is built for them)."""
+        from .closure import separates
+
+        if any(fr is None or rs.model not in ("actuator-line", "universal-joint")
+               for rs, fr in zip(robots, frames)):
+            return False, 0
+        g, _ = self.env_at(e, pose)
+        for rs, fr in zip(robots, frames):
+            mu = 0.95 * rs.mu if rs.model == "actuator-line" else rs.mu
+            g.add_cones(fr.to3(fr.poly), fr.n[None], mu, self.L)
+        key = (e, pose.rotation.tobytes(), pose.translation.tobytes())
+        Y = self._shut_cache.setdefault(key, [])
+        if Y and separates(g, np.array(Y)).any():
+            return True, 0
+        v = closure(g, "socp")
+        if v.status == "not-closed" and v.certificate is not None:
+            if len(self._shut_cache) > _ENV_CACHE:
+                self._shut_cache.clear()
+            self._shut_cache.setdefault(key, []).append(v.certificate)
+            return True, 1
+        return False, 1
 
     def _has_walls(self, e: int) -> bool:
         """Whether ECF ``e`` touches an environment face that is not horizontal (then the yaw

@@ -38,8 +38,8 @@ RANK_TOL = 1e-8
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
     """a × b over the last axis (length 3), broadcast: numpy.cross without its per-call axis
     bookkeeping, which dominates for the small arrays of the hot paths."""
-    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
-    out = np.empty(a.shape)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
@@ -48,7 +48,9 @@ def cross(a: FloatArray, b: FloatArray) -> FloatArray:
 
 def wrench(p: FloatArray, f: FloatArray, L: float) -> FloatArray:
     """Eq. 1: the wrench (f, p × f / L) of force(s) ``f`` at point(s) ``p`` (..., 3) → (..., 6)."""
-    p, f = np.broadcast_arrays(np.asarray(p, float), np.asarray(f, float))
+    p, f = np.asarray(p, float), np.asarray(f, float)
+    if p.shape != f.shape:
+        f = np.broadcast_to(f, np.broadcast_shapes(p.shape, f.shape))
     return np.concatenate([f, cross(p, f) / L], axis=-1)
 
 
