@@ -500,7 +500,7 @@ def closure_cvxpy(gens: Generators, method: str = "socp", pyramid: int = 8,
     ft = cp.Variable((nc, 2))
     lr = cp.Variable(nr)
     t = cp.Variable()
-    expr = 0
+    expr: Any = 0
     for i in range(nc):
         expr = expr + gens.cone_w[i][:, 0] * fn[i] + gens.cone_w[i][:, 1:] @ ft[i]
     for j in range(nr):
