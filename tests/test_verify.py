@@ -210,3 +210,36 @@ def test_contacts_with_an_environment_edge_re_check(tmp_path):
         (good / "certificates.json").write_text(json.dumps(bad))
         code, msg = verify_dir(good)
         assert code == 1 and message in msg, msg
+
+
+def test_an_edge_crossing_the_step_edge_re_checks(tmp_path):
+    """The step's box with its edge e2 crossing the block's edge E2 and four pushers (f1, f3,
+    f5, f6).  Before, tier 2 closed it at a structured sample whose crossing was so shallow that
+    the common normal of the two edges lay 3.7·10⁻⁵ outside E2's normal cone, and `verify`
+    refused the certificate.  Tier 2 now skips poses whose contact normals lie outside their
+    features' cones (`Tier2.usable`); the class still closes, and its certificate re-checks."""
+    from gclosure.certificates import ecf_entries
+    from gclosure.ecf import enumerate_ecfs
+    from gclosure.gcr import gcr_into
+
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ecf = parse_cf("(e2,E2)st")
+    rcf = parse_cf("(f1,r1)ac, (f3,r2)ac, (f5,r3)ac, (f6,r4)ac")
+    ms = ModeSpace(sc, res, only=ecf.primitive())
+    mg = ModeGraph(ms, gcr_into(res, ecf.primitive(), 0))
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    e, c = mg.locate(Mode(ecf, rcf))
+    mv = t2.decide(e, c)
+    assert str(mv.status) == "closed"
+    assert t2.usable(e, mv.config["pose"])
+    closed = np.zeros(mg.M.shape[1], bool)
+    closed[c] = True
+    entry = ecf_entries(t2, e, {c: ("config", mv.config, mv.verdict)}, closed)
+    write_certificates(tmp_path / "certificates.json", sc, {}, {e: entry})
+    code, msg = verify_dir(tmp_path)
+    assert code == 0, msg
+    # not vacuous: a pose tier 2 now skips is among the structured samples
+    poses = t2.poses[int(ms.ecf_pcf[e])]
+    bad = [p for p in poses[:t2.st.samples] if not t2.usable(e, p)]
+    assert bad, "the shallow crossing this test is about is no longer among the samples"

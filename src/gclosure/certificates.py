@@ -210,7 +210,7 @@ class _Checker:
     def closed(self, ecf: Any, robots: tuple, conf: Any, where: str) -> None:
         from .scene import Pose, pose_cf
         from .tolerances import TOL
-        from .wrenches import tangents, wrench
+        from .wrenches import in_cone, tangents, wrench
 
         if not isinstance(conf, dict):
             raise Unreadable(f"{where}: configuration must be an object")
@@ -280,7 +280,7 @@ class _Checker:
                 # allow: in the cone of the environment feature's outward normals, and its
                 # opposite in the cone of the object feature's outward normals (for two faces:
                 # the face normal; for an edge on an edge: their common normal, its sign fixed)
-                if not (_in_cone(R @ d, S.A[planes]) and _in_cone(-d, fnorm)):
+                if not (in_cone(R @ d, S.A[planes], GEOM_TOL) and in_cone(-d, fnorm, GEOM_TOL)):
                     raise Failed(f"{w}: the direction is not a contact normal of {pc.obj} on "
                                  f"{pc.other}")
                 cone = pc.state == "st" and float(b.mu) > 0
@@ -581,9 +581,3 @@ def _check_entry(ck: _Checker, entries: list, index: dict, n: int, seen: set) ->
     ck.done[n] = True
 
 
-def _in_cone(d: np.ndarray, gens: np.ndarray) -> bool:
-    """Whether unit vector ``d`` lies in the cone of the rows of ``gens`` (to GEOM_TOL)."""
-    from scipy.optimize import nnls
-
-    _, res = nnls(np.asarray(gens, float).T, np.asarray(d, float))
-    return bool(res <= GEOM_TOL)

@@ -208,6 +208,14 @@ class Tier2:
             return None
         return self.env_at(e, poses[s % len(poses)])[0]
 
+    def _skip_sample(self, e: int, s: int) -> bool:
+        """The certified filter does not use structured sample ``s`` of ECF ``e`` when a contact
+        normal at its pose lies outside the cones its features allow (:meth:`usable`): a closure
+        found there could not be re-checked.  The sampled filter uses every sample."""
+        poses = self.poses[int(self.ms.ecf_pcf[e])]
+        return (self.st.filter == "certified" and bool(poses)
+                and not self.usable(e, poses[s % len(poses)]))
+
     def env_at(self, e: int, pose) -> tuple[Generators, list]:
         """The generators of ECF ``e``'s contacts at ``pose`` (friction cones at every corner of
         each contact polygon or segment end for static contacts, normal rays for dynamic ones)
@@ -221,21 +229,32 @@ class Tier2:
             if len(self._env_cache) > _ENV_CACHE:
                 self._env_cache.clear()
             got = self._env_cache[key] = self._env_at(e, pose)
-        g, contacts = got
+        g, contacts, _ = got
         return Generators(list(g.cone_w), list(g.cone_mu), list(g.rays)), list(contacts)
 
-    def _env_at(self, e: int, pose) -> tuple[Generators, list]:
-        from .wrenches import env_contacts
+    def usable(self, e: int, pose) -> bool:
+        """Whether every contact of ECF ``e`` at ``pose`` has a normal both its features allow
+        (:func:`gclosure.wrenches.normal_allowed`, to ``TOL.cone_residual``, ten times stricter
+        than ``gclosure verify``): a configuration at a pose that fails is never reported closed,
+        since its certificate would not re-check."""
+        self.env_at(e, pose)
+        return bool(self._env_cache[(e, pose.rotation.tobytes(), pose.translation.tobytes())][2])
+
+    def _env_at(self, e: int, pose) -> tuple[Generators, list, bool]:
+        from .tolerances import TOL
+        from .wrenches import env_contacts, normal_allowed
 
         ms = self.ms
         pi = int(ms.ecf_pcf[e])
         ecf = ms.ecf_list[e]
         g = Generators()
         contacts = []
+        ok = True
         if ecf:
             order = ms.pcf_list[pi].sorted()
             state = {pc.primitive(): pc.state for pc in ecf}
             for pc, ct in zip(order, env_contacts(ms.ctx, ms.pcf_list[pi], pose, all_points=True)):
+                ok = ok and normal_allowed(ms.ctx, pc, ct.normal, pose.rotation, TOL.cone_residual)
                 mu = ms.sc.env.feature(pc.other).mu
                 cone = state[pc] == "st" and mu > 0
                 if cone:
@@ -245,7 +264,7 @@ class Tier2:
                 contacts.append((str(pc.with_state(state[pc])), ct.points, ct.normal,
                                  float(mu), "cone" if cone else "ray"))
         g.add_ray(np.zeros(3), pose.rotation.T @ np.array([0.0, 0.0, -1.0]), self.L)
-        return g, contacts
+        return g, contacts, ok
 
     def robot_generators(self, c: int, s: int) -> Generators:
         g = Generators()
@@ -444,6 +463,8 @@ class Tier2:
             if env is None:
                 undet[e, cls] = True
                 return solves, implied
+            if self._skip_sample(e, s):
+                continue
             here: list[int] = []
             for c in cls:
                 if closed[e, c]:
@@ -794,6 +815,8 @@ class Tier2:
         on edges and vertices (no relaxation is built for them)."""
         from .closure import separates
 
+        if not self.usable(e, pose):  # no configuration at this pose is reported closed
+            return True, 0
         if any(fr is None or rs.model not in ("actuator-line", "universal-joint")
                for rs, fr in zip(robots, frames)):
             return False, 0
@@ -834,6 +857,8 @@ class Tier2:
         point).  Each candidate is then re-checked as an explicit configuration."""
         rob = list(rob)
         solves = 0
+        if not self.usable(e, pose):
+            return None, solves
         act = [j for j, rs in enumerate(robots)
                if rs.model == "actuator-line" and frames[j] is not None]
         joints = [j for j, rs in enumerate(robots)
@@ -1115,6 +1140,8 @@ class Tier2:
             env = self.env_generators(e, s)
             if env is None:
                 return Verdict(Status.UNDETERMINED, 0.0, "no configuration of this ECF"), s
+            if self._skip_sample(e, s):
+                continue
             v = closure(env.extend(self.robot_generators(c, s)), self.st.method, self.st.pyramid)
             if v.status == "closed":
                 return v, s + 1

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .contacts import CF
+from .contacts import CF, PC
 from .scene import Pose, Scene, clip_halfspace
 from .geometry import ConvexObject
 
@@ -20,6 +20,8 @@ __all__ = [
     "RANK_TOL",
     "EnvContact",
     "env_contacts",
+    "in_cone",
+    "normal_allowed",
     "point_bases",
     "cross",
     "rank",
@@ -224,3 +226,29 @@ def robot_bases(obj: ConvexObject, model: str, prim: str, mu: float, pad: tuple[
     if model == "universal-joint":
         return contact, wrench(np.broadcast_to(pt, (3, 3)), np.eye(3), L)
     raise ValueError(model)
+
+
+def in_cone(d: FloatArray, gens: FloatArray, tol: float) -> bool:
+    """Whether unit vector ``d`` lies in the cone of the rows of ``gens``: the non-negative
+    least-squares residual of ``d`` from them is at most ``tol``."""
+    from scipy.optimize import nnls
+
+    _, res = nnls(np.asarray(gens, float).T, np.asarray(d, float))
+    return bool(res <= tol)
+
+
+def normal_allowed(ctx: Scene, pc: PC, normal: FloatArray, R: FloatArray, tol: float) -> bool:
+    """Whether ``normal`` (object frame, the push of environment feature ``pc.other`` on object
+    feature ``pc.obj`` at a pose of rotation ``R``) is a contact normal both features allow: in
+    the cone of the environment feature's outward normals, and its opposite in the cone of the
+    object feature's outward normals — the test ``gclosure verify`` applies to a certificate.
+    An edge crossing an edge at a very small angle, or a face on an edge nearly flush with one
+    of its faces, can be read as that contact within the contact tolerance while the normal it
+    gives lies just outside one cone."""
+    feat = ctx.env.feature(pc.other)
+    S = ctx.env.solids[feat.solid]
+    n = np.asarray(normal, float)
+    n = n / np.linalg.norm(n)
+    faces = sorted(ctx.obj.primitive(pc.obj).faces)
+    return (in_cone(R @ n, S.A[sorted(feat.planes)], tol)
+            and in_cone(-n, ctx.obj.face_normals[faces], tol))
