@@ -6,11 +6,16 @@ straight into the other: some pose of A lies in the closure of the poses of B.
 * **Necessary (combinatorial)**: every PC (a', b') of B relaxes a PC (a, b) of A on the same
   solid: a' lies in the closure of a on the object and b' in the closure of b in the
   environment.  ∅ relaxes everything.
-* **Sufficient (geometric witness)**: poses of B arbitrarily close to a pose of A — found by
+* **Refuted**: a necessary geometric condition fails at every pose of A
+  (:mod:`gclosure.refutations`: B's pairs cannot all touch; B's contacts on two faces cannot
+  turn together).
+* **Confirmed (geometric witness)**: poses of B arbitrarily close to a pose of A — found by
   stepping from A's witnesses by ever smaller amounts inside B's stratum (B's alignments kept
   exactly, its contact distances re-solved) and re-checking the CF at each step.
+* **Undecided**: neither; reported in the graph (``G.graph["undecided"]``), never an edge.
 
-An edge is listed only with a witness; :func:`gcr_graph` records it on the edge.
+An edge is listed only with a witness; :func:`gcr_graph` records it on the edge, and the
+decision counts in ``G.graph`` (see :func:`gcr_graph`).
 """
 
 from __future__ import annotations
@@ -24,11 +29,16 @@ from scipy.spatial.transform import Rotation
 from .contacts import CF, EMPTY, PC
 from .progress import stage
 from .ecf import ECFEnumeration
+from .refutations import RULES, Refuter
 from .scene import Pose, Scene, alignments, contact_planes, contact_planes_many, pose_cf
 from .so3 import project_rotations
 from .tolerances import TOL
 
 __all__ = ["gcr_graph", "gcr_into", "relaxes", "step_into"]
+
+#: what :func:`_edges_from` says about one candidate pair: a witness pose (confirmed), the name
+#: of the refuting rule, or None (undecided)
+Outcome = Pose | str | None
 
 #: Step sizes (fractions of the scene scale, and radians) of the witness walk; each must succeed.
 WITNESS_STEPS = (1e-2, 1e-4)
@@ -125,6 +135,11 @@ def gcr_graph(res: ECFEnumeration, seed: int = 0, workers: int = 1,
     """The GCR graph: nodes are the primitive CFs and ∅; an edge joins two CFs that meet the
     combinatorial condition and have a geometric witness (stored as the edge's ``witness``).
 
+    Every candidate pair is decided or reported: ``G.graph["pairs"]`` counts the ``confirmed``
+    (the edges), ``refuted`` and ``undecided`` ones, ``G.graph["refuted_by"]`` the refutations per
+    rule (:data:`gclosure.refutations.RULES`), and ``G.graph["undecided"]`` lists the undecided
+    pairs (A, B) — A the more constrained — in canonical order.
+
     The witness searches of different CFs are independent: ``workers`` local processes or the
     Dask cluster at ``scheduler`` share them (:func:`gclosure.parallel.map_chunks`), and the
     graph is the same whichever runs them.  Memoised on ``res`` per seed (treat the returned
@@ -137,22 +152,46 @@ def gcr_into(res: ECFEnumeration, target: CF, seed: int = 0) -> nx.Graph:
     """The part of :func:`gcr_graph` that tier 2 reads for one primitive CF ``target``: every
     node, and the edges from the CFs that ``target`` relaxes, with the same witnesses (each
     pair has its own random stream, so searching one pair alone finds what the whole graph
-    does).  What ``gclosure check`` needs, without the whole graph's searches."""
+    does).  What ``gclosure check`` needs, without the whole graph's searches.  ``G.graph``
+    holds the decisions of those pairs alone, as :func:`gcr_graph` does for all."""
     prims = res.primitive_cfs
     nodes = [EMPTY, *prims]
     G = nx.Graph()
     G.add_nodes_from(nodes)
-    if target != EMPTY and target not in res.witnesses:
-        return G
-    ctx = Scene(res.obj, res.env)
-    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
-    index = {cf: i for i, cf in enumerate(nodes)}
-    for ia, a in enumerate(prims):
-        if a != target and relaxes(res, a, target):
-            for ib, w in _edges_from(res, ctx, ia, a, valid, valid_pcs, index, seed,
-                                     only=target):
-                G.add_edge(a, nodes[ib], witness=w)
+    found: dict[int, list[tuple[int, Outcome]]] = {}
+    if target == EMPTY or target in res.witnesses:
+        ctx = Scene(res.obj, res.env)
+        valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
+        index = {cf: i for i, cf in enumerate(nodes)}
+        for ia, a in enumerate(prims):
+            if a != target and relaxes(res, a, target):
+                found[ia] = _edges_from(res, ctx, ia, a, valid, valid_pcs, index, seed,
+                                        only=target)
+    _merge(G, prims, nodes, found)
     return G
+
+
+def _merge(G: nx.Graph, prims: list[CF], nodes: list[CF],
+           found: dict[int, list[tuple[int, Outcome]]]) -> None:
+    """Edges and decision counts into ``G``, in CF order: the graph (and which side's witness an
+    edge keeps) never depends on where or in which order the searches ran."""
+    by = dict.fromkeys(RULES, 0)
+    undecided = []
+    for ia in sorted(found):
+        a = prims[ia]
+        for ib, out in found[ia]:
+            b = nodes[ib]
+            if isinstance(out, Pose):
+                if not G.has_edge(a, b):
+                    G.add_edge(a, b, witness=out)
+            elif out is None:
+                undecided.append((a, b))
+            else:
+                by[out] += 1
+    G.graph["pairs"] = {"confirmed": G.number_of_edges(), "refuted": sum(by.values()),
+                        "undecided": len(undecided)}
+    G.graph["refuted_by"] = by
+    G.graph["undecided"] = sorted(undecided, key=lambda ab: (ab[0].sort_key(), ab[1].sort_key()))
 
 
 def _build(res: ECFEnumeration, seed: int, workers: int = 1,
@@ -167,20 +206,13 @@ def _build(res: ECFEnumeration, seed: int, workers: int = 1,
     todo = list(range(n))
     parallel = scheduler is not None or workers > 1
     chunks = split(todo, -(-n // 8)) if parallel else [[i] for i in todo]
-    found: dict[int, list[tuple[int, Pose]]] = {}
+    found: dict[int, list[tuple[int, Outcome]]] = {}
     with stage("GCR graph", total=n, unit="CF") as tick:
         for part in map_chunks(_edges_of, (res, seed), chunks, workers, scheduler):
             for ia, edges in part:
                 found[ia] = edges
             tick(len(part))
-    # merged in CF order: the graph (and which side's witness an edge keeps) never depends on
-    # where or in which order the searches ran
-    for ia in todo:
-        a = prims[ia]
-        for ib, w in found[ia]:
-            b = nodes[ib]
-            if not G.has_edge(a, b):
-                G.add_edge(a, b, witness=w)
+    _merge(G, prims, nodes, found)
     return G
 
 
@@ -188,7 +220,7 @@ _SCENES: dict[int, tuple[ECFEnumeration, Scene, set, set, dict, list[CF]]] = {}
 
 
 def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
-              ) -> list[tuple[int, list[tuple[int, Pose]]]]:
+              ) -> list[tuple[int, list[tuple[int, Outcome]]]]:
     res, seed = payload
     got = _SCENES.get(id(res))
     if got is None or got[0] is not res:
@@ -205,22 +237,26 @@ def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
 
 def _edges_from(res: ECFEnumeration, ctx: Scene, ia: int, a: CF, valid: set,
                 valid_pcs: set[PC], index: dict, seed: int, only: CF | None = None
-                ) -> list[tuple[int, Pose]]:
-    """The relaxations of ``a`` with a witness: (node index, witness pose), each CF once
-    (``only``: that relaxation alone)."""
+                ) -> list[tuple[int, Outcome]]:
+    """The decision on every relaxation of ``a`` (each CF once; ``only``: that relaxation
+    alone): (node index, witness pose | refuting rule | None for undecided).  Refutations are
+    tried first (they are cheap); the witness walk runs on the pairs they leave."""
     pcs = a.sorted()
     options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
     tried: set[CF] = set()
-    out: list[tuple[int, Pose]] = []
+    out: list[tuple[int, Outcome]] = []
+    refuter = Refuter(ctx, a)
     for combo in itertools.product(*options):
         b = CF(q for q in combo if q is not None)
         if b == a or b not in valid or b in tried or (only is not None and b != only):
             continue
         tried.add(b)
+        rule = refuter.refute(b)
+        if rule is not None:
+            out.append((index[b], rule))
+            continue
         # one random stream per pair: the graph depends on neither the order of work nor
         # the hash order of sets
         rng = np.random.default_rng([seed, ia, index[b]])
-        w = _witness(ctx, a, res.witnesses[a], b, rng)
-        if w is not None:
-            out.append((index[b], w))
+        out.append((index[b], _witness(ctx, a, res.witnesses[a], b, rng)))
     return out

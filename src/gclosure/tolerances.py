@@ -107,5 +107,14 @@ class Tolerances:
     # Points of a half-space intersection are incident to a plane within `lattice`.
     lattice: float = 1e-7
 
+    # ---------------------------------------------------------------- GCR refutations (gcr.py)
+    # A refutation of a GCR candidate pair must hold with a margin: the touching LP refutes only
+    # when its least violation exceeds `refute_gap` times the scene scale (the LP's constraints
+    # are exact planes, solved to ~1e-9; the witness walk's smallest step is 1e-4), and the
+    # normal-cone arguments treat a cosine as zero below `refute_cosine` (snapped geometry makes
+    # true right angles exact to ~1e-15) and need a separating margin above it.
+    refute_gap: float = 1e-6
+    refute_cosine: float = 1e-9
+
 
 TOL = Tolerances()

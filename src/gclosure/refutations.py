@@ -1,0 +1,241 @@
+"""Refutations of GCR candidate pairs: arguments the code can state that a relaxation B of a
+primitive CF A has no pose next to any pose of A (docs/gcr.md, "What an edge means").
+
+Each rule is a *necessary* condition for "some pose of A lies in the closure of B's poses";
+a pair that violates it is refuted.  A rule must never refute a true edge, so every rule uses only
+facts that hold at **every** pose of A (not only at A's witnesses), and the geometry of the
+object and the environment, which is exact.  Notation: a pose p = (R, t) maps an object point x to
+R x + t; N(a) = cone{n_f : f a face of the object whose closure holds a} is the (outward) normal
+cone of the object primitive a; a PC (a, F) with an environment face F (unit outward normal n,
+plane n·y = h) means that the object lies in n·y >= h and its points on that plane are cl a, so
+-Rᵀn lies in the relative interior of N(a).
+
+``touch``
+    At a limit pose every PC (a', b') of B touches: R cl a' + t meets cl b'.  (Poses p_k of B
+    converge to p; at p_k some z_k = R_k x_k + t_k with x_k in cl a' lies in cl b'; a subsequence
+    of x_k converges in the compact cl a', and cl b' is closed.)  The rule looks for such a point
+    z with linear constraints that hold at every pose of A: z in cl b'; z = R x + t with x a
+    convex combination of the vertices of a'; for every face–face PC (f, F) of A the height of z
+    above F is exactly the height of x above the plane of f in the object (Rᵀn = -n_f at every
+    pose of A); for every other PC (a, F) of A, z is on or above F, on it when a' lies in cl a.
+    The PC is refuted when that linear program is infeasible by more than ``TOL.refute_gap`` of
+    the scene scale.
+``turn``
+    Two PCs (a'ᵢ, Fᵢ), (a'ⱼ, Fⱼ) of B on environment faces that A also touches (A's PCs
+    (aᵢ, Fᵢ), (aⱼ, Fⱼ)) need a rotation R near A's with yᵢ = -Rᵀnᵢ in relint N(a'ᵢ) and yⱼ in
+    relint N(a'ⱼ); a rotation keeps yᵢ·yⱼ = nᵢ·nⱼ = c.  Near mᵢ = yᵢ(A), relint N(a'ᵢ) is
+    mᵢ + relint Tᵢ exactly (a polyhedral cone is locally its tangent cone), with
+    Tᵢ = cone{n_f : f ∋ a'ᵢ} + span{n_f : f ∋ aᵢ}.
+    *c = ±1* (parallel faces): yⱼ = c yᵢ, so relint Tᵢ and relint(c Tⱼ) must meet; refuted when
+    a plane properly separates them (Rockafellar, Thm 11.3), found by a linear program.
+    *c = 0* (perpendicular faces): with δᵢ = yᵢ - mᵢ, yᵢ·yⱼ = α + β + δᵢ·δⱼ where α = mⱼ·δᵢ,
+    β = mᵢ·δⱼ.  If α >= 0 on Tᵢ, β >= 0 on Tⱼ, and δᵢ·δⱼ >= 0 on Zᵢ × Zⱼ (Zᵢ the face of Tᵢ where
+    α = 0, likewise Zⱼ), and α, β are not both identically zero, then yᵢ·yⱼ > 0 for all small
+    (δᵢ, δⱼ) in relint Tᵢ × relint Tⱼ: by Hoffman's bound dist(δ, Z) <= H α(δ) on a polyhedral
+    cone, |δᵢ·δⱼ| is at most a constant times |δ|(α + β) off Zᵢ × Zⱼ, which the linear part
+    α + β > 0 dominates for small steps; so yᵢ·yⱼ = 0 is impossible (the mirror case with all
+    signs reversed likewise).  The signs are checked on the generators of the cones, and must be
+    the same for every mᵢ in relint N(aᵢ) and mⱼ in relint N(aⱼ) (every pose of A).
+
+Pairs neither rule refutes go to the witness walk; a pair it does not confirm is *undecided*.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linprog
+
+from .contacts import CF, PC
+from .scene import Scene
+from .tolerances import TOL
+
+__all__ = ["RULES", "refute"]
+
+FloatArray = NDArray[np.float64]
+
+#: the refutation rules, in the order they are tried
+RULES = ("touch", "turn")
+
+
+class Refuter:
+    """The refutations of one primitive CF ``a`` against its relaxations (per-PC results kept:
+    many relaxations share a PC)."""
+
+    def __init__(self, ctx: Scene, a: CF) -> None:
+        self.ctx = ctx
+        self.a = a
+        env = ctx.env
+        self.by_solid = {env.feature(pc.other).solid: pc for pc in a}
+        self._touch: dict[PC, bool] = {}
+        self._turn: dict[tuple[PC, PC], bool] = {}
+
+    def refute(self, b: CF) -> str | None:
+        """The first rule of :data:`RULES` that refutes ``a`` → ``b``, or None."""
+        pcs = list(b)
+        for pc in pcs:
+            if pc not in self._touch:
+                self._touch[pc] = not _touch_feasible(self.ctx, self.a, pc)
+            if self._touch[pc]:
+                return "touch"
+        faced = [pc for pc in pcs if self._same_face(pc)]
+        for i in range(len(faced)):
+            for j in range(i + 1, len(faced)):
+                key = (faced[i], faced[j])
+                if key not in self._turn:
+                    self._turn[key] = _turn_refuted(self.ctx, self._big(faced[i]), faced[i],
+                                                    self._big(faced[j]), faced[j])
+                if self._turn[key]:
+                    return "turn"
+        return None
+
+    def _big(self, pc: PC) -> PC:
+        return self.by_solid[self.ctx.env.feature(pc.other).solid]
+
+    def _same_face(self, pc: PC) -> bool:
+        f = self.ctx.env.feature(pc.other)
+        return f.kind == "face" and self._big(pc).other == pc.other
+
+
+def refute(ctx: Scene, a: CF, b: CF) -> str | None:
+    """The rule that refutes the GCR candidate pair ``a`` → ``b`` (``b`` a relaxation of ``a``,
+    :func:`gclosure.gcr.relaxes`), or None when none does (module docstring)."""
+    return Refuter(ctx, a).refute(b)
+
+
+# ---------------------------------------------------------------------------- touch
+
+
+def _touch_feasible(ctx: Scene, a: CF, pc: PC) -> bool:
+    """Whether some point z can be where the object primitive ``pc.obj`` touches the environment
+    feature ``pc.other`` at a pose of ``a`` (the linear program of the ``touch`` rule)."""
+    obj, env = ctx.obj, ctx.env
+    feat = env.feature(pc.other)
+    S = env.solids[feat.solid]
+    prim = obj.primitive(pc.obj)
+    verts = sorted(prim.vertices)
+    nv = len(verts)
+    # variables: z (3), lambda (nv), s (1); minimise s
+    n = 3 + nv + 1
+    A_ub, b_ub, A_eq, b_eq = [], [], [], []
+
+    def row(zc: FloatArray, lam: FloatArray | None = None, s: float = 0.0) -> FloatArray:
+        r = np.zeros(n)
+        r[:3] = zc
+        if lam is not None:
+            r[3:3 + nv] = lam
+        r[-1] = s
+        return r
+
+    for k in range(len(S.b)):  # z in cl b'
+        if k in feat.planes:  # |A_k z - b_k| <= s
+            A_ub.append(row(S.A[k], s=-1.0))
+            b_ub.append(S.b[k])
+            A_ub.append(row(-S.A[k], s=-1.0))
+            b_ub.append(-S.b[k])
+        else:  # A_k z <= b_k + s
+            A_ub.append(row(S.A[k], s=-1.0))
+            b_ub.append(S.b[k])
+    A_eq.append(row(np.zeros(3), np.ones(nv)))  # sum lambda = 1
+    b_eq.append(1.0)
+    V = ctx.V[verts]
+    for big in a:
+        g = env.feature(big.other)
+        if g.kind != "face":
+            continue
+        k = next(iter(g.planes))
+        nrm, h = env.solids[g.solid].A[k], float(env.solids[g.solid].b[k])
+        pa = obj.primitive(big.obj)
+        if pa.kind == "face":
+            f = next(iter(pa.faces))
+            height = ctx.FD[f] - V @ ctx.FN[f]  # height of each vertex above the plane of f
+            # |n.z - h - sum lambda height| <= s
+            A_ub.append(row(nrm, -height, -1.0))
+            b_ub.append(h)
+            A_ub.append(row(-nrm, height, -1.0))
+            b_ub.append(-h)
+        elif prim.vertices <= pa.vertices:  # a' in cl a: on the plane
+            A_ub.append(row(nrm, s=-1.0))
+            b_ub.append(h)
+            A_ub.append(row(-nrm, s=-1.0))
+            b_ub.append(-h)
+        else:  # on or above the plane: -n.z <= -h + s
+            A_ub.append(row(-nrm, s=-1.0))
+            b_ub.append(-h)
+    c = np.zeros(n)
+    c[-1] = 1.0
+    bounds = [(None, None)] * 3 + [(0.0, None)] * nv + [(0.0, None)]
+    out = linprog(c, A_ub=np.array(A_ub), b_ub=np.array(b_ub), A_eq=np.array(A_eq),
+                  b_eq=np.array(b_eq), bounds=bounds, method="highs")
+    if out.status != 0:  # not solved: no refutation
+        return True
+    return float(out.fun) <= TOL.refute_gap * ctx.scale
+
+
+# ---------------------------------------------------------------------------- turn
+
+
+def _gens(ctx: Scene, small: str, big: str) -> FloatArray:
+    """Generators of T = cone{n_f : f ∋ small} + span{n_f : f ∋ big} (object frame)."""
+    ps, pb = ctx.obj.primitive(small), ctx.obj.primitive(big)
+    g = [ctx.FN[f] for f in sorted(ps.faces)]
+    g += [-ctx.FN[f] for f in sorted(pb.faces)]
+    return np.array(g, float).reshape(-1, 3)
+
+
+def _sign_over(ctx: Scene, g: FloatArray, big: str) -> int | None:
+    """The sign of m·g for every m in relint N(big): +1, -1, 0 (identically zero) or None
+    (it changes)."""
+    vals = ctx.FN[sorted(ctx.obj.primitive(big).faces)] @ g
+    tol = TOL.refute_cosine
+    if (np.abs(vals) <= tol).all():
+        return 0
+    if (vals >= -tol).all():
+        return 1
+    if (vals <= tol).all():
+        return -1
+    return None
+
+
+def _turn_refuted(ctx: Scene, big_i: PC, pc_i: PC, big_j: PC, pc_j: PC) -> bool:
+    env = ctx.env
+    fi, fj = env.feature(pc_i.other), env.feature(pc_j.other)
+    ni = env.solids[fi.solid].A[next(iter(fi.planes))]
+    nj = env.solids[fj.solid].A[next(iter(fj.planes))]
+    c = float(ni @ nj)
+    tol = TOL.refute_cosine
+    Ti, Tj = _gens(ctx, pc_i.obj, big_i.obj), _gens(ctx, pc_j.obj, big_j.obj)
+    if abs(abs(c) - 1.0) <= tol:
+        return _properly_separated(Ti, np.sign(c) * Tj)
+    if abs(c) > tol:
+        return False
+    sa = [_sign_over(ctx, g, big_j.obj) for g in Ti]  # alpha = m_j . delta_i
+    sb = [_sign_over(ctx, g, big_i.obj) for g in Tj]  # beta = m_i . delta_j
+    if None in sa or None in sb:
+        return False
+    if all(x == 0 for x in sa) and all(x == 0 for x in sb):
+        return False
+    for sgn in (1, -1):
+        if all(x in (0, sgn) for x in sa) and all(x in (0, sgn) for x in sb):
+            Zi = Ti[[x == 0 for x in sa]]
+            Zj = Tj[[x == 0 for x in sb]]
+            if not len(Zi) or not len(Zj) or (sgn * (Zi @ Zj.T) >= -tol).all():
+                return True
+    return False
+
+
+def _properly_separated(G1: FloatArray, G2: FloatArray) -> bool:
+    """Whether a plane through 0 properly separates cone(G1) and cone(G2) (rows generate), i.e.
+    their relative interiors are disjoint: max Σ h·g₁ - Σ h·g₂ over h in [-1, 1]³ with h·g₁ >= 0,
+    h·g₂ <= 0 is positive."""
+    c = -(G1.sum(axis=0) - G2.sum(axis=0))
+    A_ub = np.concatenate([-G1, G2])
+    out = linprog(c, A_ub=A_ub, b_ub=np.zeros(len(A_ub)), bounds=[(-1.0, 1.0)] * 3,
+                  method="highs")
+    if out.status != 0:
+        return False
+    h = out.x
+    if (A_ub @ h > TOL.refute_cosine).any():
+        return False
+    return -float(out.fun) > np.sqrt(TOL.refute_cosine)
+
