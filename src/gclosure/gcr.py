@@ -24,12 +24,13 @@ import itertools
 
 import networkx as nx
 import numpy as np
+from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
 from .progress import stage
 from .ecf import ECFEnumeration
-from .refutations import RULES, Refuter
+from .refutations import RULES, Refuter, tangent_generators
 from .scene import Pose, Scene, alignments, contact_planes, contact_planes_many, pose_cf
 from .so3 import project_rotations
 from .tolerances import TOL
@@ -76,6 +77,119 @@ def _relaxations(res: ECFEnumeration, pc: PC, valid_pcs: set[PC]) -> list[PC | N
     return out
 
 
+def _away(ctx: Scene, a: CF, w: Pose, kept: set[int]) -> np.ndarray:
+    """The sum of the contact-plane normals, at ``w``, of the solids ``a`` touches and the
+    relaxation (touching ``kept``) gives up: the direction the walk moves off them."""
+    away = np.zeros(3)
+    dropped = CF(pc for pc in a if ctx.env.feature(pc.other).solid not in kept)
+    if dropped:
+        for u, _ in contact_planes(ctx, w.rotation, dropped) or []:
+            away += u
+    return away
+
+
+#: the second stage, for pairs the first walk leaves: poses of A drawn in its stratum (count per
+#: spread, radians and fractions of the scale), and the random batches after the aimed turns
+DEEP_POSES = ((8, 0.3),)
+DEEP_BATCHES = (64,)
+#: the shifted poses of A (:func:`_shifted_poses`): how far inside B's features they aim at
+#: most (a fraction of the scale), and how many further rotations of A they try
+SHIFT_MARGIN = 0.1
+SHIFT_TURNS = 8
+
+
+def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.Generator
+                  ) -> Pose | None:
+    """The second, longer walk for a pair the first one missed, in three rounds that stop at
+    the first witness: (1) aimed turns (:class:`_Aim`) from every witness of ``a``; (2) from
+    witnesses of ``a`` shifted inside its stratum so that B's pairs touch
+    (:func:`_shifted_poses`: a vertex that hangs over a step's edge at every witness), aimed
+    then random turns; (3) from further poses of ``a`` drawn in its stratum, aimed then larger
+    random batches."""
+    W, D = alignments(ctx, b)
+    kept = {ctx.env.feature(pc.other).solid for pc in b}
+
+    def walk(poses: list[Pose], batches: tuple[int, ...]) -> Pose | None:
+        for w in poses:
+            away = _away(ctx, a, w, kept)
+            aim = _Aim(ctx, a, w, b)
+            best = None
+            for step in WITNESS_STEPS:
+                best = _step(ctx, w, b, W, D, away, step, rng, batches, aim)
+                if best is None:
+                    break
+            if best is not None:
+                return best
+        return None
+
+    found = walk(res.witnesses[a], ())
+    if found is None:
+        found = walk([p for w in res.witnesses[a][:2] for p in _shifted_poses(ctx, a, w, b, rng)],
+                     DEEP_BATCHES[:1])
+    for n, spread in DEEP_POSES:
+        if found is None:
+            found = walk(res.sample_poses(a, n, rng, spread), DEEP_BATCHES)
+    return found
+
+
+def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator) -> list[Pose]:
+    """Poses of ``a`` where every PC (a', b') of ``b`` has the centroid of a' inside b' (a
+    vertex that hangs over a step's edge at every witness of A): at the rotation of ``w`` and at
+    a few rotations of A's orientation set (random turns projected onto A's alignments), the
+    translation solves a linear program — A's contact planes exactly, each centroid inside the
+    other planes of its b' by a margin, the object above every half-space A does not touch by
+    the same margin, which is maximised (up to SHIFT_MARGIN of the scale).  Each pose is
+    re-checked by pose_cf."""
+    W, D = alignments(ctx, a)
+    Rs = [w.rotation]
+    turns = w.rotation @ Rotation.from_rotvec(rng.normal(size=(SHIFT_TURNS, 3))).as_matrix()
+    if W:
+        turns, r = project_rotations(turns, np.broadcast_to(np.array(W), (len(turns), len(W), 3)),
+                                     np.broadcast_to(np.array(D), (len(turns), len(D), 3)))
+        turns = turns[r < TOL.align_accept]
+    Rs += list(turns)
+    touched = {ctx.env.feature(pc.other).solid for pc in a}
+    out: list[Pose] = []
+    for R in Rs:
+        planes = contact_planes(ctx, R, a)
+        if planes is None:
+            continue
+        # variables t (3), mu (1): maximise mu
+        A_ub: list[np.ndarray] = []
+        b_ub: list[float] = []
+        A_eq = [np.append(u, 0.0) for u, _ in planes]
+        b_eq = [float(c) for _, c in planes]
+        for pc in b:
+            f = ctx.env.feature(pc.other)
+            S = ctx.env.solids[f.solid]
+            x = R @ ctx.obj.position(pc.obj)
+            for k in range(len(S.b)):
+                if k not in f.planes:  # A_k (x + t) <= b_k - mu
+                    A_ub.append(np.append(S.A[k], 1.0))
+                    b_ub.append(float(S.b[k] - S.A[k] @ x))
+                else:  # on b'
+                    A_eq.append(np.append(S.A[k], 0.0))
+                    b_eq.append(float(S.b[k] - S.A[k] @ x))
+        X = ctx.V @ R.T
+        for si, S in enumerate(ctx.env.solids):
+            if si in touched or len(S.b) != 1:
+                continue
+            for xv in X:  # n.(x + t) >= h + mu
+                A_ub.append(np.append(-S.A[0], 1.0))
+                b_ub.append(float(S.A[0] @ xv - S.b[0]))
+        got = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.array(A_ub) if A_ub else None,
+                      b_ub=np.array(b_ub) if b_ub else None,
+                      A_eq=np.array(A_eq) if A_eq else None, b_eq=np.array(b_eq) if b_eq else None,
+                      bounds=[(None, None)] * 3 + [(None, SHIFT_MARGIN * ctx.scale)],
+                      method="highs")
+        if got.status != 0 or got.x[3] <= 0:
+            continue
+        q = Pose.of(R, got.x[:3])
+        if pose_cf(ctx, q) == a:
+            out.append(q)
+    return out
+
+
 def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Generator,
              batches: tuple[int, ...] = (4, 16, 64)) -> Pose | None:
     """A pose of ``b`` close to a pose of ``a``, at every step size of WITNESS_STEPS; returns the
@@ -88,10 +202,7 @@ def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Gener
     W, D = alignments(ctx, b)
     kept = {ctx.env.feature(pc.other).solid for pc in b}
     for w in a_poses[:4]:
-        away = np.zeros(3)
-        for u, _ in contact_planes(ctx, w.rotation, CF(pc for pc in a
-                                                    if ctx.env.feature(pc.other).solid not in kept)) or []:
-            away += u
+        away = _away(ctx, a, w, kept)
         best = None
         for step in WITNESS_STEPS:
             best = _step(ctx, w, b, W, D, away, step, rng, batches)
@@ -103,9 +214,20 @@ def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Gener
 
 
 def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: float,
-          rng: np.random.Generator, batches: tuple[int, ...]) -> Pose | None:
-    for batch in batches:
-        Rs = w.rotation @ Rotation.from_rotvec(rng.normal(size=(batch, 3)) * step).as_matrix()
+          rng: np.random.Generator, batches: tuple[int, ...],
+          aimed: _Aim | None = None) -> Pose | None:
+    """One step size of the walk: the ``aimed`` turns (:class:`_Aim`) first when given, then
+    random batches."""
+    todo: list[np.ndarray | int] = [*([aimed.rotations(step)] if aimed is not None else []),
+                                    *batches]
+    for item in todo:
+        if isinstance(item, int):
+            batch = item
+            Rs = w.rotation @ Rotation.from_rotvec(rng.normal(size=(batch, 3)) * step).as_matrix()
+        else:
+            batch, Rs = len(item), item
+            if not batch:
+                continue
         if W:
             Rs, res = project_rotations(Rs, np.broadcast_to(np.array(W), (batch, len(W), 3)),
                                np.broadcast_to(np.array(D), (batch, len(D), 3)))
@@ -121,6 +243,97 @@ def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: 
             if _near(ctx, w, p, step) and pose_cf(ctx, p) == b:
                 return p
     return None
+
+
+#: where the aimed turns put the second face's direction inside its cone: fractions of step²
+#: (the cusps are about step² wide, see :class:`_Aim`)
+AIM_SPLITS = (0.0, 0.25, 0.5, 0.75)
+
+
+class _Aim:
+    """Aimed turns at a pose ``w`` of A for a relaxation B, built exactly rather than sampled.
+
+    Every PC (a', F) of B on an environment face F (normal n) that A touches with (a, F) needs
+    the object-frame direction y = -R'ᵀn, now m = -Rᵀn in relint N(a), to enter relint N(a')
+    (at m that cone is m + its tangent cone T = cone{n_f : f ∋ a'} + span{n_f : f ∋ a}).  For
+    two such PCs i, j the turn must keep yᵢ·yⱼ = nᵢ·nⱼ; when both give up all but one vertex of
+    a shared edge (the box in the corner, or on the floor against the step) the directions that
+    work form a cusp about step² wide, which random turns almost never hit.  Here yᵢ is put at
+    mᵢ + s(dᵢ + κ s gᵢ) (dᵢ a generator of Tᵢ or the sum of all, gᵢ their sum: inside), yⱼ on the
+    circle of the right angle about yᵢ nearest mⱼ + s dⱼ, and the turn is the rotation taking
+    (mᵢ, mⱼ) to (yᵢ, yⱼ) exactly; κ runs over AIM_SPLITS.  With one such PC, the smallest turn
+    taking m to m + s d.  Only proposals: each pose is re-checked by pose_cf."""
+
+    def __init__(self, ctx: Scene, a: CF, w: Pose, b: CF) -> None:
+        env = ctx.env
+        self.R = w.rotation
+        by_solid = {env.feature(pc.other).solid: pc for pc in a}
+        self.faces: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (m, dirs, inside)
+        for pc in b:
+            f = env.feature(pc.other)
+            big = by_solid[f.solid]
+            if f.kind != "face" or big.other != pc.other or big.obj == pc.obj:
+                continue
+            n = env.solids[f.solid].A[next(iter(f.planes))]
+            m = -(self.R.T @ n)
+            G = tangent_generators(ctx, pc.obj, big.obj)
+            G = G - np.outer(G @ m, m)  # tangent to the sphere at m
+            inside = G.sum(axis=0)
+            dirs = [g for g in (*G, inside) if np.linalg.norm(g) > TOL.parallel]
+            if not dirs:
+                continue
+            D = np.array([d / np.linalg.norm(d) for d in dirs])
+            ni = np.linalg.norm(inside)
+            self.faces.append((m, D, inside / ni if ni > TOL.parallel else np.zeros(3)))
+
+    def rotations(self, s: float) -> np.ndarray:
+        """The aimed rotations (k, 3, 3) for step size ``s``."""
+        out: list[np.ndarray] = []
+        for m, D, _ in self.faces[:2]:  # one face at a time (all a lone face needs)
+            for d in D:
+                out.append(self.R @ _taking([m], [_unit(m + s * d)]).T)
+        for i in range(len(self.faces)):
+            for j in range(len(self.faces)):
+                if i == j or (i > 1 or j > 1):
+                    continue  # the first two faces, both ways round
+                mi, Di, gi = self.faces[i]
+                mj, Dj, _ = self.faces[j]
+                c = float(mi @ mj)
+                if 1 - abs(c) <= TOL.same_axis:
+                    continue  # parallel faces: one direction turns both
+                for di in Di:
+                    for k in AIM_SPLITS:
+                        yi = _unit(mi + s * (di + k * s * gi))
+                        for dj in Dj:
+                            t = mj + s * dj
+                            perp = t - (t @ yi) * yi
+                            if np.linalg.norm(perp) <= TOL.parallel:
+                                continue
+                            yj = c * yi + np.sqrt(max(0.0, 1 - c * c)) * _unit(perp)
+                            out.append(self.R @ _taking([mi, mj], [yi, yj]).T)
+        return np.array(out).reshape(-1, 3, 3)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _taking(src: list[np.ndarray], dst: list[np.ndarray]) -> np.ndarray:
+    """The rotation P with P src[k] = dst[k]: two unit vectors at equal angles (exactly), or
+    the smallest rotation taking one to the other."""
+    if len(src) == 1:
+        a, b = src[0], dst[0]
+        v = np.cross(a, b)
+        sn, cs = np.linalg.norm(v), float(a @ b)
+        if sn <= TOL.parallel:
+            return np.eye(3)
+        return Rotation.from_rotvec(v / sn * np.arctan2(sn, cs)).as_matrix()
+
+    def frame(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        e2 = _unit(y - (y @ x) * x)
+        return np.column_stack([x, e2, np.cross(x, e2)])
+
+    return frame(dst[0], dst[1]) @ frame(src[0], src[1]).T
 
 
 def _near(ctx: Scene, a: Pose, b: Pose, step: float) -> bool:
@@ -258,5 +471,8 @@ def _edges_from(res: ECFEnumeration, ctx: Scene, ia: int, a: CF, valid: set,
         # one random stream per pair: the graph depends on neither the order of work nor
         # the hash order of sets
         rng = np.random.default_rng([seed, ia, index[b]])
-        out.append((index[b], _witness(ctx, a, res.witnesses[a], b, rng)))
+        w = _witness(ctx, a, res.witnesses[a], b, rng)
+        if w is None:  # the second stage: a stream of its own, the same for every seed
+            w = _deep_witness(ctx, res, a, b, np.random.default_rng([ia, index[b], 2]))
+        out.append((index[b], w))
     return out

@@ -50,7 +50,7 @@ from .contacts import CF, PC
 from .scene import Scene
 from .tolerances import TOL
 
-__all__ = ["RULES", "refute"]
+__all__ = ["RULES", "Refuter", "refute", "tangent_generators"]
 
 FloatArray = NDArray[np.float64]
 
@@ -175,8 +175,9 @@ def _touch_feasible(ctx: Scene, a: CF, pc: PC) -> bool:
 # ---------------------------------------------------------------------------- turn
 
 
-def _gens(ctx: Scene, small: str, big: str) -> FloatArray:
-    """Generators of T = cone{n_f : f ∋ small} + span{n_f : f ∋ big} (object frame)."""
+def tangent_generators(ctx: Scene, small: str, big: str) -> FloatArray:
+    """Generators (rows) of T = cone{n_f : f ∋ small} + span{n_f : f ∋ big} (object frame):
+    the tangent cone of N(small) at a direction in relint N(big), for ``small`` in cl ``big``."""
     ps, pb = ctx.obj.primitive(small), ctx.obj.primitive(big)
     g = [ctx.FN[f] for f in sorted(ps.faces)]
     g += [-ctx.FN[f] for f in sorted(pb.faces)]
@@ -204,7 +205,8 @@ def _turn_refuted(ctx: Scene, big_i: PC, pc_i: PC, big_j: PC, pc_j: PC) -> bool:
     nj = env.solids[fj.solid].A[next(iter(fj.planes))]
     c = float(ni @ nj)
     tol = TOL.refute_cosine
-    Ti, Tj = _gens(ctx, pc_i.obj, big_i.obj), _gens(ctx, pc_j.obj, big_j.obj)
+    Ti = tangent_generators(ctx, pc_i.obj, big_i.obj)
+    Tj = tangent_generators(ctx, pc_j.obj, big_j.obj)
     if abs(abs(c) - 1.0) <= tol:
         return _properly_separated(Ti, np.sign(c) * Tj)
     if abs(c) > tol:
