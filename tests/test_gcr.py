@@ -4,11 +4,15 @@ and the paper's examples of adjacent and non-adjacent contact formations in the 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from gclosure import enumerate_ecfs, load_scenario
-from gclosure.contacts import EMPTY, parse_cf
-from gclosure.scene import Scene, pose_cf
+from gclosure.contacts import CF, EMPTY, parse_cf
+from gclosure.geometry import ConvexObject, Environment, Solid
+from gclosure.refutations import Refuter, refute
+from gclosure.scene import Pose, Scene, alignments, contact_planes_many, pose_cf
 from gclosure.gcr import _witness, gcr_graph, relaxes
+from gclosure.so3 import project_rotations, rotvec_matrix
 
 
 def test_box_on_floor_gcr_is_the_face_lattice():
@@ -71,3 +75,196 @@ def test_gcr_into_is_the_whole_graph_around_one_cf():
         assert {frozenset(e) for e in part.edges} == {frozenset((a, target)) for a in into}
         for a in into:
             assert part.edges[a, target]["witness"] == G.edges[a, target]["witness"]
+
+
+# ------------------------------------------------------------------------------------------
+# decided, not found (issue 13): confirmed / refuted / undecided
+# ------------------------------------------------------------------------------------------
+def _long_search(ctx, res, a, b, rng, poses=None, turns=2048):
+    """An independent, much longer witness search than the graph's: many poses of A (its
+    witnesses and poses drawn in its stratum up to 1 rad and the scene scale away), many random
+    turns per step size (projected onto B's alignments), translations solved onto B's contact
+    planes with random offsets, each pose checked by pose_cf and kept only within 20 steps of
+    its pose of A.  True when some pose of B is found at both step sizes from one pose of A."""
+    if poses is None:
+        poses = list(res.witnesses[a])
+        for spread in (0.05, 0.3, 1.0):
+            poses += res.sample_poses(a, 8, rng, spread)
+    W, D = alignments(ctx, b)
+    for w in poses:
+        ok = True
+        for step in (1e-2, 1e-4):
+            Rs = w.rotation @ rotvec_matrix(rng.normal(size=(turns, 3)) * step)
+            if W:
+                Rs, r = project_rotations(Rs, np.broadcast_to(np.array(W), (turns, len(W), 3)),
+                                          np.broadcast_to(np.array(D), (turns, len(D), 3)))
+                Rs = Rs[r < 1e-12]
+            U, C, good = contact_planes_many(ctx, Rs, b)
+            hit = False
+            for R, M, rhs in zip(Rs[good], U[good], C[good]):
+                for _ in range(2):
+                    t = w.translation + step * ctx.scale * rng.normal(size=3)
+                    if len(M):
+                        t = t + np.linalg.lstsq(M, rhs - M @ t, rcond=None)[0]
+                    if np.linalg.norm(t - w.translation) > 20 * step * ctx.scale:
+                        continue
+                    if pose_cf(ctx, Pose.of(R, t)) == b:
+                        hit = True
+                        break
+                if hit:
+                    break
+            if not hit:
+                ok = False
+                break
+        if ok:
+            return True
+    return False
+
+
+def _touch_gap(ctx, pose, obj_label, env_label):
+    """Independent check of the touch rule at one pose: the L∞ distance between the turned
+    object primitive's closure and the environment feature's closure (a linear program over
+    convex combinations of the primitive's vertices)."""
+    from scipy.optimize import linprog
+
+    env, obj = ctx.env, ctx.obj
+    f = env.feature(env_label)
+    S = env.solids[f.solid]
+    X = (obj.vertices[sorted(obj.primitive(obj_label).vertices)] @ pose.rotation.T
+         + pose.translation)
+    k = len(X)
+    # variables: lambda (k), z (3), d; minimise d with |X^T lambda - z| <= d
+    n = k + 4
+    A_ub, b_ub, A_eq, b_eq = [], [], [], []
+    for i in range(3):
+        for sgn in (1, -1):
+            r = np.zeros(n)
+            r[:k] = sgn * X[:, i]
+            r[k + i] = -sgn
+            r[-1] = -1
+            A_ub.append(r)
+            b_ub.append(0.0)
+    for j in range(len(S.b)):
+        r = np.zeros(n)
+        r[k:k + 3] = S.A[j]
+        (A_eq if j in f.planes else A_ub).append(r)
+        (b_eq if j in f.planes else b_ub).append(S.b[j])
+    r = np.zeros(n)
+    r[:k] = 1
+    A_eq.append(r)
+    b_eq.append(1.0)
+    out = linprog(np.eye(n)[-1], A_ub=np.array(A_ub), b_ub=b_ub, A_eq=np.array(A_eq), b_eq=b_eq,
+                  bounds=[(0, None)] * k + [(None, None)] * 3 + [(0, None)], method="highs")
+    assert out.status == 0
+    return float(out.fun)
+
+
+def _decide_sample(res, every, seed=0):
+    """The decisions of the graph on every ``every``-th primitive CF (all its relaxations)."""
+    from gclosure.gcr import _edges_from
+
+    prims = res.primitive_cfs
+    nodes = [EMPTY, *prims]
+    ctx = Scene(res.obj, res.env)
+    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
+    index = {cf: i for i, cf in enumerate(nodes)}
+    out = []
+    for ia in range(0, len(prims), every):
+        for ib, o in _edges_from(res, ctx, ia, prims[ia], valid, valid_pcs, index, seed):
+            out.append((prims[ia], nodes[ib], o))
+    return ctx, out
+
+
+def test_small_scenes_are_decided_the_same_for_every_seed():
+    """The box on a floor: every candidate pair confirmed, none undecided, the same edge set
+    for seeds 0, 1, 2; the counts in G.graph add up."""
+    sc = load_scenario("floor-box")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    edges = []
+    for seed in (0, 1, 2):
+        G = gcr_graph(res, seed=seed)
+        assert G.graph["undecided"] == []
+        assert G.graph["pairs"] == {"confirmed": 98, "refuted": 0, "undecided": 0}
+        assert sum(G.graph["refuted_by"].values()) == G.graph["pairs"]["refuted"]
+        edges.append({frozenset(e) for e in G.edges()})
+    assert edges[0] == edges[1] == edges[2]
+
+
+def test_the_corner_cusp_pair_is_confirmed_not_refuted():
+    """f1 and f2 flat on two walls, each giving up all but one vertex of their shared edge: a
+    true edge whose poses lie in a cusp about step² wide (the random walk never found it).  No
+    rule refutes it and the second stage confirms it."""
+    from gclosure.gcr import _deep_witness
+
+    sc = load_scenario("corner")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(f1,F1), (f2,F2)"), parse_cf("(v1,F1), (v2,F2)")
+    assert relaxes(res, a, b)
+    assert refute(ctx, a, b) is None
+    w = _deep_witness(ctx, res, a, b, np.random.default_rng(0))
+    assert w is not None and pose_cf(ctx, w) == b
+
+
+def test_step_refutations_hold_against_a_longer_search():
+    """On the step (whose refutations are many: a face flat on the floor cannot touch the step's
+    edge with one of its own edges), a sample of the refuted pairs: the longer, independent
+    witness search finds no witness, and at every pose of A it tries, B's refuted pair is apart
+    (the touch rule's claim, checked by an independent distance program)."""
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx, dec = _decide_sample(res, every=40)
+    refuted = [(a, b, o) for a, b, o in dec if isinstance(o, str)]
+    assert refuted, "the sample holds refuted pairs"
+    rng = np.random.default_rng(7)
+    for a, b, rule in refuted[::4]:
+        assert not _long_search(ctx, res, a, b, rng, turns=256), (a, b, rule)
+        if rule == "touch":
+            by = Refuter(ctx, a)
+            bad = [pc for pc in b if by.refute(CF([pc])) == "touch"]
+            assert bad
+            for p in [*res.witnesses[a], *res.sample_poses(a, 8, rng, 0.5)]:
+                assert min(_touch_gap(ctx, p, pc.obj, pc.other) for pc in bad) > 1e-6
+
+
+def test_parallel_faces_turn_rule():
+    """A box held between a floor and a ceiling at its height: with its bottom and top flat, a
+    vertex on the floor and one on the ceiling need opposite object directions in their normal
+    cones, so only antipodal vertices are not refuted by the turn rule; the refuted pairs have
+    no witness in a long search from the pose."""
+    obj = ConvexObject.box([0.8, 0.6, 0.5])
+    env = Environment([Solid("floor", np.array([[0, 0, 1.0]]), np.array([0.0]), [0.5], ["F1"]),
+                       Solid("ceiling", np.array([[0, 0, -1.0]]), np.array([-0.5]), [0.5],
+                             ["F2"])])
+    ctx = Scene(obj, env)
+    pose = Pose.of(np.eye(3), np.array([0.0, 0.0, 0.25]))
+    a = pose_cf(ctx, pose)
+    (bot,) = [pc.obj for pc in a if pc.other == "F1"]
+    (top,) = [pc.obj for pc in a if pc.other == "F2"]
+    rng = np.random.default_rng(3)
+    refuted = 0
+    for v in obj.boundary(bot):
+        for u in obj.boundary(top):
+            if obj.primitive(v).kind != "vertex" or obj.primitive(u).kind != "vertex":
+                continue
+            b = parse_cf(f"({v},F1), ({u},F2)")
+            antipodal = np.allclose(obj.position(v), -obj.position(u))
+            rule = refute(ctx, a, b)
+            assert (rule is None) == antipodal, (b, rule)
+            if rule is not None:
+                refuted += 1
+                assert not _long_search(ctx, None, a, b, rng, poses=[pose], turns=1024)
+    assert refuted == 12
+
+
+@pytest.mark.slow
+def test_corner_small_is_decided_the_same_for_seeds_0_1_2():
+    """corner-small: no pair undecided and the same edge set for seeds 0, 1, 2 (minutes)."""
+    sc = load_scenario("corner-small")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    edges = []
+    for seed in (0, 1, 2):
+        G = gcr_graph(res, seed=seed)
+        assert G.graph["pairs"]["undecided"] == 0, G.graph["undecided"][:5]
+        edges.append({frozenset(e) for e in G.edges()})
+    assert edges[0] == edges[1] == edges[2]

@@ -245,11 +245,26 @@ def _count(sc: Scenario, settings: EnumerationSettings | None, timer: Timer | No
             "transitions_tier1": transitions,
             "transitions_tier2": None,
         },
+        "gcr": gcr_summary(gcr),
         "tier2": None,
         "search": found.to_json() if found is not None else None,
         "timings_s": timer.total(),
     }
     return CountResult(report, mg, found, work)
+
+
+def gcr_summary(gcr: Any) -> dict[str, Any]:
+    """The report's ``gcr`` block: the GCR graph's edges and the decision on its candidate
+    pairs (docs/gcr.md): confirmed (the edges), refuted (per rule) and undecided, with the
+    undecided pairs (A, B) as sorted PC strings."""
+    pairs = gcr.graph.get("pairs", {})
+    return {"edges": gcr.number_of_edges(),
+            "confirmed": pairs.get("confirmed", gcr.number_of_edges()),
+            "refuted": pairs.get("refuted", 0),
+            "refuted_by": dict(gcr.graph.get("refuted_by", {})),
+            "undecided": pairs.get("undecided", 0),
+            "undecided_pairs": [[a.strings(), b.strings()]
+                                for a, b in gcr.graph.get("undecided", [])]}
 
 
 # ---------------------------------------------------------------------------- run

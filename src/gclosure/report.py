@@ -17,6 +17,10 @@ LEGEND = ("legend: f/e/v object face/edge/vertex, F/E/V environment's; (f2,F1)st
           "transitions_all_pairs = C(combinations, 2)")
 
 
+#: how many undecided GCR pairs the text table lists (the JSON report lists all)
+UNDECIDED_SHOWN = 10
+
+
 def dumps(report: dict[str, Any]) -> str:
     """The canonical JSON text of a report (sorted keys are not used: the order is the
     documented one)."""
@@ -28,6 +32,16 @@ def format_counts(report: dict[str, Any]) -> str:
     w = max(len(k) for k, _ in rows)
     lines = [LEGEND, f"scenario {report['scenario']}"]
     lines += [f"  {k:<{w}}  {v if v is not None else '-':>12}" for k, v in rows]
+    g = report.get("gcr")
+    if g:
+        by = ", ".join(f"{k} {v}" for k, v in g["refuted_by"].items())
+        lines.append(f"  GCR graph: {g['edges']} edges; candidate pairs confirmed {g['confirmed']}, "
+                     f"refuted {g['refuted']}{f' ({by})' if by else ''}, "
+                     f"undecided {g['undecided']}")
+        for a, b in g["undecided_pairs"][:UNDECIDED_SHOWN]:
+            lines.append(f"    undecided {_cf(a)} -> {_cf(b)}")
+        if g["undecided"] > UNDECIDED_SHOWN:
+            lines.append(f"    ... and {g['undecided'] - UNDECIDED_SHOWN} more (--json lists all)")
     t2 = report.get("tier2")
     if t2 and t2.get("filter") == "certified":
         lines.append(f"  tier 2 (certified, budget {t2['budget']} cells): closed {t2['closed']}, "
