@@ -42,6 +42,8 @@ Pairs neither rule refutes go to the witness walk; a pair it does not confirm is
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog
@@ -67,25 +69,33 @@ class Refuter:
         self.a = a
         env = ctx.env
         self.by_solid = {env.feature(pc.other).solid: pc for pc in a}
-        self._touch: dict[PC, bool] = {}
+        # the touch program reads only A's PCs on faces: shared by the CFs that have the same
+        self._faces = frozenset(pc for pc in a if env.feature(pc.other).kind == "face")
+        self._touch = _TOUCH.setdefault(ctx, {})
         self._turn: dict[tuple[PC, PC], bool] = {}
 
     def refute(self, b: CF) -> str | None:
         """The first rule of :data:`RULES` that refutes ``a`` → ``b``, or None."""
         pcs = list(b)
+        env = self.ctx.env
         for pc in pcs:
-            if pc not in self._touch:
-                self._touch[pc] = not _touch_feasible(self.ctx, self.a, pc)
-            if self._touch[pc]:
+            f = env.feature(pc.other)
+            if pc.other == self._big(pc).other and len(env.solids[f.solid].b) == 1:
+                # a half-space's face, kept: A holds its primitive, which holds a', on the plane
+                continue
+            key = (pc, self._faces)
+            if key not in self._touch:
+                self._touch[key] = not _touch_feasible(self.ctx, self.a, pc)
+            if self._touch[key]:
                 return "touch"
         faced = [pc for pc in pcs if self._same_face(pc)]
         for i in range(len(faced)):
             for j in range(i + 1, len(faced)):
-                key = (faced[i], faced[j])
-                if key not in self._turn:
-                    self._turn[key] = _turn_refuted(self.ctx, self._big(faced[i]), faced[i],
-                                                    self._big(faced[j]), faced[j])
-                if self._turn[key]:
+                pair = (faced[i], faced[j])
+                if pair not in self._turn:
+                    self._turn[pair] = _turn_refuted(self.ctx, self._big(faced[i]), faced[i],
+                                                     self._big(faced[j]), faced[j])
+                if self._turn[pair]:
                     return "turn"
         return None
 
@@ -95,6 +105,11 @@ class Refuter:
     def _same_face(self, pc: PC) -> bool:
         f = self.ctx.env.feature(pc.other)
         return f.kind == "face" and self._big(pc).other == pc.other
+
+
+#: the touch programs' answers per scene, keyed by (B's PC, A's PCs on faces)
+_TOUCH: weakref.WeakKeyDictionary[Scene, dict[tuple[PC, frozenset[PC]], bool]] = \
+    weakref.WeakKeyDictionary()
 
 
 def refute(ctx: Scene, a: CF, b: CF) -> str | None:
