@@ -92,6 +92,8 @@ def _away(ctx: Scene, a: CF, w: Pose, kept: set[int]) -> np.ndarray:
 #: spread, radians and fractions of the scale), and the random batches after the aimed turns
 DEEP_POSES = ((8, 0.3),)
 DEEP_BATCHES = (64,)
+#: at most this many pose checks per batch of the second stage (each costs a full pose_cf)
+DEEP_CHECKS = 16
 #: the shifted poses of A (:func:`_shifted_poses`): how far inside B's features they aim at
 #: most (a fraction of the scale), and how many further rotations of A they try
 SHIFT_MARGIN = 0.1
@@ -115,7 +117,7 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
             aim = _Aim(ctx, a, w, b)
             best = None
             for step in WITNESS_STEPS:
-                best = _step(ctx, w, b, W, D, away, step, rng, batches, aim)
+                best = _step(ctx, w, b, W, D, away, step, rng, batches, aim, DEEP_CHECKS)
                 if best is None:
                     break
             if best is not None:
@@ -215,9 +217,10 @@ def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Gener
 
 def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: float,
           rng: np.random.Generator, batches: tuple[int, ...],
-          aimed: _Aim | None = None) -> Pose | None:
+          aimed: _Aim | None = None, checks: int | None = None) -> Pose | None:
     """One step size of the walk: the ``aimed`` turns (:class:`_Aim`) first when given, then
-    random batches."""
+    random batches; ``checks`` caps the pose checks per batch (the first turns that pass the
+    contact-plane test are checked)."""
     todo: list[np.ndarray | int] = [*([aimed.rotations(step)] if aimed is not None else []),
                                     *batches]
     for item in todo:
@@ -235,6 +238,8 @@ def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: 
         if not len(Rs):
             continue
         U, C, ok = contact_planes_many(ctx, Rs, b)
+        if checks is not None:  # the pose checks dominate a long search: at most this many
+            ok = ok & (np.cumsum(ok) <= checks)
         for R, M, rhs in zip(Rs[ok], U[ok], C[ok]):
             t0 = w.translation + step * ctx.scale * (away + 0.3 * rng.normal(size=3))
             if len(M):
@@ -247,7 +252,7 @@ def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: 
 
 #: where the aimed turns put the second face's direction inside its cone: fractions of step²
 #: (the cusps are about step² wide, see :class:`_Aim`)
-AIM_SPLITS = (0.0, 0.25, 0.5, 0.75)
+AIM_SPLITS = (0.5, 0.25, 0.75, 0.0)
 
 
 class _Aim:
