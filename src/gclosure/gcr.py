@@ -97,7 +97,7 @@ DEEP_CHECKS = 16
 #: the shifted poses of A (:func:`_shifted_poses`): how far inside B's features they aim at
 #: most (a fraction of the scale), and how many further rotations of A they try
 SHIFT_MARGIN = 0.1
-SHIFT_TURNS = 8
+SHIFT_TURNS = 24
 
 
 def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.Generator
@@ -135,16 +135,26 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
 
 
 def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator) -> list[Pose]:
-    """Poses of ``a`` where every PC (a', b') of ``b`` has the centroid of a' inside b' (a
-    vertex that hangs over a step's edge at every witness of A): at the rotation of ``w`` and at
-    a few rotations of A's orientation set (random turns projected onto A's alignments), the
-    translation solves a linear program — A's contact planes exactly, each centroid inside the
-    other planes of its b' by a margin, the object above every half-space A does not touch by
+    """Poses of ``a`` where every PC (a', b') of ``b`` has a' inside b' (a vertex that hangs
+    over a step's edge at every witness of A): at the rotation of ``w`` and at SHIFT_TURNS - 1
+    further rotations of A's orientation set (evenly spaced turns about the normal of A's
+    first face flat on a face, else random turns; projected onto A's alignments), the
+    translation solves a linear program — A's contact planes exactly, the centroid of each a' on
+    the planes of its b' and every vertex of a' inside b's other planes by a margin, the object
+    above every half-space A does not touch by
     the same margin, which is maximised (up to SHIFT_MARGIN of the scale).  Each pose is
     re-checked by pose_cf."""
     W, D = alignments(ctx, a)
     Rs = [w.rotation]
-    turns = w.rotation @ Rotation.from_rotvec(rng.normal(size=(SHIFT_TURNS, 3))).as_matrix()
+    flat = [pc for pc in a if ctx.env.feature(pc.other).kind == "face"
+            and ctx.obj.primitive(pc.obj).kind == "face"]
+    if flat:  # turns about the first flat face's normal keep it flat: evenly spaced
+        f = ctx.env.feature(flat[0].other)
+        n = ctx.env.solids[f.solid].A[next(iter(f.planes))]
+        ang = 2 * np.pi * np.arange(1, SHIFT_TURNS) / SHIFT_TURNS
+        turns = Rotation.from_rotvec(ang[:, None] * n[None]).as_matrix() @ w.rotation
+    else:
+        turns = w.rotation @ Rotation.from_rotvec(rng.normal(size=(SHIFT_TURNS, 3))).as_matrix()
     if W:
         turns, r = project_rotations(turns, np.broadcast_to(np.array(W), (len(turns), len(W), 3)),
                                      np.broadcast_to(np.array(D), (len(turns), len(D), 3)))
@@ -164,12 +174,14 @@ def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator) 
         for pc in b:
             f = ctx.env.feature(pc.other)
             S = ctx.env.solids[f.solid]
-            x = R @ ctx.obj.position(pc.obj)
+            Xa = ctx.V[sorted(ctx.obj.primitive(pc.obj).vertices)] @ R.T
             for k in range(len(S.b)):
-                if k not in f.planes:  # A_k (x + t) <= b_k - mu
-                    A_ub.append(np.append(S.A[k], 1.0))
-                    b_ub.append(float(S.b[k] - S.A[k] @ x))
-                else:  # on b'
+                if k not in f.planes:  # A_k (x + t) <= b_k - mu for every vertex x of a'
+                    for x in Xa:
+                        A_ub.append(np.append(S.A[k], 1.0))
+                        b_ub.append(float(S.b[k] - S.A[k] @ x))
+                else:  # the centroid of a' on b'
+                    x = Xa.mean(axis=0)
                     A_eq.append(np.append(S.A[k], 0.0))
                     b_eq.append(float(S.b[k] - S.A[k] @ x))
         X = ctx.V @ R.T
