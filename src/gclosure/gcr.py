@@ -6,11 +6,16 @@ straight into the other: some pose of A lies in the closure of the poses of B.
 * **Necessary (combinatorial)**: every PC (a', b') of B relaxes a PC (a, b) of A on the same
   solid: a' lies in the closure of a on the object and b' in the closure of b in the
   environment.  ∅ relaxes everything.
-* **Sufficient (geometric witness)**: poses of B arbitrarily close to a pose of A — found by
+* **Refuted**: a necessary geometric condition fails at every pose of A
+  (:mod:`gclosure.refutations`: B's pairs cannot all touch; B's contacts on two faces cannot
+  turn together).
+* **Confirmed (geometric witness)**: poses of B arbitrarily close to a pose of A — found by
   stepping from A's witnesses by ever smaller amounts inside B's stratum (B's alignments kept
   exactly, its contact distances re-solved) and re-checking the CF at each step.
+* **Undecided**: neither; reported in the graph (``G.graph["undecided"]``), never an edge.
 
-An edge is listed only with a witness; :func:`gcr_graph` records it on the edge.
+An edge is listed only with a witness; :func:`gcr_graph` records it on the edge, and the
+decision counts in ``G.graph`` (see :func:`gcr_graph`).
 """
 
 from __future__ import annotations
@@ -19,16 +24,22 @@ import itertools
 
 import networkx as nx
 import numpy as np
+from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
 from .progress import stage
 from .ecf import ECFEnumeration
+from .refutations import RULES, Refuter, tangent_generators
 from .scene import Pose, Scene, alignments, contact_planes, contact_planes_many, pose_cf
 from .so3 import project_rotations
 from .tolerances import TOL
 
 __all__ = ["gcr_graph", "gcr_into", "relaxes", "step_into"]
+
+#: what :func:`_edges_from` says about one candidate pair: a witness pose (confirmed), the name
+#: of the refuting rule, or None (undecided)
+Outcome = Pose | str | None
 
 #: Step sizes (fractions of the scene scale, and radians) of the witness walk; each must succeed.
 WITNESS_STEPS = (1e-2, 1e-4)
@@ -66,6 +77,133 @@ def _relaxations(res: ECFEnumeration, pc: PC, valid_pcs: set[PC]) -> list[PC | N
     return out
 
 
+def _away(ctx: Scene, a: CF, w: Pose, kept: set[int]) -> np.ndarray:
+    """The sum of the contact-plane normals, at ``w``, of the solids ``a`` touches and the
+    relaxation (touching ``kept``) gives up: the direction the walk moves off them."""
+    away = np.zeros(3)
+    dropped = CF(pc for pc in a if ctx.env.feature(pc.other).solid not in kept)
+    if dropped:
+        for u, _ in contact_planes(ctx, w.rotation, dropped) or []:
+            away += u
+    return away
+
+
+#: the second stage, for pairs the first walk leaves: poses of A drawn in its stratum (count per
+#: spread, radians and fractions of the scale), and the random batches after the aimed turns
+DEEP_POSES = ((8, 0.3),)
+DEEP_BATCHES = (64,)
+#: at most this many pose checks per batch of the second stage (each costs a full pose_cf)
+DEEP_CHECKS = 16
+#: the shifted poses of A (:func:`_shifted_poses`): how far inside B's features they aim at
+#: most (a fraction of the scale), and how many further rotations of A they try
+SHIFT_MARGIN = 0.1
+SHIFT_TURNS = 24
+
+
+def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.Generator
+                  ) -> Pose | None:
+    """The second, longer walk for a pair the first one missed, in three rounds that stop at
+    the first witness: (1) aimed turns (:class:`_Aim`) from every witness of ``a``; (2) from
+    witnesses of ``a`` shifted inside its stratum so that B's pairs touch
+    (:func:`_shifted_poses`: a vertex that hangs over a step's edge at every witness), aimed
+    then random turns; (3) from further poses of ``a`` drawn in its stratum, aimed then larger
+    random batches."""
+    W, D = alignments(ctx, b)
+    kept = {ctx.env.feature(pc.other).solid for pc in b}
+
+    def walk(poses: list[Pose], batches: tuple[int, ...]) -> Pose | None:
+        for w in poses:
+            away = _away(ctx, a, w, kept)
+            aim = _Aim(ctx, a, w, b)
+            best = None
+            for step in WITNESS_STEPS:
+                best = _step(ctx, w, b, W, D, away, step, rng, batches, aim, DEEP_CHECKS)
+                if best is None:
+                    break
+            if best is not None:
+                return best
+        return None
+
+    found = walk(res.witnesses[a], ())
+    if found is None:
+        found = walk([p for w in res.witnesses[a][:2] for p in _shifted_poses(ctx, a, w, b, rng)],
+                     DEEP_BATCHES[:1])
+    for n, spread in DEEP_POSES:
+        if found is None:
+            found = walk(res.sample_poses(a, n, rng, spread), DEEP_BATCHES)
+    return found
+
+
+def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator) -> list[Pose]:
+    """Poses of ``a`` where every PC (a', b') of ``b`` has a' inside b' (a vertex that hangs
+    over a step's edge at every witness of A): at the rotation of ``w`` and at SHIFT_TURNS - 1
+    further rotations of A's orientation set (evenly spaced turns about the normal of A's
+    first face flat on a face, else random turns; projected onto A's alignments), the
+    translation solves a linear program — A's contact planes exactly, the centroid of each a' on
+    the planes of its b' and every vertex of a' inside b's other planes by a margin, the object
+    above every half-space A does not touch by
+    the same margin, which is maximised (up to SHIFT_MARGIN of the scale).  Each pose is
+    re-checked by pose_cf."""
+    W, D = alignments(ctx, a)
+    Rs = [w.rotation]
+    flat = [pc for pc in a if ctx.env.feature(pc.other).kind == "face"
+            and ctx.obj.primitive(pc.obj).kind == "face"]
+    if flat:  # turns about the first flat face's normal keep it flat: evenly spaced
+        f = ctx.env.feature(flat[0].other)
+        n = ctx.env.solids[f.solid].A[next(iter(f.planes))]
+        ang = 2 * np.pi * np.arange(1, SHIFT_TURNS) / SHIFT_TURNS
+        turns = Rotation.from_rotvec(ang[:, None] * n[None]).as_matrix() @ w.rotation
+    else:
+        turns = w.rotation @ Rotation.from_rotvec(rng.normal(size=(SHIFT_TURNS, 3))).as_matrix()
+    if W:
+        turns, r = project_rotations(turns, np.broadcast_to(np.array(W), (len(turns), len(W), 3)),
+                                     np.broadcast_to(np.array(D), (len(turns), len(D), 3)))
+        turns = turns[r < TOL.align_accept]
+    Rs += list(turns)
+    touched = {ctx.env.feature(pc.other).solid for pc in a}
+    out: list[Pose] = []
+    for R in Rs:
+        planes = contact_planes(ctx, R, a)
+        if planes is None:
+            continue
+        # variables t (3), mu (1): maximise mu
+        A_ub: list[np.ndarray] = []
+        b_ub: list[float] = []
+        A_eq = [np.append(u, 0.0) for u, _ in planes]
+        b_eq = [float(c) for _, c in planes]
+        for pc in b:
+            f = ctx.env.feature(pc.other)
+            S = ctx.env.solids[f.solid]
+            Xa = ctx.V[sorted(ctx.obj.primitive(pc.obj).vertices)] @ R.T
+            for k in range(len(S.b)):
+                if k not in f.planes:  # A_k (x + t) <= b_k - mu for every vertex x of a'
+                    for x in Xa:
+                        A_ub.append(np.append(S.A[k], 1.0))
+                        b_ub.append(float(S.b[k] - S.A[k] @ x))
+                else:  # the centroid of a' on b'
+                    x = Xa.mean(axis=0)
+                    A_eq.append(np.append(S.A[k], 0.0))
+                    b_eq.append(float(S.b[k] - S.A[k] @ x))
+        X = ctx.V @ R.T
+        for si, S in enumerate(ctx.env.solids):
+            if si in touched or len(S.b) != 1:
+                continue
+            for xv in X:  # n.(x + t) >= h + mu
+                A_ub.append(np.append(-S.A[0], 1.0))
+                b_ub.append(float(S.A[0] @ xv - S.b[0]))
+        got = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.array(A_ub) if A_ub else None,
+                      b_ub=np.array(b_ub) if b_ub else None,
+                      A_eq=np.array(A_eq) if A_eq else None, b_eq=np.array(b_eq) if b_eq else None,
+                      bounds=[(None, None)] * 3 + [(None, SHIFT_MARGIN * ctx.scale)],
+                      method="highs")
+        if got.status != 0 or got.x[3] <= 0:
+            continue
+        q = Pose.of(R, got.x[:3])
+        if pose_cf(ctx, q) == a:
+            out.append(q)
+    return out
+
+
 def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Generator,
              batches: tuple[int, ...] = (4, 16, 64)) -> Pose | None:
     """A pose of ``b`` close to a pose of ``a``, at every step size of WITNESS_STEPS; returns the
@@ -78,10 +216,7 @@ def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Gener
     W, D = alignments(ctx, b)
     kept = {ctx.env.feature(pc.other).solid for pc in b}
     for w in a_poses[:4]:
-        away = np.zeros(3)
-        for u, _ in contact_planes(ctx, w.rotation, CF(pc for pc in a
-                                                    if ctx.env.feature(pc.other).solid not in kept)) or []:
-            away += u
+        away = _away(ctx, a, w, kept)
         best = None
         for step in WITNESS_STEPS:
             best = _step(ctx, w, b, W, D, away, step, rng, batches)
@@ -93,9 +228,21 @@ def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Gener
 
 
 def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: float,
-          rng: np.random.Generator, batches: tuple[int, ...]) -> Pose | None:
-    for batch in batches:
-        Rs = w.rotation @ Rotation.from_rotvec(rng.normal(size=(batch, 3)) * step).as_matrix()
+          rng: np.random.Generator, batches: tuple[int, ...],
+          aimed: _Aim | None = None, checks: int | None = None) -> Pose | None:
+    """One step size of the walk: the ``aimed`` turns (:class:`_Aim`) first when given, then
+    random batches; ``checks`` caps the pose checks per batch (the first turns that pass the
+    contact-plane test are checked)."""
+    todo: list[np.ndarray | int] = [*([aimed.rotations(step)] if aimed is not None else []),
+                                    *batches]
+    for item in todo:
+        if isinstance(item, int):
+            batch = item
+            Rs = w.rotation @ Rotation.from_rotvec(rng.normal(size=(batch, 3)) * step).as_matrix()
+        else:
+            batch, Rs = len(item), item
+            if not batch:
+                continue
         if W:
             Rs, res = project_rotations(Rs, np.broadcast_to(np.array(W), (batch, len(W), 3)),
                                np.broadcast_to(np.array(D), (batch, len(D), 3)))
@@ -103,6 +250,8 @@ def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: 
         if not len(Rs):
             continue
         U, C, ok = contact_planes_many(ctx, Rs, b)
+        if checks is not None:  # the pose checks dominate a long search: at most this many
+            ok = ok & (np.cumsum(ok) <= checks)
         for R, M, rhs in zip(Rs[ok], U[ok], C[ok]):
             t0 = w.translation + step * ctx.scale * (away + 0.3 * rng.normal(size=3))
             if len(M):
@@ -111,6 +260,97 @@ def _step(ctx: Scene, w: Pose, b: CF, W: list, D: list, away: np.ndarray, step: 
             if _near(ctx, w, p, step) and pose_cf(ctx, p) == b:
                 return p
     return None
+
+
+#: where the aimed turns put the second face's direction inside its cone: fractions of step²
+#: (the cusps are about step² wide, see :class:`_Aim`)
+AIM_SPLITS = (0.5, 0.25, 0.75, 0.0)
+
+
+class _Aim:
+    """Aimed turns at a pose ``w`` of A for a relaxation B, built exactly rather than sampled.
+
+    Every PC (a', F) of B on an environment face F (normal n) that A touches with (a, F) needs
+    the object-frame direction y = -R'ᵀn, now m = -Rᵀn in relint N(a), to enter relint N(a')
+    (at m that cone is m + its tangent cone T = cone{n_f : f ∋ a'} + span{n_f : f ∋ a}).  For
+    two such PCs i, j the turn must keep yᵢ·yⱼ = nᵢ·nⱼ; when both give up all but one vertex of
+    a shared edge (the box in the corner, or on the floor against the step) the directions that
+    work form a cusp about step² wide, which random turns almost never hit.  Here yᵢ is put at
+    mᵢ + s(dᵢ + κ s gᵢ) (dᵢ a generator of Tᵢ or the sum of all, gᵢ their sum: inside), yⱼ on the
+    circle of the right angle about yᵢ nearest mⱼ + s dⱼ, and the turn is the rotation taking
+    (mᵢ, mⱼ) to (yᵢ, yⱼ) exactly; κ runs over AIM_SPLITS.  With one such PC, the smallest turn
+    taking m to m + s d.  Only proposals: each pose is re-checked by pose_cf."""
+
+    def __init__(self, ctx: Scene, a: CF, w: Pose, b: CF) -> None:
+        env = ctx.env
+        self.R = w.rotation
+        by_solid = {env.feature(pc.other).solid: pc for pc in a}
+        self.faces: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (m, dirs, inside)
+        for pc in b:
+            f = env.feature(pc.other)
+            big = by_solid[f.solid]
+            if f.kind != "face" or big.other != pc.other or big.obj == pc.obj:
+                continue
+            n = env.solids[f.solid].A[next(iter(f.planes))]
+            m = -(self.R.T @ n)
+            G = tangent_generators(ctx, pc.obj, big.obj)
+            G = G - np.outer(G @ m, m)  # tangent to the sphere at m
+            inside = G.sum(axis=0)
+            dirs = [g for g in (*G, inside) if np.linalg.norm(g) > TOL.parallel]
+            if not dirs:
+                continue
+            D = np.array([d / np.linalg.norm(d) for d in dirs])
+            ni = np.linalg.norm(inside)
+            self.faces.append((m, D, inside / ni if ni > TOL.parallel else np.zeros(3)))
+
+    def rotations(self, s: float) -> np.ndarray:
+        """The aimed rotations (k, 3, 3) for step size ``s``."""
+        out: list[np.ndarray] = []
+        for m, D, _ in self.faces[:2]:  # one face at a time (all a lone face needs)
+            for d in D:
+                out.append(self.R @ _taking([m], [_unit(m + s * d)]).T)
+        for i in range(len(self.faces)):
+            for j in range(len(self.faces)):
+                if i == j or (i > 1 or j > 1):
+                    continue  # the first two faces, both ways round
+                mi, Di, gi = self.faces[i]
+                mj, Dj, _ = self.faces[j]
+                c = float(mi @ mj)
+                if 1 - abs(c) <= TOL.same_axis:
+                    continue  # parallel faces: one direction turns both
+                for di in Di:
+                    for k in AIM_SPLITS:
+                        yi = _unit(mi + s * (di + k * s * gi))
+                        for dj in Dj:
+                            t = mj + s * dj
+                            perp = t - (t @ yi) * yi
+                            if np.linalg.norm(perp) <= TOL.parallel:
+                                continue
+                            yj = c * yi + np.sqrt(max(0.0, 1 - c * c)) * _unit(perp)
+                            out.append(self.R @ _taking([mi, mj], [yi, yj]).T)
+        return np.array(out).reshape(-1, 3, 3)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _taking(src: list[np.ndarray], dst: list[np.ndarray]) -> np.ndarray:
+    """The rotation P with P src[k] = dst[k]: two unit vectors at equal angles (exactly), or
+    the smallest rotation taking one to the other."""
+    if len(src) == 1:
+        a, b = src[0], dst[0]
+        v = np.cross(a, b)
+        sn, cs = np.linalg.norm(v), float(a @ b)
+        if sn <= TOL.parallel:
+            return np.eye(3)
+        return Rotation.from_rotvec(v / sn * np.arctan2(sn, cs)).as_matrix()
+
+    def frame(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        e2 = _unit(y - (y @ x) * x)
+        return np.column_stack([x, e2, np.cross(x, e2)])
+
+    return frame(dst[0], dst[1]) @ frame(src[0], src[1]).T
 
 
 def _near(ctx: Scene, a: Pose, b: Pose, step: float) -> bool:
@@ -125,6 +365,11 @@ def gcr_graph(res: ECFEnumeration, seed: int = 0, workers: int = 1,
     """The GCR graph: nodes are the primitive CFs and ∅; an edge joins two CFs that meet the
     combinatorial condition and have a geometric witness (stored as the edge's ``witness``).
 
+    Every candidate pair is decided or reported: ``G.graph["pairs"]`` counts the ``confirmed``
+    (the edges), ``refuted`` and ``undecided`` ones, ``G.graph["refuted_by"]`` the refutations per
+    rule (:data:`gclosure.refutations.RULES`), and ``G.graph["undecided"]`` lists the undecided
+    pairs (A, B) — A the more constrained — in canonical order.
+
     The witness searches of different CFs are independent: ``workers`` local processes or the
     Dask cluster at ``scheduler`` share them (:func:`gclosure.parallel.map_chunks`), and the
     graph is the same whichever runs them.  Memoised on ``res`` per seed (treat the returned
@@ -137,22 +382,46 @@ def gcr_into(res: ECFEnumeration, target: CF, seed: int = 0) -> nx.Graph:
     """The part of :func:`gcr_graph` that tier 2 reads for one primitive CF ``target``: every
     node, and the edges from the CFs that ``target`` relaxes, with the same witnesses (each
     pair has its own random stream, so searching one pair alone finds what the whole graph
-    does).  What ``gclosure check`` needs, without the whole graph's searches."""
+    does).  What ``gclosure check`` needs, without the whole graph's searches.  ``G.graph``
+    holds the decisions of those pairs alone, as :func:`gcr_graph` does for all."""
     prims = res.primitive_cfs
     nodes = [EMPTY, *prims]
     G = nx.Graph()
     G.add_nodes_from(nodes)
-    if target != EMPTY and target not in res.witnesses:
-        return G
-    ctx = Scene(res.obj, res.env)
-    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
-    index = {cf: i for i, cf in enumerate(nodes)}
-    for ia, a in enumerate(prims):
-        if a != target and relaxes(res, a, target):
-            for ib, w in _edges_from(res, ctx, ia, a, valid, valid_pcs, index, seed,
-                                     only=target):
-                G.add_edge(a, nodes[ib], witness=w)
+    found: dict[int, list[tuple[int, Outcome]]] = {}
+    if target == EMPTY or target in res.witnesses:
+        ctx = Scene(res.obj, res.env)
+        valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
+        index = {cf: i for i, cf in enumerate(nodes)}
+        for ia, a in enumerate(prims):
+            if a != target and relaxes(res, a, target):
+                found[ia] = _edges_from(res, ctx, ia, a, valid, valid_pcs, index, seed,
+                                        only=target)
+    _merge(G, prims, nodes, found)
     return G
+
+
+def _merge(G: nx.Graph, prims: list[CF], nodes: list[CF],
+           found: dict[int, list[tuple[int, Outcome]]]) -> None:
+    """Edges and decision counts into ``G``, in CF order: the graph (and which side's witness an
+    edge keeps) never depends on where or in which order the searches ran."""
+    by = dict.fromkeys(RULES, 0)
+    undecided = []
+    for ia in sorted(found):
+        a = prims[ia]
+        for ib, out in found[ia]:
+            b = nodes[ib]
+            if isinstance(out, Pose):
+                if not G.has_edge(a, b):
+                    G.add_edge(a, b, witness=out)
+            elif out is None:
+                undecided.append((a, b))
+            else:
+                by[out] += 1
+    G.graph["pairs"] = {"confirmed": G.number_of_edges(), "refuted": sum(by.values()),
+                        "undecided": len(undecided)}
+    G.graph["refuted_by"] = by
+    G.graph["undecided"] = sorted(undecided, key=lambda ab: (ab[0].sort_key(), ab[1].sort_key()))
 
 
 def _build(res: ECFEnumeration, seed: int, workers: int = 1,
@@ -167,20 +436,13 @@ def _build(res: ECFEnumeration, seed: int, workers: int = 1,
     todo = list(range(n))
     parallel = scheduler is not None or workers > 1
     chunks = split(todo, -(-n // 8)) if parallel else [[i] for i in todo]
-    found: dict[int, list[tuple[int, Pose]]] = {}
+    found: dict[int, list[tuple[int, Outcome]]] = {}
     with stage("GCR graph", total=n, unit="CF") as tick:
         for part in map_chunks(_edges_of, (res, seed), chunks, workers, scheduler):
             for ia, edges in part:
                 found[ia] = edges
             tick(len(part))
-    # merged in CF order: the graph (and which side's witness an edge keeps) never depends on
-    # where or in which order the searches ran
-    for ia in todo:
-        a = prims[ia]
-        for ib, w in found[ia]:
-            b = nodes[ib]
-            if not G.has_edge(a, b):
-                G.add_edge(a, b, witness=w)
+    _merge(G, prims, nodes, found)
     return G
 
 
@@ -188,7 +450,7 @@ _SCENES: dict[int, tuple[ECFEnumeration, Scene, set, set, dict, list[CF]]] = {}
 
 
 def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
-              ) -> list[tuple[int, list[tuple[int, Pose]]]]:
+              ) -> list[tuple[int, list[tuple[int, Outcome]]]]:
     res, seed = payload
     got = _SCENES.get(id(res))
     if got is None or got[0] is not res:
@@ -205,22 +467,29 @@ def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
 
 def _edges_from(res: ECFEnumeration, ctx: Scene, ia: int, a: CF, valid: set,
                 valid_pcs: set[PC], index: dict, seed: int, only: CF | None = None
-                ) -> list[tuple[int, Pose]]:
-    """The relaxations of ``a`` with a witness: (node index, witness pose), each CF once
-    (``only``: that relaxation alone)."""
+                ) -> list[tuple[int, Outcome]]:
+    """The decision on every relaxation of ``a`` (each CF once; ``only``: that relaxation
+    alone): (node index, witness pose | refuting rule | None for undecided).  Refutations are
+    tried first (they are cheap); the witness walk runs on the pairs they leave."""
     pcs = a.sorted()
     options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
     tried: set[CF] = set()
-    out: list[tuple[int, Pose]] = []
+    out: list[tuple[int, Outcome]] = []
+    refuter = Refuter(ctx, a)
     for combo in itertools.product(*options):
         b = CF(q for q in combo if q is not None)
         if b == a or b not in valid or b in tried or (only is not None and b != only):
             continue
         tried.add(b)
+        rule = refuter.refute(b)
+        if rule is not None:
+            out.append((index[b], rule))
+            continue
         # one random stream per pair: the graph depends on neither the order of work nor
         # the hash order of sets
         rng = np.random.default_rng([seed, ia, index[b]])
         w = _witness(ctx, a, res.witnesses[a], b, rng)
-        if w is not None:
-            out.append((index[b], w))
+        if w is None:  # the second stage: a stream of its own, the same for every seed
+            w = _deep_witness(ctx, res, a, b, np.random.default_rng([ia, index[b], 2]))
+        out.append((index[b], w))
     return out
