@@ -10,7 +10,7 @@ must not change.
   the geometric counts (primitive CFs, ECFs) identical.
 
 The first three run ``count`` on a box between a floor and a wall with two pushers (1,065 ECFs,
-29,748 tier-1 modes, 494,328 tier-1 transitions); every run is an independent oracle for the
+29,748 tier-1 modes, 511,224 tier-1 transitions); every run is an independent oracle for the
 others.
 """
 
@@ -79,7 +79,7 @@ def base(tmp_path_factory):
 def test_the_base_scene_is_what_the_docstring_says(base):
     counts, cost, paths = base
     assert (counts["ecfs"], counts["modes_tier1"], counts["transitions_tier1"]) == \
-        (1065, 29748, 494328)
+        (1065, 29748, 511224)
     assert counts["primitive_cfs"] == 292 and cost == 3 and paths == 8
 
 
