@@ -172,18 +172,16 @@ def test_the_certificates_do_not_depend_on_the_number_of_workers(tmp_path):
     assert verify_dir(tmp_path / "out2")[0] == 0
 
 
-def test_contacts_with_an_environment_edge_re_check(tmp_path):
-    """The step's box with its face f1 on the block's edge E2 and a pusher on f6 (tier 2
-    closes it): the certificate re-checks — its contact points on E2's line and on f1, its
-    normal one both features allow — and moving a point off the edge or turning the normal is
-    caught."""
+def _step_certificate(directory, ecf_text: str, rcf_text: str):
+    """Decide one class of the step scene with the certified tier 2 (it must close) and write
+    its certificate into ``directory``; returns (tier 2, ECF index, verdict, mode space)."""
     from gclosure.certificates import ecf_entries
     from gclosure.ecf import enumerate_ecfs
     from gclosure.gcr import gcr_into
 
     sc = load_scenario("step")
     res = enumerate_ecfs(sc.obj, sc.env)
-    ecf, rcf = parse_cf("(f1,E2)st"), parse_cf("(f6,r1)ac")
+    ecf, rcf = parse_cf(ecf_text), parse_cf(rcf_text)
     ms = ModeSpace(sc, res, only=ecf.primitive())
     mg = ModeGraph(ms, gcr_into(res, ecf.primitive(), 0))
     t2 = Tier2(mg, Tier2Settings(filter="certified"))
@@ -193,9 +191,18 @@ def test_contacts_with_an_environment_edge_re_check(tmp_path):
     closed = np.zeros(mg.M.shape[1], bool)
     closed[c] = True
     entry = ecf_entries(t2, e, {c: ("config", mv.config, mv.verdict)}, closed)
+    write_certificates(directory / "certificates.json", sc, {}, {e: entry})
+    return t2, e, mv, ms
+
+
+def test_contacts_with_an_environment_edge_re_check(tmp_path):
+    """The step's box with its face f1 on the block's edge E2 and a pusher on f6 (tier 2
+    closes it): the certificate re-checks — its contact points on E2's line and on f1, its
+    normal one both features allow — and moving a point off the edge or turning the normal is
+    caught."""
     good = tmp_path / "good"
     good.mkdir()
-    write_certificates(good / "certificates.json", sc, {}, {e: entry})
+    _step_certificate(good, "(f1,E2)st", "(f6,r1)ac")
     assert verify_dir(good)[0] == 0
     doc = json.loads((good / "certificates.json").read_text())
     srcs = doc["classes"][0]["configuration"]["sources"]
@@ -218,25 +225,9 @@ def test_an_edge_crossing_the_step_edge_re_checks(tmp_path):
     the common normal of the two edges lay 3.7·10⁻⁵ outside E2's normal cone, and `verify`
     refused the certificate.  Tier 2 now skips poses whose contact normals lie outside their
     features' cones (`Tier2.usable`); the class still closes, and its certificate re-checks."""
-    from gclosure.certificates import ecf_entries
-    from gclosure.ecf import enumerate_ecfs
-    from gclosure.gcr import gcr_into
-
-    sc = load_scenario("step")
-    res = enumerate_ecfs(sc.obj, sc.env)
-    ecf = parse_cf("(e2,E2)st")
-    rcf = parse_cf("(f1,r1)ac, (f3,r2)ac, (f5,r3)ac, (f6,r4)ac")
-    ms = ModeSpace(sc, res, only=ecf.primitive())
-    mg = ModeGraph(ms, gcr_into(res, ecf.primitive(), 0))
-    t2 = Tier2(mg, Tier2Settings(filter="certified"))
-    e, c = mg.locate(Mode(ecf, rcf))
-    mv = t2.decide(e, c)
-    assert str(mv.status) == "closed"
+    t2, e, mv, ms = _step_certificate(tmp_path, "(e2,E2)st",
+                                      "(f1,r1)ac, (f3,r2)ac, (f5,r3)ac, (f6,r4)ac")
     assert t2.usable(e, mv.config["pose"])
-    closed = np.zeros(mg.M.shape[1], bool)
-    closed[c] = True
-    entry = ecf_entries(t2, e, {c: ("config", mv.config, mv.verdict)}, closed)
-    write_certificates(tmp_path / "certificates.json", sc, {}, {e: entry})
     code, msg = verify_dir(tmp_path)
     assert code == 0, msg
     # not vacuous: a pose tier 2 now skips is among the structured samples
