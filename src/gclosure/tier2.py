@@ -223,22 +223,29 @@ class Tier2:
         frame (points from the centre of mass).  A fresh Generators each call (callers add the
         robots to it); the geometry is computed once per ECF and pose (the searches of an ECF's
         classes visit the same poses again and again)."""
-        key = (e, pose.rotation.tobytes(), pose.translation.tobytes())
+        g, contacts, _ = self._env_entry(e, pose)
+        return Generators(list(g.cone_w), list(g.cone_mu), list(g.rays)), list(contacts)
+
+    @staticmethod
+    def _pose_key(e: int, pose) -> tuple:
+        return (e, pose.rotation.tobytes(), pose.translation.tobytes())
+
+    def _env_entry(self, e: int, pose) -> tuple[Generators, list, bool]:
+        """The cached (generators, contacts, usable) of ECF ``e`` at ``pose``."""
+        key = self._pose_key(e, pose)
         got = self._env_cache.get(key)
         if got is None:
             if len(self._env_cache) > _ENV_CACHE:
                 self._env_cache.clear()
             got = self._env_cache[key] = self._env_at(e, pose)
-        g, contacts, _ = got
-        return Generators(list(g.cone_w), list(g.cone_mu), list(g.rays)), list(contacts)
+        return got
 
     def usable(self, e: int, pose) -> bool:
         """Whether every contact of ECF ``e`` at ``pose`` has a normal both its features allow
         (:func:`gclosure.wrenches.normal_allowed`, to ``TOL.cone_residual``, ten times stricter
         than ``gclosure verify``): a configuration at a pose that fails is never reported closed,
         since its certificate would not re-check."""
-        self.env_at(e, pose)
-        return bool(self._env_cache[(e, pose.rotation.tobytes(), pose.translation.tobytes())][2])
+        return self._env_entry(e, pose)[2]
 
     def _env_at(self, e: int, pose) -> tuple[Generators, list, bool]:
         from .tolerances import TOL
@@ -824,8 +831,8 @@ class Tier2:
         for rs, fr in zip(robots, frames):
             mu = 0.95 * rs.mu if rs.model == "actuator-line" else rs.mu
             g.add_cones(fr.to3(fr.poly), fr.n[None], mu, self.L)
-        key = (e, pose.rotation.tobytes(), pose.translation.tobytes())
-        Y = self._shut_cache.setdefault(key, [])
+        key = self._pose_key(e, pose)
+        Y = self._shut_cache.get(key)
         if Y and separates(g, np.array(Y)).any():
             return True, 0
         v = closure(g, "socp")
