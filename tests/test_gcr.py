@@ -268,3 +268,119 @@ def test_corner_small_is_decided_the_same_for_seeds_0_1_2():
         assert G.graph["pairs"]["undecided"] == 0, G.graph["undecided"][:5]
         edges.append({frozenset(e) for e in G.edges()})
     assert edges[0] == edges[1] == edges[2]
+
+
+def _taking_scalar(src, dst):
+    """The rotation taking src[k] to dst[k], one pair at a time (the reference for the aimed
+    turns, which are built in batches)."""
+    if len(src) == 1:
+        a, b = src[0], dst[0]
+        v = np.cross(a, b)
+        sn, cs = np.linalg.norm(v), float(a @ b)
+        if sn <= 1e-12:
+            return np.eye(3)
+        from scipy.spatial.transform import Rotation
+        return Rotation.from_rotvec(v / sn * np.arctan2(sn, cs)).as_matrix()
+
+    def frame(x, y):
+        e2 = y - (y @ x) * x
+        e2 = e2 / np.linalg.norm(e2)
+        return np.column_stack([x, e2, np.cross(x, e2)])
+
+    return frame(dst[0], dst[1]) @ frame(src[0], src[1]).T
+
+
+def _aimed_scalar(aim, s):
+    """_Aim.rotations written out pair by pair, as the docstring of _Aim states them."""
+    from gclosure.gcr import AIM_SPLITS
+
+    def unit(v):
+        return v / np.linalg.norm(v)
+
+    out = []
+    for m, D, _ in aim.faces[:2]:
+        for d in D:
+            out.append(aim.R @ _taking_scalar([m], [unit(m + s * d)]).T)
+    for i in range(min(2, len(aim.faces))):
+        for j in range(min(2, len(aim.faces))):
+            if i == j:
+                continue
+            mi, Di, gi = aim.faces[i]
+            mj, Dj, _ = aim.faces[j]
+            c = float(mi @ mj)
+            if 1 - abs(c) <= 1e-9:
+                continue
+            for di in Di:
+                for k in AIM_SPLITS:
+                    yi = unit(mi + s * (di + k * s * gi))
+                    for dj in Dj:
+                        t = mj + s * dj
+                        perp = t - (t @ yi) * yi
+                        if np.linalg.norm(perp) <= 1e-12:
+                            continue
+                        yj = c * yi + np.sqrt(max(0.0, 1 - c * c)) * unit(perp)
+                        out.append(aim.R @ _taking_scalar([mi, mj], [yi, yj]).T)
+    return np.array(out).reshape(-1, 3, 3)
+
+
+def test_aimed_turns_are_the_pairwise_construction():
+    """The corner's aimed turns (built in batches) against the same turns built one pair of
+    directions at a time: the same list, in the same order, to rounding."""
+    from gclosure.gcr import _Aim, _candidates
+
+    sc = load_scenario("corner")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    prims = res.primitive_cfs
+    valid, valid_pcs = {EMPTY, *prims}, {pc for cf in prims for pc in cf}
+    seen = 0
+    for a in prims[::25]:
+        for b in _candidates(res, a, valid, valid_pcs):
+            aim = _Aim(ctx, a, res.witnesses[a][0], b)
+            for s in (1e-2, 1e-4):
+                got, want = aim.rotations(s), _aimed_scalar(aim, s)
+                assert got.shape == want.shape, (a, b)
+                np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
+                seen += len(got)
+    assert seen > 1000  # two-face pairs among them (the cusps)
+
+
+def test_batched_walks_repeat_the_one_pair_walks():
+    """The first walks of many pairs run as one batch (gcr._first_walks); each pair's outcome must
+    be, bit for bit, what its own walk gives alone — refutation, then the first walk, then the
+    second stage, from the pair's own random stream — so the graph cannot depend on how the
+    work is chunked (workers, clusters).  A sample of corner's CFs, all their relaxations."""
+    from gclosure.gcr import _candidates, _decide, _deep_witness
+
+    sc = load_scenario("corner")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    prims = res.primitive_cfs
+    nodes = [EMPTY, *prims]
+    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
+    index = {cf: i for i, cf in enumerate(nodes)}
+    items = [(ia, prims[ia]) for ia in range(0, len(prims), 45)]
+    batched = dict(_decide(res, ctx, items, valid, valid_pcs, index, seed=5))
+    kinds = set()
+    for ia, a in items:
+        want = []
+        for b in _candidates(res, a, valid, valid_pcs):
+            rule = refute(ctx, a, b)
+            if rule is None:
+                rule = _witness(ctx, a, res.witnesses[a], b,
+                                np.random.default_rng([5, ia, index[b]]))
+                if rule is None:
+                    rule = _deep_witness(ctx, res, a, b, np.random.default_rng([ia, index[b], 2]))
+                    kinds.add("deep")
+            want.append((index[b], rule))
+        got = batched[ia]
+        assert [ib for ib, _ in got] == [ib for ib, _ in want]
+        for (ib, g), (_, w) in zip(got, want):
+            if isinstance(w, Pose):
+                assert isinstance(g, Pose), (a, nodes[ib])
+                assert np.array_equal(g.rotation, w.rotation), (a, nodes[ib])
+                assert np.array_equal(g.translation, w.translation), (a, nodes[ib])
+                kinds.add("witness")
+            else:
+                assert g == w, (a, nodes[ib])
+    assert kinds == {"witness", "deep"}  # both stages are in the sample

@@ -15,6 +15,7 @@ import pytest
 from scipy.optimize import linprog
 
 from gclosure.geometry import ConvexObject, Environment, Solid
+from gclosure.contacts import CF
 from gclosure.scene import exposed, exposed_many
 
 
@@ -204,3 +205,36 @@ def test_an_edge_crossing_an_edge_touches_at_the_crossing_even_nearly_parallel(t
     assert np.abs(S.A @ (R @ p + t) - S.b).max() < 1e-12          # on E2's line
     assert abs(p[1] + 0.3) < 1e-12 and abs(p[2] + 0.25) < 1e-12   # on the box's edge
     assert abs(p[0] - 0.1) < 1e-9
+
+
+@pytest.mark.parametrize("name", ["corner", "step"])
+def test_the_batched_pose_check_is_the_pose_check(name):
+    """pose_cf_many (half-spaces decided for a whole batch, other solids pose by pose) against
+    pose_cf, pose by pose: every witness of every primitive CF, each nudged off its contacts by
+    amounts on both sides of the contact tolerance (turns and shifts), and random poses."""
+    from scipy.spatial.transform import Rotation
+
+    from gclosure import enumerate_ecfs, load_scenario
+    from gclosure.scene import Pose, Scene, pose_cf, pose_cf_many
+
+    sc = load_scenario(name)
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    rng = np.random.default_rng(11)
+    poses = []
+    for cf in res.primitive_cfs[::3]:
+        w = res.witnesses[cf][0]
+        poses.append(w)
+        for size in (0.3, 1.0, 3.0, 1e3):  # multiples of the contact tolerance
+            d = size * ctx.tol
+            turn = Rotation.from_rotvec(rng.normal(size=3) * d / ctx.scale).as_matrix()
+            poses.append(Pose.of(turn @ w.rotation, w.translation + rng.normal(size=3) * d))
+    centre = np.asarray(ctx.center)
+    for _ in range(200):
+        poses.append(Pose.of(Rotation.random(random_state=rng).as_matrix(),
+                             centre + rng.normal(size=3) * ctx.scale))
+    got = pose_cf_many(ctx, poses)
+    want = [pose_cf(ctx, p) for p in poses]
+    assert got == want
+    kinds = {"apart" if cf == CF() else "none" if cf is None else "touch" for cf in want}
+    assert kinds == {"apart", "none", "touch"}

@@ -31,8 +31,9 @@ from .contacts import CF, EMPTY, PC
 from .progress import stage
 from .ecf import ECFEnumeration
 from .refutations import RULES, Refuter, tangent_generators
-from .scene import Pose, Scene, alignments, contact_planes, contact_planes_many, pose_cf
-from .so3 import project_rotations
+from .scene import (Pose, Scene, alignments, contact_planes, contact_planes_many, pc_planes,
+                    pose_cf, pose_cf_many)
+from .so3 import cross3, project_rotations
 from .tolerances import TOL
 
 __all__ = ["gcr_graph", "gcr_into", "relaxes", "step_into"]
@@ -43,6 +44,9 @@ Outcome = Pose | str | None
 
 #: Step sizes (fractions of the scene scale, and radians) of the witness walk; each must succeed.
 WITNESS_STEPS = (1e-2, 1e-4)
+#: the batches of :func:`_witness` (random turns per step size and pose of A), which
+#: :func:`_first_walks` runs for all pairs at once
+FIRST_BATCHES = (4, 16, 64)
 
 
 def relaxes(res: ECFEnumeration, a: CF, b: CF) -> bool:
@@ -68,6 +72,13 @@ def step_into(ctx: Scene, a: CF, pose: Pose, b: CF, seed: int = 0) -> Pose | Non
 
 
 def _relaxations(res: ECFEnumeration, pc: PC, valid_pcs: set[PC]) -> list[PC | None]:
+    """``pc`` given up (None) or relaxed to a valid PC on the same solid, in PC order."""
+    key = ("gcr-relaxations", pc)  # valid_pcs: those of res.primitive_cfs, always
+    got: list[PC | None] = res.memo(key, lambda: _relaxations_of(res, pc, valid_pcs))
+    return got
+
+
+def _relaxations_of(res: ECFEnumeration, pc: PC, valid_pcs: set[PC]) -> list[PC | None]:
     obj, env = res.obj, res.env
     out: list[PC | None] = [None]  # the contact may be given up
     for q in sorted(valid_pcs, key=PC.sort_key):
@@ -205,7 +216,7 @@ def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator) 
 
 
 def _witness(ctx: Scene, a: CF, a_poses: list[Pose], b: CF, rng: np.random.Generator,
-             batches: tuple[int, ...] = (4, 16, 64)) -> Pose | None:
+             batches: tuple[int, ...] = FIRST_BATCHES) -> Pose | None:
     """A pose of ``b`` close to a pose of ``a``, at every step size of WITNESS_STEPS; returns the
     closest one found (None when some step size fails for every tried pose of ``a``).
 
@@ -278,8 +289,9 @@ class _Aim:
     work form a cusp about step² wide, which random turns almost never hit.  Here yᵢ is put at
     mᵢ + s(dᵢ + κ s gᵢ) (dᵢ a generator of Tᵢ or the sum of all, gᵢ their sum: inside), yⱼ on the
     circle of the right angle about yᵢ nearest mⱼ + s dⱼ, and the turn is the rotation taking
-    (mᵢ, mⱼ) to (yᵢ, yⱼ) exactly; κ runs over AIM_SPLITS.  With one such PC, the smallest turn
-    taking m to m + s d.  Only proposals: each pose is re-checked by pose_cf."""
+    (mᵢ, mⱼ) to (yᵢ, yⱼ) exactly (:func:`_taking_two`); κ runs over AIM_SPLITS.  With one
+    such PC, the smallest turn taking m to m + s d.  Only proposals: each pose is re-checked by
+    pose_cf."""
 
     def __init__(self, ctx: Scene, a: CF, w: Pose, b: CF) -> None:
         env = ctx.env
@@ -304,11 +316,14 @@ class _Aim:
             self.faces.append((m, D, inside / ni if ni > TOL.parallel else np.zeros(3)))
 
     def rotations(self, s: float) -> np.ndarray:
-        """The aimed rotations (k, 3, 3) for step size ``s``."""
+        """The aimed rotations (k, 3, 3) for step size ``s``, in a fixed order: the lone-face
+        turns of the first two faces, then the pairs (i, j) of them both ways round, by dᵢ, κ,
+        dⱼ.  Computed in batches whose rows do not interact, with sums of products taken in
+        the order a 3-vector dot product takes them: the same rotations, bit for bit, as one
+        at a time (tests/test_gcr.py builds them so)."""
         out: list[np.ndarray] = []
         for m, D, _ in self.faces[:2]:  # one face at a time (all a lone face needs)
-            for d in D:
-                out.append(self.R @ _taking([m], [_unit(m + s * d)]).T)
+            out.append(_taking_one(np.broadcast_to(m, D.shape), _units(m + s * D)))
         for i in range(len(self.faces)):
             for j in range(len(self.faces)):
                 if i == j or (i > 1 or j > 1):
@@ -318,39 +333,73 @@ class _Aim:
                 c = float(mi @ mj)
                 if 1 - abs(c) <= TOL.same_axis:
                     continue  # parallel faces: one direction turns both
-                for di in Di:
-                    for k in AIM_SPLITS:
-                        yi = _unit(mi + s * (di + k * s * gi))
-                        for dj in Dj:
-                            t = mj + s * dj
-                            perp = t - (t @ yi) * yi
-                            if np.linalg.norm(perp) <= TOL.parallel:
-                                continue
-                            yj = c * yi + np.sqrt(max(0.0, 1 - c * c)) * _unit(perp)
-                            out.append(self.R @ _taking([mi, mj], [yi, yj]).T)
-        return np.array(out).reshape(-1, 3, 3)
+                ks = np.array(AIM_SPLITS)
+                # yi for every (di, κ), in that order
+                Y = _units((mi + s * (Di[:, None, :] + (ks * s)[None, :, None] * gi)
+                            ).reshape(-1, 3))
+                T = mj + s * Dj  # (nj, 3)
+                Yr = np.repeat(Y, len(Dj), axis=0)
+                Tr = np.tile(T, (len(Y), 1))
+                perp = Tr - _dots(Tr, Yr)[:, None] * Yr
+                good = _norms(perp) > TOL.parallel
+                Yr, perp = Yr[good], perp[good]
+                Yj = c * Yr + np.sqrt(max(0.0, 1 - c * c)) * _units(perp)
+                out.append(_taking_two(mi, mj, Yr, Yj))
+        if not out:
+            return np.zeros((0, 3, 3))
+        P = np.concatenate(out)
+        return self.R @ P.transpose(0, 2, 1)
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v)
+def _dots(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Row-wise dot products, summed as ``x @ y`` sums a 3-vector's (left to right)."""
+    return X[:, 0] * Y[:, 0] + X[:, 1] * Y[:, 1] + X[:, 2] * Y[:, 2]
 
 
-def _taking(src: list[np.ndarray], dst: list[np.ndarray]) -> np.ndarray:
-    """The rotation P with P src[k] = dst[k]: two unit vectors at equal angles (exactly), or
-    the smallest rotation taking one to the other."""
-    if len(src) == 1:
-        a, b = src[0], dst[0]
-        v = np.cross(a, b)
-        sn, cs = np.linalg.norm(v), float(a @ b)
-        if sn <= TOL.parallel:
-            return np.eye(3)
-        return Rotation.from_rotvec(v / sn * np.arctan2(sn, cs)).as_matrix()
+def _norms(X: np.ndarray) -> np.ndarray:
+    return np.sqrt(_dots(X, X))
 
-    def frame(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        e2 = _unit(y - (y @ x) * x)
-        return np.column_stack([x, e2, np.cross(x, e2)])
 
-    return frame(dst[0], dst[1]) @ frame(src[0], src[1]).T
+def _units(X: np.ndarray) -> np.ndarray:
+    return X / _norms(X)[:, None]
+
+
+def _taking_one(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Row by row, the smallest rotation taking the unit vector ``A[k]`` to ``B[k]`` (the
+    identity where they are parallel): (n,3,3)."""
+    V = cross3(A, B)
+    sn, cs = _norms(V), _dots(A, B)
+    out = np.broadcast_to(np.eye(3), (len(A), 3, 3)).copy()
+    turn = sn > TOL.parallel
+    if turn.any():
+        ang = np.arctan2(sn[turn], cs[turn])
+        out[turn] = Rotation.from_rotvec(V[turn] / sn[turn, None] * ang[:, None]).as_matrix()
+    return out
+
+
+def _frames(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Orthonormal frames (n,3,3), columns x, the unit part of y across x, and their cross."""
+    E2 = _units(Y - _dots(Y, X)[:, None] * X)
+    return np.ascontiguousarray(np.stack([X, E2, cross3(X, E2)], axis=1).transpose(0, 2, 1))
+
+
+def _taking_two(mi: np.ndarray, mj: np.ndarray, Yi: np.ndarray, Yj: np.ndarray
+                ) -> np.ndarray:
+    """Row by row, the rotation taking the unit vectors (mi, mj) to (Yi[k], Yj[k]), which make
+    the same angle: exactly, as the product of their two frames."""
+    src = _frames(np.broadcast_to(mi, Yi.shape).copy(), np.broadcast_to(mj, Yi.shape).copy())
+    return _frames(Yi, Yj) @ src.transpose(0, 2, 1)
+
+
+def _near_many(ctx: Scene, A: list[Pose], B: list[Pose], step: float) -> np.ndarray:
+    """:func:`_near` of each pair (A[k], B[k])."""
+    RA = np.array([p.R for p in A], float)
+    RB = np.array([p.R for p in B], float)
+    M = RA.transpose(0, 2, 1) @ RB
+    cosang = (M[:, 0, 0] + M[:, 1, 1] + M[:, 2, 2] - 1) / 2
+    ang = np.arccos(np.clip(cosang, -1, 1))
+    dist = _norms(np.array([p.t for p in A], float) - np.array([p.t for p in B], float))
+    return (ang <= 20 * step) & (dist <= 20 * step * ctx.scale)
 
 
 def _near(ctx: Scene, a: Pose, b: Pose, step: float) -> bool:
@@ -435,7 +484,9 @@ def _build(res: ECFEnumeration, seed: int, workers: int = 1,
     n = len(prims)
     todo = list(range(n))
     parallel = scheduler is not None or workers > 1
-    chunks = split(todo, -(-n // 8)) if parallel else [[i] for i in todo]
+    # the first walks of a chunk's pairs run as one batch (:func:`_first_walks`)
+    chunks = (split(todo, -(-n // CHUNK)) if parallel
+              else [todo[i:i + CHUNK] for i in range(0, n, CHUNK)])
     found: dict[int, list[tuple[int, Outcome]]] = {}
     with stage("GCR graph", total=n, unit="CF") as tick:
         for part in map_chunks(_edges_of, (res, seed), chunks, workers, scheduler):
@@ -445,6 +496,9 @@ def _build(res: ECFEnumeration, seed: int, workers: int = 1,
     _merge(G, prims, nodes, found)
     return G
 
+
+#: CFs per chunk of work (the unit of progress and of sharing between workers)
+CHUNK = 128
 
 _SCENES: dict[int, tuple[ECFEnumeration, Scene, set, set, dict, list[CF]]] = {}
 
@@ -461,35 +515,181 @@ def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
         _SCENES.clear()
         _SCENES[id(res)] = got
     _, ctx, valid, valid_pcs, index, prims = got
-    return [(ia, _edges_from(res, ctx, ia, prims[ia], valid, valid_pcs, index, seed))
-            for ia in chunk]
+    return _decide(res, ctx, [(ia, prims[ia]) for ia in chunk], valid, valid_pcs, index, seed)
 
 
 def _edges_from(res: ECFEnumeration, ctx: Scene, ia: int, a: CF, valid: set,
                 valid_pcs: set[PC], index: dict, seed: int, only: CF | None = None
                 ) -> list[tuple[int, Outcome]]:
     """The decision on every relaxation of ``a`` (each CF once; ``only``: that relaxation
-    alone): (node index, witness pose | refuting rule | None for undecided).  Refutations are
-    tried first (they are cheap); the witness walk runs on the pairs they leave."""
-    pcs = a.sorted()
-    options = [_relaxations(res, pc, valid_pcs) for pc in pcs]
+    alone): (node index, witness pose | refuting rule | None for undecided)."""
+    return _decide(res, ctx, [(ia, a)], valid, valid_pcs, index, seed, only)[0][1]
+
+
+def _candidates(res: ECFEnumeration, a: CF, valid: set, valid_pcs: set[PC],
+                only: CF | None = None) -> list[CF]:
+    """The relaxations of ``a`` that are nodes, each once, in the order of the PCs' options."""
+    options = [_relaxations(res, pc, valid_pcs) for pc in a.sorted()]
     tried: set[CF] = set()
-    out: list[tuple[int, Outcome]] = []
-    refuter = Refuter(ctx, a)
+    out: list[CF] = []
     for combo in itertools.product(*options):
         b = CF(q for q in combo if q is not None)
         if b == a or b not in valid or b in tried or (only is not None and b != only):
             continue
         tried.add(b)
-        rule = refuter.refute(b)
-        if rule is not None:
-            out.append((index[b], rule))
-            continue
-        # one random stream per pair: the graph depends on neither the order of work nor
-        # the hash order of sets
-        rng = np.random.default_rng([seed, ia, index[b]])
-        w = _witness(ctx, a, res.witnesses[a], b, rng)
+        out.append(b)
+    return out
+
+
+def _decide(res: ECFEnumeration, ctx: Scene, items: list[tuple[int, CF]], valid: set,
+            valid_pcs: set[PC], index: dict, seed: int, only: CF | None = None
+            ) -> list[tuple[int, list[tuple[int, Outcome]]]]:
+    """:func:`_edges_from` for several CFs ``items`` (index, CF) at once.  Refutations are
+    tried first (they are cheap); the witness walk runs on the pairs they leave: first the
+    batched first walk of all of them (:func:`_first_walks`), then, for the pairs it leaves,
+    :func:`_witness` and the second stage, one pair at a time."""
+    out: dict[int, list[tuple[int, Outcome]]] = {ia: [] for ia, _ in items}
+    pending: list[tuple[int, int, CF, CF]] = []  # (ia, position in out[ia], a, b)
+    for ia, a in items:
+        refuter = Refuter(ctx, a)
+        for b in _candidates(res, a, valid, valid_pcs, only):
+            rule = refuter.refute(b)
+            out[ia].append((index[b], rule))
+            if rule is None:
+                pending.append((ia, len(out[ia]) - 1, a, b))
+    first = _first_walks(ctx, res, [(ia, index[b], a, b) for ia, _, a, b in pending], seed)
+    for (ia, k, a, b), w in zip(pending, first):
+        if w is None:
+            # one random stream per pair: the graph depends on neither the order of work nor
+            # the hash order of sets (the first walk's draws are repeated here)
+            rng = np.random.default_rng([seed, ia, index[b]])
+            w = _witness(ctx, a, res.witnesses[a], b, rng)
         if w is None:  # the second stage: a stream of its own, the same for every seed
             w = _deep_witness(ctx, res, a, b, np.random.default_rng([ia, index[b], 2]))
-        out.append((index[b], w))
-    return out
+        out[ia][k] = (index[b], w)
+    return [(ia, out[ia]) for ia, _ in items]
+
+
+def _first_walks(ctx: Scene, res: ECFEnumeration, pairs: list[tuple[int, int, CF, CF]],
+                 seed: int) -> list[Pose | None]:
+    """What :func:`_witness` returns for each pair (ia, ib, A, B) when it succeeds in its
+    commonest way — from A's first witness, at each step size some turn of one of its
+    batches gives a pose of B — computed for all pairs at once;
+    None for the other pairs (:func:`_witness` re-runs them from a fresh stream).
+
+    The same numbers in the same order: each pair's stream is drawn as :func:`_witness` draws
+    it (the batch's turns, then one translation per checked turn), and the turns of all pairs
+    are projected (grouped by the number of alignment constraints) and tested (grouped by B)
+    in batches whose rows do not interact."""
+    n = len(pairs)
+    found: list[Pose | None] = [None] * n
+    if n == 0:
+        return found
+    rngs = [np.random.default_rng([seed, ia, ib]) for ia, ib, _, _ in pairs]
+    starts = [res.witnesses[a][0] if res.witnesses[a] else None for _, _, a, _ in pairs]
+    aligned: dict[CF, tuple[list, list]] = {}
+    aways: dict[tuple[int, frozenset[int]], np.ndarray] = {}
+    away: list[np.ndarray | None] = []
+    for (ia, _, a, b), w in zip(pairs, starts):
+        kept = frozenset(ctx.env.feature(pc.other).solid for pc in b)
+        key = (ia, kept)
+        if key not in aways and w is not None:
+            aways[key] = _away(ctx, a, w, set(kept))
+        away.append(aways.get(key))
+        if b not in aligned:
+            aligned[b] = alignments(ctx, b)
+    alive = [i for i in range(n) if starts[i] is not None]
+    for step in WITNESS_STEPS:
+        todo, alive = alive, []
+        for batch in FIRST_BATCHES:
+            if not todo:
+                break
+            hit = _first_round(ctx, pairs, rngs, starts, away, aligned, todo, step, batch)
+            for i, p in hit.items():
+                found[i] = p
+            alive += [i for i in todo if i in hit]
+            todo = [i for i in todo if i not in hit]
+        for i in todo:
+            found[i] = None
+    return found
+
+
+def _first_round(ctx: Scene, pairs: list[tuple[int, int, CF, CF]], rngs: list,
+                 starts: list[Pose | None], away: list, aligned: dict[CF, tuple[list, list]],
+                 alive: list[int], step: float, batch: int) -> dict[int, Pose]:
+    """One batch of :func:`_step` for the pairs ``alive`` at once: the poses found, by pair."""
+    m = len(alive)
+    Z = np.stack([rngs[i].normal(size=(batch, 3)) for i in alive])
+    turns = Rotation.from_rotvec(Z.reshape(-1, 3) * step).as_matrix().reshape(m, batch, 3, 3)
+    Rs = np.stack([starts[i].rotation for i in alive])[:, None] @ turns  # type: ignore[union-attr]
+    keep = np.ones((m, batch), dtype=bool)
+    by_k: dict[int, list[int]] = {}
+    for j, i in enumerate(alive):
+        k = len(aligned[pairs[i][3]][0])
+        if k:
+            by_k.setdefault(k, []).append(j)
+    for k, js in by_k.items():
+        W = np.stack([np.broadcast_to(np.array(aligned[pairs[alive[j]][3]][0]), (batch, k, 3))
+                      for j in js]).reshape(-1, k, 3)
+        D = np.stack([np.broadcast_to(np.array(aligned[pairs[alive[j]][3]][1]), (batch, k, 3))
+                      for j in js]).reshape(-1, k, 3)
+        P, r = project_rotations(Rs[js].reshape(-1, 3, 3), W, D)
+        Rs[js] = P.reshape(-1, batch, 3, 3)
+        keep[js] = (r < TOL.align_accept).reshape(-1, batch)
+    # the contact planes of the kept turns, one batch per PC of any B
+    rows = [(j, c) for j in range(m) for c in np.flatnonzero(keep[j])]
+    if not rows:
+        return {}
+    RK = np.stack([Rs[j, c] for j, c in rows])
+    RT = RK.transpose(0, 2, 1)
+    X0 = np.matmul(ctx.V, RT)
+    by_b: dict[CF, list[int]] = {}
+    for r_, (j, _) in enumerate(rows):
+        by_b.setdefault(pairs[alive[j]][3], []).append(r_)
+    by_pc: dict[PC, list[int]] = {}
+    for b, rr in by_b.items():
+        for pc in b:
+            by_pc.setdefault(pc, []).extend(rr)
+    planes: dict[PC, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+    for pc, rr in by_pc.items():
+        at = np.full(len(rows), -1)
+        at[rr] = np.arange(len(rr))
+        planes[pc] = (at, *pc_planes(ctx, RT[rr], X0[rr], pc))
+    cands: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    good_rows: list[tuple[int, np.ndarray, np.ndarray]] = []
+    for b, rr in by_b.items():
+        idx = np.array(rr)
+        M = np.zeros((len(rr), len(b), 3))
+        rhs = np.zeros((len(rr), len(b)))
+        good = np.ones(len(rr), dtype=bool)
+        for q, pc in enumerate(b):  # B's PCs in the order contact_planes_many takes them
+            at, U, C, ok = planes[pc]
+            k = at[idx]
+            M[:, q], rhs[:, q] = U[k], C[k]
+            good &= ok[k]
+        good_rows += [(int(r_), M[g], rhs[g]) for g, r_ in enumerate(idx) if good[g]]
+    for r_, M_, rhs_ in sorted(good_rows, key=lambda x: x[0]):  # each pair's turns in order
+        cands.setdefault(rows[r_][0], []).append((RK[r_], M_, rhs_))
+    # the turns that pass, in order, as _step checks them: the k-th of every pair at once
+    hit: dict[int, Pose] = {}
+    todo = sorted(cands)
+    k = 0
+    while todo:
+        poses = []
+        for j in todo:
+            i = alive[j]
+            w = starts[i]
+            assert w is not None
+            R, M, rhs = cands[j][k]
+            t0 = w.translation + step * ctx.scale * (away[i] + 0.3 * rngs[i].normal(size=3))
+            if len(M):
+                t0 = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
+            poses.append(Pose.of(R, t0))
+        near = _near_many(ctx, [starts[alive[j]] for j in todo], poses, step)  # type: ignore[misc]
+        check = [q for q in range(len(todo)) if near[q]]
+        for q, cf in zip(check, pose_cf_many(ctx, [poses[q] for q in check])):
+            if cf == pairs[alive[todo[q]]][3]:
+                hit[alive[todo[q]]] = poses[q]
+        k += 1
+        todo = [j for j in todo if alive[j] not in hit and k < len(cands[j])]
+    return hit

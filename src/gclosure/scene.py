@@ -61,7 +61,9 @@ __all__ = [
     "in_edge_cone",
     "is_clear",
     "ordered_polygon",
+    "pc_planes",
     "pose_cf",
+    "pose_cf_many",
     "solid_contact",
     "support_axes",
 ]
@@ -242,6 +244,49 @@ def pose_cf(scene: Scene | tuple[ConvexObject, Environment], pose: Pose) -> CF |
         if res is not None:
             pcs.append(res)
     return CF(pcs)
+
+
+def pose_cf_many(scene: Scene | tuple[ConvexObject, Environment], poses: list[Pose]
+                 ) -> list[CF | None]:
+    """:func:`pose_cf` of each pose, with every half-space decided for all poses at once.
+
+    Touching a half-space (the lowest vertex within ``tol`` of its plane, none below by more),
+    the contact set is the polygon of the vertices within ``tol`` of the lowest: it lies on the
+    plane within 2 ``tol`` ≤ ``TOL.contact_set`` and on the primitive those vertices span, so
+    the PC is that primitive on the facet, or degenerate when they span none — the clip and the
+    centroid checks of :func:`solid_contact` cannot fail there.  Other solids pose by pose."""
+    ctx = scene if isinstance(scene, Scene) else Scene(*scene)
+    n = len(poses)
+    if n == 0:
+        return []
+    Rs = np.array([p.R for p in poses], float)
+    ts = np.array([p.t for p in poses], float)
+    X = np.matmul(ctx.V, Rs.transpose(0, 2, 1)) + ts[:, None, :]
+    tol = ctx.tol
+    alive = np.ones(n, dtype=bool)
+    pcs: list[list[PC]] = [[] for _ in range(n)]
+    for S in ctx.env.solids:
+        if len(S.b) == 1 and not S.vertices:
+            vals = X @ S.A[0]
+            vmin = vals.min(axis=1)
+            gap = vmin - S.b[0]
+            alive &= gap >= -tol
+            ids = vals <= vmin[:, None] + tol
+            label = S.facet_of_plane[0].label
+            for r in np.flatnonzero(alive & (gap <= tol)):
+                a = ctx.obj.by_vertex_set.get(frozenset(int(i) for i in np.flatnonzero(ids[r])))
+                if a is None or (ctx.kind[a], "face") not in PC_TYPES:
+                    alive[r] = False
+                else:
+                    pcs[r].append(PC(a, label))
+        else:
+            for r in np.flatnonzero(alive):
+                got = solid_contact(ctx, S, Rs[r], X[r], tol)
+                if got == "pen" or got == "deg":
+                    alive[r] = False
+                elif got is not None:
+                    pcs[r].append(got)
+    return [CF(pcs[r]) if alive[r] else None for r in range(n)]
 
 
 def support_axes(ctx: Scene, S: Solid, R: FloatArray) -> FloatArray:
@@ -432,41 +477,56 @@ def contact_planes_many(ctx: Scene, Rs: FloatArray, cf: CF
     first that works); it must expose the PC's environment feature on its solid and the PC's
     object primitive on the turned object."""
     Rs = np.asarray(Rs, float).reshape(-1, 3, 3)
-    B = len(Rs)
     RT = Rs.transpose(0, 2, 1)
     X0 = np.matmul(ctx.V, RT)  # (B,nv,3) turned, untranslated vertices
     pcs = list(cf)
+    B = len(Rs)
     U = np.zeros((B, len(pcs), 3))
     C = np.zeros((B, len(pcs)))
     ok = np.ones(B, dtype=bool)
     for i, pc in enumerate(pcs):
-        a = ctx.obj.primitive(pc.obj)
-        b = ctx.env.feature(pc.other)
-        S = ctx.env.solids[b.solid]
-        target = _cones(S).by_label[b.label]
-        verts = np.zeros(len(ctx.V), dtype=bool)
-        verts[sorted(a.vertices)] = True
-        if b.kind == "face":
-            cands = [np.broadcast_to(S.A[next(iter(b.planes))], (B, 3))]
-        elif a.kind == "face":
-            cands = [-np.matmul(ctx.FN[next(iter(a.faces))], RT)]
-        else:  # edge–edge
-            v = np.cross(np.asarray(b.direction), np.matmul(ctx.E[int(pc.obj[1:]) - 1], RT))
-            n = np.array([np.linalg.norm(x) for x in v]).reshape(B)  # as the scalar norm rounds
-            ok &= n > TOL.parallel
-            v = v / np.maximum(n, np.finfo(float).tiny)[:, None]
-            cands = [v, -v]
-        done = np.zeros(B, dtype=bool)
-        for u in cands:
-            vals = np.matmul(X0, u[:, :, None])[..., 0]
-            vmin = vals.min(axis=1)
-            here = (~done & (exposed_index(S, u) == target)
-                    & ((vals <= vmin[:, None] + ctx.tol) == verts[None]).all(axis=1))
-            U[here, i] = u[here]
-            C[here, i] = [float(x @ np.asarray(b.point)) for x in u[here]] - vmin[here]
-            done |= here
+        U[:, i], C[:, i], done = pc_planes(ctx, RT, X0, pc)
         ok &= done
     return U, C, ok
+
+
+def pc_planes(ctx: Scene, RT: FloatArray, X0: FloatArray, pc: PC
+              ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """The configuration-obstacle plane of one PC at a batch of orientations (given as their
+    transposes ``RT`` (B,3,3) and the turned vertices ``X0`` = V Rᵀ (B,nv,3)): normals (B,3),
+    offsets (B,) and whether the plane exists (B,); the rows do not interact (one column of
+    :func:`contact_planes_many`)."""
+    B = len(RT)
+    a = ctx.obj.primitive(pc.obj)
+    b = ctx.env.feature(pc.other)
+    S = ctx.env.solids[b.solid]
+    target = _cones(S).by_label[b.label]
+    verts = np.zeros(len(ctx.V), dtype=bool)
+    verts[sorted(a.vertices)] = True
+    U = np.zeros((B, 3))
+    C = np.zeros(B)
+    ok = np.ones(B, dtype=bool)
+    if b.kind == "face":
+        cands = [np.broadcast_to(S.A[next(iter(b.planes))], (B, 3))]
+    elif a.kind == "face":
+        cands = [-np.matmul(ctx.FN[next(iter(a.faces))], RT)]
+    else:  # edge–edge
+        v = np.cross(np.asarray(b.direction), np.matmul(ctx.E[int(pc.obj[1:]) - 1], RT))
+        n = np.array([np.linalg.norm(x) for x in v]).reshape(B)  # as the scalar norm rounds
+        ok &= n > TOL.parallel
+        v = v / np.maximum(n, np.finfo(float).tiny)[:, None]
+        cands = [v, -v]
+    done = np.zeros(B, dtype=bool)
+    for u in cands:
+        vals = np.matmul(X0, u[:, :, None])[..., 0]
+        vmin = vals.min(axis=1)
+        here = (~done & (exposed_index(S, u) == target)
+                & ((vals <= vmin[:, None] + ctx.tol) == verts[None]).all(axis=1))
+        U[here] = u[here]
+        P, uh = np.asarray(b.point, float), u[here]  # u·p summed as a 3-vector dot sums it
+        C[here] = (uh[:, 0] * P[0] + uh[:, 1] * P[1] + uh[:, 2] * P[2]) - vmin[here]
+        done |= here
+    return U, C, ok & done
 
 
 def _prim_edges(ctx: Scene, label: str) -> list[int]:
