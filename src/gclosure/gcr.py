@@ -31,8 +31,8 @@ from .contacts import CF, EMPTY, PC
 from .progress import stage
 from .ecf import ECFEnumeration
 from .refutations import RULES, Refuter, tangent_generators
-from .scene import (Pose, Scene, alignments, contact_planes, contact_planes_many, pc_planes,
-                    pose_cf, pose_cf_many)
+from .scene import (Pose, Scene, alignments, contact_planes, contact_planes_many,
+                    face_pc_planes, pc_planes, pose_cf, pose_cf_many)
 from .so3 import cross3, project_rotations
 from .tolerances import TOL
 
@@ -111,14 +111,15 @@ SHIFT_MARGIN = 0.1
 SHIFT_TURNS = 24
 
 
-def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.Generator
-                  ) -> Pose | None:
+def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.Generator,
+                  first: int = 0) -> Pose | None:
     """The second, longer walk for a pair the first one missed, in three rounds that stop at
     the first witness: (1) aimed turns (:class:`_Aim`) from every witness of ``a``; (2) from
     witnesses of ``a`` shifted inside its stratum so that B's pairs touch
     (:func:`_shifted_poses`: a vertex that hangs over a step's edge at every witness), aimed
     then random turns; (3) from further poses of ``a`` drawn in its stratum, aimed then larger
-    random batches."""
+    random batches.  ``first``: round (1) starts at that witness (:func:`_deep_walks` has
+    tried the ones before with this stream)."""
     W, D = alignments(ctx, b)
     kept = {ctx.env.feature(pc.other).solid for pc in b}
 
@@ -135,7 +136,7 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
                 return best
         return None
 
-    found = walk(res.witnesses[a], ())
+    found = walk(res.witnesses[a][first:], ())
     if found is None:
         found = walk([p for w in res.witnesses[a][:2] for p in _shifted_poses(ctx, a, w, b, rng)],
                      DEEP_BATCHES[:1])
@@ -547,7 +548,9 @@ def _decide(res: ECFEnumeration, ctx: Scene, items: list[tuple[int, CF]], valid:
     """:func:`_edges_from` for several CFs ``items`` (index, CF) at once.  Refutations are
     tried first (they are cheap); the witness walk runs on the pairs they leave: first the
     batched first walk of all of them (:func:`_first_walks`), then, for the pairs it leaves,
-    :func:`_witness` and the second stage, one pair at a time."""
+    the rest of :func:`_witness` one pair at a time; the second stage likewise
+    (:func:`_deep_walks`, then the rest of :func:`_deep_witness`).  Each pair's outcome is
+    what its own walk gives alone, whatever the batch."""
     out: dict[int, list[tuple[int, Outcome]]] = {ia: [] for ia, _ in items}
     pending: list[tuple[int, int, CF, CF]] = []  # (ia, position in out[ia], a, b)
     for ia, a in items:
@@ -557,25 +560,35 @@ def _decide(res: ECFEnumeration, ctx: Scene, items: list[tuple[int, CF]], valid:
             out[ia].append((index[b], rule))
             if rule is None:
                 pending.append((ia, len(out[ia]) - 1, a, b))
-    first = _first_walks(ctx, res, [(ia, index[b], a, b) for ia, _, a, b in pending], seed)
-    for (ia, k, a, b), w in zip(pending, first):
+    first, rngs = _first_walks(ctx, res, [(ia, index[b], a, b) for ia, _, a, b in pending],
+                               seed)
+    deep: list[tuple[int, int, CF, CF]] = []
+    for (ia, k, a, b), w, rng in zip(pending, first, rngs):
         if w is None:
-            # one random stream per pair: the graph depends on neither the order of work nor
-            # the hash order of sets (the first walk's draws are repeated here)
-            rng = np.random.default_rng([seed, ia, index[b]])
-            w = _witness(ctx, a, res.witnesses[a], b, rng)
-        if w is None:  # the second stage: a stream of its own, the same for every seed
-            w = _deep_witness(ctx, res, a, b, np.random.default_rng([ia, index[b], 2]))
+            # one random stream per pair (the graph depends on neither the order of work nor
+            # the hash order of sets): the walk goes on from A's further witnesses, as
+            # _witness does after the first
+            w = _witness(ctx, a, res.witnesses[a][1:4], b, rng)
+        out[ia][k] = (index[b], w)
+        if w is None:
+            deep.append((ia, k, a, b))
+    # the second stage, a stream of its own per pair, the same for every seed: its first
+    # aimed walk batched, then on from A's second witness
+    found, rngs = _deep_walks(ctx, res, [(ia, index[b], a, b) for ia, _, a, b in deep])
+    for (ia, k, a, b), w, rng in zip(deep, found, rngs):
+        if w is None:
+            w = _deep_witness(ctx, res, a, b, rng, first=1)
         out[ia][k] = (index[b], w)
     return [(ia, out[ia]) for ia, _ in items]
 
 
 def _first_walks(ctx: Scene, res: ECFEnumeration, pairs: list[tuple[int, int, CF, CF]],
-                 seed: int) -> list[Pose | None]:
+                 seed: int) -> tuple[list[Pose | None], list[np.random.Generator]]:
     """What :func:`_witness` returns for each pair (ia, ib, A, B) when it succeeds in its
     commonest way — from A's first witness, at each step size some turn of one of its
     batches gives a pose of B — computed for all pairs at once;
-    None for the other pairs (:func:`_witness` re-runs them from a fresh stream).
+    None for the other pairs, with each pair's stream (where :func:`_witness` would be when
+    it turns to A's second witness: it goes on from there).
 
     The same numbers in the same order: each pair's stream is drawn as :func:`_witness` draws
     it (the batch's turns, then one translation per checked turn), and the turns of all pairs
@@ -584,20 +597,11 @@ def _first_walks(ctx: Scene, res: ECFEnumeration, pairs: list[tuple[int, int, CF
     n = len(pairs)
     found: list[Pose | None] = [None] * n
     if n == 0:
-        return found
+        return found, []
     rngs = [np.random.default_rng([seed, ia, ib]) for ia, ib, _, _ in pairs]
     starts = [res.witnesses[a][0] if res.witnesses[a] else None for _, _, a, _ in pairs]
-    aligned: dict[CF, tuple[list, list]] = {}
-    aways: dict[tuple[int, frozenset[int]], np.ndarray] = {}
-    away: list[np.ndarray | None] = []
-    for (ia, _, a, b), w in zip(pairs, starts):
-        kept = frozenset(ctx.env.feature(pc.other).solid for pc in b)
-        key = (ia, kept)
-        if key not in aways and w is not None:
-            aways[key] = _away(ctx, a, w, set(kept))
-        away.append(aways.get(key))
-        if b not in aligned:
-            aligned[b] = alignments(ctx, b)
+    away = _aways(ctx, pairs, starts)
+    aligned = _aligned(ctx, pairs)
     alive = [i for i in range(n) if starts[i] is not None]
     for step in WITNESS_STEPS:
         todo, alive = alive, []
@@ -611,50 +615,151 @@ def _first_walks(ctx: Scene, res: ECFEnumeration, pairs: list[tuple[int, int, CF
             todo = [i for i in todo if i not in hit]
         for i in todo:
             found[i] = None
-    return found
+    return found, rngs
+
+
+def _deep_walks(ctx: Scene, res: ECFEnumeration, pairs: list[tuple[int, int, CF, CF]]
+                ) -> tuple[list[Pose | None], list[np.random.Generator]]:
+    """Round (1) of :func:`_deep_witness` from A's first witness — its aimed turns at each
+    step size — for all pairs (ia, ib, A, B) at once, with each pair's own stream: the pose
+    found, or None with the stream where :func:`_deep_witness` would turn to A's second
+    witness."""
+    n = len(pairs)
+    rngs = [np.random.default_rng([ia, ib, 2]) for ia, ib, _, _ in pairs]
+    found: list[Pose | None] = [None] * n
+    starts = [res.witnesses[a][0] if res.witnesses[a] else None for _, _, a, _ in pairs]
+    away = _aways(ctx, pairs, starts)
+    aligned = _aligned(ctx, pairs)
+    aims = {i: _Aim(ctx, a, starts[i], b) for i, (_, _, a, b) in enumerate(pairs)  # type: ignore[arg-type]
+            if starts[i] is not None}
+    alive = sorted(aims)
+    for step in WITNESS_STEPS:
+        if not alive:
+            break
+        turns = [aims[i].rotations(step) for i in alive]
+        owner = np.repeat(np.arange(len(alive)), [len(t) for t in turns])
+        Rs = np.concatenate(turns) if len(owner) else np.zeros((0, 3, 3))
+        hit = _round(ctx, pairs, rngs, starts, away, aligned, alive, step, Rs, owner,
+                     DEEP_CHECKS)
+        for i in alive:
+            found[i] = hit.get(i)
+        alive = [i for i in alive if i in hit]
+    return found, rngs
+
+
+def _aligned(ctx: Scene, pairs: list[tuple[int, int, CF, CF]]
+             ) -> dict[CF, tuple[np.ndarray, np.ndarray]]:
+    """The alignment constraints (W, D) of every pair's B, as arrays."""
+    aligned: dict[CF, tuple[np.ndarray, np.ndarray]] = {}
+    for _, _, _, b in pairs:
+        if b not in aligned:
+            Wb, Db = alignments(ctx, b)
+            aligned[b] = (np.array(Wb, float).reshape(-1, 3), np.array(Db, float).reshape(-1, 3))
+    return aligned
+
+
+def _aways(ctx: Scene, pairs: list[tuple[int, int, CF, CF]], starts: list[Pose | None]
+           ) -> list[np.ndarray | None]:
+    """:func:`_away` of each pair at its start pose (None without one), the dropped contacts'
+    planes computed in one batch per dropped CF (summed in the order :func:`_away` sums)."""
+    keys: list[tuple[int, frozenset[int]]] = []
+    sources: dict[tuple[int, frozenset[int]], tuple[CF, Pose]] = {}
+    for (ia, _, a, b), w in zip(pairs, starts):
+        kept = frozenset(ctx.env.feature(pc.other).solid for pc in b)
+        keys.append((ia, kept))
+        if w is not None and (ia, kept) not in sources:
+            sources[(ia, kept)] = (a, w)
+    aways: dict[tuple[int, frozenset[int]], np.ndarray] = {}
+    by_dropped: dict[CF, list[tuple[int, frozenset[int]]]] = {}
+    for key, (a, _) in sources.items():
+        dropped = CF(pc for pc in a if ctx.env.feature(pc.other).solid not in key[1])
+        aways[key] = np.zeros(3)
+        if dropped:
+            by_dropped.setdefault(dropped, []).append(key)
+    for dropped, ks in by_dropped.items():
+        Rw = np.stack([sources[k][1].rotation for k in ks])
+        U, _, ok = contact_planes_many(ctx, Rw, dropped)
+        for r_, k in enumerate(ks):
+            if ok[r_]:
+                for q in range(U.shape[1]):  # summed in the order _away sums them
+                    aways[k] += U[r_, q]
+    away: list[np.ndarray | None] = [aways.get(k) for k in keys]
+    return away
 
 
 def _first_round(ctx: Scene, pairs: list[tuple[int, int, CF, CF]], rngs: list,
-                 starts: list[Pose | None], away: list, aligned: dict[CF, tuple[list, list]],
+                 starts: list[Pose | None], away: list,
+                 aligned: dict[CF, tuple[np.ndarray, np.ndarray]],
                  alive: list[int], step: float, batch: int) -> dict[int, Pose]:
-    """One batch of :func:`_step` for the pairs ``alive`` at once: the poses found, by pair."""
+    """One random batch of :func:`_step` for the pairs ``alive`` at once: the poses found, by
+    pair."""
     m = len(alive)
     Z = np.stack([rngs[i].normal(size=(batch, 3)) for i in alive])
     turns = Rotation.from_rotvec(Z.reshape(-1, 3) * step).as_matrix().reshape(m, batch, 3, 3)
     Rs = np.stack([starts[i].rotation for i in alive])[:, None] @ turns  # type: ignore[union-attr]
-    keep = np.ones((m, batch), dtype=bool)
+    return _round(ctx, pairs, rngs, starts, away, aligned, alive, step, Rs.reshape(-1, 3, 3),
+                  np.repeat(np.arange(m), batch), None)
+
+
+def _round(ctx: Scene, pairs: list[tuple[int, int, CF, CF]], rngs: list,
+           starts: list[Pose | None], away: list,
+           aligned: dict[CF, tuple[np.ndarray, np.ndarray]], alive: list[int], step: float,
+           Rs: np.ndarray, owner: np.ndarray, checks: int | None) -> dict[int, Pose]:
+    """The part of :func:`_step` after its turns are drawn, for many pairs at once: the turns
+    ``Rs`` (N,3,3), ``owner[n]`` the position in ``alive`` of the pair that tries turn n
+    (non-decreasing: each pair's turns in its order); ``checks`` caps each pair's pose checks
+    as in :func:`_step`.  The poses found, by pair."""
+    m = len(alive)
+    Rs = Rs.copy()
+    lo = np.searchsorted(owner, np.arange(m), side="left")
+    hi = np.searchsorted(owner, np.arange(m), side="right")
+    keep = np.ones(len(Rs), dtype=bool)
     by_k: dict[int, list[int]] = {}
     for j, i in enumerate(alive):
         k = len(aligned[pairs[i][3]][0])
-        if k:
+        if k and hi[j] > lo[j]:
             by_k.setdefault(k, []).append(j)
-    for k, js in by_k.items():
-        W = np.stack([np.broadcast_to(np.array(aligned[pairs[alive[j]][3]][0]), (batch, k, 3))
-                      for j in js]).reshape(-1, k, 3)
-        D = np.stack([np.broadcast_to(np.array(aligned[pairs[alive[j]][3]][1]), (batch, k, 3))
-                      for j in js]).reshape(-1, k, 3)
-        P, r = project_rotations(Rs[js].reshape(-1, 3, 3), W, D)
-        Rs[js] = P.reshape(-1, batch, 3, 3)
-        keep[js] = (r < TOL.align_accept).reshape(-1, batch)
-    # the contact planes of the kept turns, one batch per PC of any B
-    rows = [(j, c) for j in range(m) for c in np.flatnonzero(keep[j])]
-    if not rows:
+    for js in by_k.values():
+        idx = np.concatenate([np.arange(lo[j], hi[j]) for j in js])
+        reps = hi[js] - lo[js]
+        W = np.repeat(np.stack([aligned[pairs[alive[j]][3]][0] for j in js]), reps, axis=0)
+        D = np.repeat(np.stack([aligned[pairs[alive[j]][3]][1] for j in js]), reps, axis=0)
+        P, r = project_rotations(Rs[idx], W, D)
+        Rs[idx] = P
+        keep[idx] = r < TOL.align_accept
+    # the contact planes of the kept turns (rows, pair by pair in turn order), one batch per
+    # PC of any B
+    kr = np.flatnonzero(keep)
+    if not len(kr):
         return {}
-    RK = np.stack([Rs[j, c] for j, c in rows])
+    jj = owner[kr]
+    RK = Rs[kr]
     RT = RK.transpose(0, 2, 1)
     X0 = np.matmul(ctx.V, RT)
+    klo = np.searchsorted(jj, np.arange(m), side="left")
+    khi = np.searchsorted(jj, np.arange(m), side="right")
     by_b: dict[CF, list[int]] = {}
-    for r_, (j, _) in enumerate(rows):
-        by_b.setdefault(pairs[alive[j]][3], []).append(r_)
+    for j, i in enumerate(alive):
+        if khi[j] > klo[j]:
+            by_b.setdefault(pairs[i][3], []).extend(range(klo[j], khi[j]))
     by_pc: dict[PC, list[int]] = {}
     for b, rr in by_b.items():
         for pc in b:
             by_pc.setdefault(pc, []).extend(rr)
     planes: dict[PC, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+    on_face: dict[str, dict[PC, list[int]]] = {}
     for pc, rr in by_pc.items():
-        at = np.full(len(rows), -1)
+        if ctx.env.feature(pc.other).kind == "face":  # one batch per environment face
+            on_face.setdefault(pc.other, {})[pc] = rr
+            continue
+        at = np.full(len(jj), -1)
         at[rr] = np.arange(len(rr))
         planes[pc] = (at, *pc_planes(ctx, RT[rr], X0[rr], pc))
+    for label, groups in on_face.items():
+        for pc, got in face_pc_planes(ctx, X0, label, groups).items():
+            at = np.full(len(jj), -1)
+            at[groups[pc]] = np.arange(len(groups[pc]))
+            planes[pc] = (at, *got)
     cands: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
     good_rows: list[tuple[int, np.ndarray, np.ndarray]] = []
     for b, rr in by_b.items():
@@ -669,10 +774,13 @@ def _first_round(ctx: Scene, pairs: list[tuple[int, int, CF, CF]], rngs: list,
             good &= ok[k]
         good_rows += [(int(r_), M[g], rhs[g]) for g, r_ in enumerate(idx) if good[g]]
     for r_, M_, rhs_ in sorted(good_rows, key=lambda x: x[0]):  # each pair's turns in order
-        cands.setdefault(rows[r_][0], []).append((RK[r_], M_, rhs_))
+        mine = cands.setdefault(int(jj[r_]), [])
+        if checks is None or len(mine) < checks:
+            mine.append((RK[r_], M_, rhs_))
     # the turns that pass, in order, as _step checks them: the k-th of every pair at once
     hit: dict[int, Pose] = {}
     todo = sorted(cands)
+    origin = {j: np.array(starts[alive[j]].t) for j in todo}  # type: ignore[union-attr]
     k = 0
     while todo:
         poses = []
@@ -681,7 +789,7 @@ def _first_round(ctx: Scene, pairs: list[tuple[int, int, CF, CF]], rngs: list,
             w = starts[i]
             assert w is not None
             R, M, rhs = cands[j][k]
-            t0 = w.translation + step * ctx.scale * (away[i] + 0.3 * rngs[i].normal(size=3))
+            t0 = origin[j] + step * ctx.scale * (away[i] + 0.3 * rngs[i].normal(size=3))
             if len(M):
                 t0 = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
             poses.append(Pose.of(R, t0))

@@ -72,7 +72,7 @@ class Refuter:
         # the touch program reads only A's PCs on faces: shared by the CFs that have the same
         self._faces = frozenset(pc for pc in a if env.feature(pc.other).kind == "face")
         self._touch = _TOUCH.setdefault(ctx, {})
-        self._turn: dict[tuple[PC, PC], bool] = {}
+        self._turn = _TURN.setdefault(ctx, {})
 
     def refute(self, b: CF) -> str | None:
         """The first rule of :data:`RULES` that refutes ``a`` → ``b``, or None."""
@@ -91,11 +91,10 @@ class Refuter:
         faced = [pc for pc in pcs if self._same_face(pc)]
         for i in range(len(faced)):
             for j in range(i + 1, len(faced)):
-                pair = (faced[i], faced[j])
-                if pair not in self._turn:
-                    self._turn[pair] = _turn_refuted(self.ctx, self._big(faced[i]), faced[i],
-                                                     self._big(faced[j]), faced[j])
-                if self._turn[pair]:
+                four = (self._big(faced[i]), faced[i], self._big(faced[j]), faced[j])
+                if four not in self._turn:
+                    self._turn[four] = _turn_refuted(self.ctx, *four)
+                if self._turn[four]:
                     return "turn"
         return None
 
@@ -109,6 +108,9 @@ class Refuter:
 
 #: the touch programs' answers per scene, keyed by (B's PC, A's PCs on faces)
 _TOUCH: weakref.WeakKeyDictionary[Scene, dict[tuple[PC, frozenset[PC]], bool]] = \
+    weakref.WeakKeyDictionary()
+#: the turn rule's answers per scene, keyed by the two PCs of A and the two of B they relax to
+_TURN: weakref.WeakKeyDictionary[Scene, dict[tuple[PC, PC, PC, PC], bool]] = \
     weakref.WeakKeyDictionary()
 
 

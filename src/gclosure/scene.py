@@ -58,6 +58,7 @@ __all__ = [
     "exposed",
     "exposed_index",
     "exposed_many",
+    "face_pc_planes",
     "in_edge_cone",
     "is_clear",
     "ordered_polygon",
@@ -527,6 +528,38 @@ def pc_planes(ctx: Scene, RT: FloatArray, X0: FloatArray, pc: PC
         C[here] = (uh[:, 0] * P[0] + uh[:, 1] * P[1] + uh[:, 2] * P[2]) - vmin[here]
         done |= here
     return U, C, ok & done
+
+
+def face_pc_planes(ctx: Scene, X0: FloatArray, label: str, groups: dict[PC, list[int]]
+                   ) -> dict[PC, tuple[FloatArray, FloatArray, NDArray[np.bool_]]]:
+    """:func:`pc_planes` of several PCs on one environment face ``label`` at once: ``groups``
+    gives each PC's rows of the batch ``X0`` (turned vertices, (B,nv,3)); the plane's normal is
+    the face's, so the support values are computed once per row for all of them."""
+    b = ctx.env.feature(label)
+    assert b.kind == "face"
+    S = ctx.env.solids[b.solid]
+    rows = sorted({r for rr in groups.values() for r in rr})
+    at = np.full(len(X0), -1)
+    at[rows] = np.arange(len(rows))
+    u = np.broadcast_to(S.A[next(iter(b.planes))], (len(rows), 3))
+    vals = np.matmul(X0[rows], u[:, :, None])[..., 0]
+    vmin = vals.min(axis=1)
+    exposes = exposed_index(S, u[:1])[0] == _cones(S).by_label[b.label]
+    tight = vals <= vmin[:, None] + ctx.tol
+    P, u0 = np.asarray(b.point, float), S.A[next(iter(b.planes))]
+    offset = u0[0] * P[0] + u0[1] * P[1] + u0[2] * P[2]  # u·p as a 3-vector dot sums it
+    out = {}
+    for pc, rr in groups.items():
+        k = at[rr]
+        verts = np.zeros(len(ctx.V), dtype=bool)
+        verts[sorted(ctx.obj.primitive(pc.obj).vertices)] = True
+        here = (tight[k] == verts[None]).all(axis=1) & exposes
+        U = np.zeros((len(rr), 3))
+        U[here] = u0
+        C = np.zeros(len(rr))
+        C[here] = offset - vmin[k][here]
+        out[pc] = (U, C, here)
+    return out
 
 
 def _prim_edges(ctx: Scene, label: str) -> list[int]:
