@@ -2,9 +2,11 @@
 
 1. Every shipped scenario: primitive CFs, enumeration time, GCR edges and GCR time, each as a
    ratio against floor-box's enumeration, timed first in this process (a unit of this machine).
-2. corner and step against the independent oracles on the same input (ratios).
+2. corner's GCR graph with its witness walks batched across pairs (what gclosure runs) against
+   the same walks one pair at a time, with the same witnesses (docs/gcr.md, "Cost").
+3. corner and step against the independent oracles on the same input (ratios).
 
-    python benchmarks/bench_ecf.py [--skip-oracles]
+    python benchmarks/bench_ecf.py [--skip-oracles] [--skip-batching]
 """
 
 from __future__ import annotations
@@ -48,10 +50,58 @@ def main() -> None:
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--skip-oracles", action="store_true")
+    ap.add_argument("--skip-batching", action="store_true")
     args = ap.parse_args()
     shipped()
+    if not args.skip_batching:
+        batching()
     if not args.skip_oracles:
         oracles()
+
+
+def batching() -> None:
+    """corner's GCR decisions: every chunk of CFs batched (gcr._decide over 128 CFs, as
+    gcr_graph runs) against one pair at a time (gcr._decide with a single candidate)."""
+    import numpy as np
+
+    from gclosure.contacts import EMPTY
+    from gclosure.gcr import CHUNK, _candidates, _decide
+    from gclosure.scene import Pose, Scene
+
+    sc = load_scenario("corner")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    prims = res.primitive_cfs
+    nodes = [EMPTY, *prims]
+    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
+    index = {cf: i for i, cf in enumerate(nodes)}
+    items = list(enumerate(prims))
+    t = time.perf_counter()
+    batched = {}
+    for k in range(0, len(items), CHUNK):
+        batched.update(_decide(res, ctx, items[k:k + CHUNK], valid, valid_pcs, index, 0))
+    t_batch = time.perf_counter() - t
+    t = time.perf_counter()
+    alone = {}
+    for ia, a in items:
+        alone[ia] = [o for b in _candidates(res, a, valid, valid_pcs)
+                     for o in _decide(res, ctx, [(ia, a)], valid, valid_pcs, index, 0,
+                                      only=b)[0][1]]
+    t_alone = time.perf_counter() - t
+
+    def same(x, y):
+        if isinstance(x, Pose) and isinstance(y, Pose):
+            return np.array_equal(x.rotation, y.rotation) and \
+                np.array_equal(x.translation, y.translation)
+        return x == y
+
+    agree = all(len(batched[ia]) == len(alone[ia])
+                and all(p == q and same(x, y) for (p, x), (q, y) in zip(batched[ia], alone[ia]))
+                for ia in batched)
+    pairs = sum(len(v) for v in batched.values())
+    print(f"corner GCR, {pairs:,} pairs: batched {t_batch:.2f} s, one pair at a time "
+          f"{t_alone:.2f} s, ratio {t_alone / t_batch:.1f}x; the same decisions and witnesses, "
+          f"bit for bit: {agree}\n", flush=True)
 
 
 def oracles() -> None:

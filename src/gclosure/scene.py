@@ -144,6 +144,12 @@ class _Cones:
     vertex: NDArray[np.int64]  # (nv,) index into S.features of each vertex
     edge_dirs: FloatArray      # (ne, 3) the edges' directions
     by_label: dict[str, int]   # index into S.features of each label
+    edge_planes: NDArray[np.int64]  # (ne, 2) each edge's two planes (k < l), in keys' order
+    edge_inv: FloatArray       # (ne, 2, 2) the inverse Gram matrix of each edge's two normals
+    key_dirs: FloatArray       # (ne, 3) each edge's direction, in keys' order
+    # (nv, 3, 3) per vertex the matrix taking a direction to its coefficients on the vertex's
+    # three plane normals (rows act on the right); None when some vertex has four or more
+    vertex_inv: FloatArray | None
 
 
 def _cones(S: Solid) -> _Cones:
@@ -158,8 +164,20 @@ def _cones(S: Solid) -> _Cones:
             np.array([at[id(v)] for v in S.vertices], dtype=np.int64),
             np.array([f.direction for f in S.features if f.kind == "edge"],
                      float).reshape(-1, 3),
-            {g.label: i for i, g in enumerate(S.features)})
+            {g.label: i for i, g in enumerate(S.features)},
+            np.array([sorted(k) for k in keys], dtype=np.int64).reshape(-1, 2),
+            np.array([_gram_inv(S, k) for k in keys], float).reshape(-1, 2, 2),
+            np.array([S.edge_of_planes[k].direction for k in keys], float).reshape(-1, 3),
+            (np.array([np.linalg.inv(S.A[sorted(v.planes)].T).T for v in S.vertices],
+                      float).reshape(-1, 3, 3)
+             if all(len(v.planes) == 3 for v in S.vertices) else None))
     return S.cones
+
+
+def _gram_inv(S: Solid, key: frozenset[int]) -> FloatArray:
+    k, l = sorted(key)
+    a, b = S.A[k], S.A[l]
+    return np.linalg.inv(np.array([[a @ a, a @ b], [a @ b, b @ b]]))
 
 
 def in_edge_cone(S: Solid, key: frozenset[int], U: FloatArray,
@@ -170,8 +188,7 @@ def in_edge_cone(S: Solid, key: frozenset[int], U: FloatArray,
     e = S.edge_of_planes[key]
     k, l = sorted(key)
     a, b = S.A[k], S.A[l]
-    G = np.array([[a @ a, a @ b], [a @ b, b @ b]])
-    coef = np.stack([U @ a, U @ b], axis=-1) @ np.linalg.inv(G).T
+    coef = np.stack([U @ a, U @ b], axis=-1) @ _gram_inv(S, key).T
     perp = np.abs(U @ np.asarray(e.direction)) <= tol
     resid = np.linalg.norm(coef[:, :1] * a + coef[:, 1:] * b - U, axis=-1)
     return perp & (coef.min(axis=-1) > tol) & (resid < TOL.cone_residual)
@@ -185,29 +202,51 @@ def exposed_index(S: Solid, U: FloatArray, tol: float = TOL.cone) -> NDArray[np.
     out = np.full(len(U), -1, dtype=np.int64)
     if len(U) == 0:
         return out
-    k = np.argmax(U @ S.A.T, axis=1)
+    UA = U @ S.A.T
+    k = np.argmax(UA, axis=1)
     facet = np.linalg.norm(S.A[k] - U, axis=1) < tol
     out[facet] = c.facet[k[facet]]
     open_ = ~facet
-    for key, idx in zip(c.keys, c.edge):  # every edge: cones of two edges meet only at a ray
-        if not open_.any():
-            break
-        hit = open_.copy()
-        hit[open_] = in_edge_cone(S, key, U[open_], tol)
-        out[hit] = idx
-        open_ &= ~hit
-    for v, idx in zip(S.vertices, c.vertex):
+    if len(c.keys) and open_.any():
+        # every edge at once (in_edge_cone for all of them): cones of two edges meet only at a
+        # ray, and the first edge in key order whose cone holds the direction is taken
         rows = np.flatnonzero(open_)
-        if len(rows) == 0:
-            break
-        M = S.A[sorted(v.planes)]
-        if len(M) == 3:
-            coef = np.linalg.solve(M.T, U[rows].T).T
-            inside = coef.min(axis=1) > tol  # strictly inside: the boundary is edges
-        else:  # four or more planes: the combination is not unique
-            inside = np.array([nnls(M.T, U[r])[1] < tol for r in rows], dtype=bool)
-        out[rows[inside]] = idx
-        open_[rows[inside]] = False
+        Ur = U[rows]
+        P = c.edge_planes
+        Ur_A = UA[rows]
+        ua, ub = Ur_A[:, P[:, 0]], Ur_A[:, P[:, 1]]  # (n, ne)
+        G = c.edge_inv
+        ca = ua * G[:, 0, 0] + ub * G[:, 0, 1]
+        cb = ua * G[:, 1, 0] + ub * G[:, 1, 1]
+        rest = (ca[..., None] * S.A[P[:, 0]][None] + cb[..., None] * S.A[P[:, 1]][None]
+                - Ur[:, None, :])
+        resid = np.sqrt((rest * rest).sum(axis=-1))
+        perp = np.abs(Ur @ c.key_dirs.T) <= tol
+        inside = perp & (np.minimum(ca, cb) > tol) & (resid < TOL.cone_residual)
+        any_ = inside.any(axis=1)
+        first = np.argmax(inside, axis=1)
+        out[rows[any_]] = c.edge[first[any_]]
+        open_[rows[any_]] = False
+    if c.vertex_inv is not None and len(c.vertex_inv) and open_.any():  # all vertices at once
+        rows = np.flatnonzero(open_)
+        coef = np.matmul(U[rows][None], c.vertex_inv)  # (nv, n, 3): U = coef · planes
+        inside = (coef.min(axis=-1) > tol).T  # strictly inside: the boundary is edges
+        any_ = inside.any(axis=1)
+        out[rows[any_]] = c.vertex[np.argmax(inside, axis=1)[any_]]
+        open_[rows[any_]] = False
+    elif c.vertex_inv is None:
+        for v, idx in zip(S.vertices, c.vertex):
+            rows = np.flatnonzero(open_)
+            if len(rows) == 0:
+                break
+            M = S.A[sorted(v.planes)]
+            if len(M) == 3:
+                coef = np.linalg.solve(M.T, U[rows].T).T
+                inside = coef.min(axis=1) > tol  # strictly inside: the boundary is edges
+            else:  # four or more planes: the combination is not unique
+                inside = np.array([nnls(M.T, U[r])[1] < tol for r in rows], dtype=bool)
+            out[rows[inside]] = idx
+            open_[rows[inside]] = False
     return out
 
 
