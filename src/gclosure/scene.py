@@ -43,6 +43,7 @@ from scipy.optimize import nnls
 
 from .contacts import CF, PC
 from .tolerances import TOL
+from .so3 import cross3
 
 if TYPE_CHECKING:
     from .geometry import ConvexObject, EnvFeature, Environment, Solid
@@ -336,7 +337,7 @@ def support_axes(ctx: Scene, S: Solid, R: FloatArray) -> FloatArray:
     dirs = _cones(S).edge_dirs
     if len(dirs):
         RE = ctx.E @ R.T
-        cr = np.cross(dirs[:, None, :], RE[None, :, :]).reshape(-1, 3)
+        cr = cross3(dirs[:, None, :], RE[None, :, :]).reshape(-1, 3)  # as np.cross, cheaper
         n = np.linalg.norm(cr, axis=1)
         ok = n > TOL.parallel
         cr = cr[ok] / n[ok, None]
@@ -431,9 +432,9 @@ def ordered_polygon(P: FloatArray, n: FloatArray) -> FloatArray:
     if len(P) <= 2:
         return P
     c = P.mean(axis=0)
-    ref = np.cross(n, [1.0, 0, 0]) if abs(n[0]) < 0.9 else np.cross(n, [0, 1.0, 0])
+    ref = cross3(n, np.array([1.0, 0, 0])) if abs(n[0]) < 0.9 else cross3(n, np.array([0, 1.0, 0]))
     ref /= np.linalg.norm(ref)
-    ref2 = np.cross(n, ref)
+    ref2 = cross3(n, ref)
     ang = np.arctan2((P - c) @ ref2, (P - c) @ ref)
     return P[np.argsort(ang)]
 
@@ -551,7 +552,7 @@ def pc_planes(ctx: Scene, RT: FloatArray, X0: FloatArray, pc: PC
     elif a.kind == "face":
         cands = [-np.matmul(ctx.FN[next(iter(a.faces))], RT)]
     else:  # edge–edge
-        v = np.cross(np.asarray(b.direction), np.matmul(ctx.E[int(pc.obj[1:]) - 1], RT))
+        v = cross3(np.asarray(b.direction, float), np.matmul(ctx.E[int(pc.obj[1:]) - 1], RT))
         n = np.array([np.linalg.norm(x) for x in v]).reshape(B)  # as the scalar norm rounds
         ok &= n > TOL.parallel
         v = v / np.maximum(n, np.finfo(float).tiny)[:, None]
