@@ -384,3 +384,38 @@ def test_batched_walks_repeat_the_one_pair_walks():
             else:
                 assert g == w, (a, nodes[ib])
     assert kinds == {"witness", "deep"}  # both stages are in the sample
+
+
+def test_an_edge_on_the_riser_tilts_onto_its_lower_vertex():
+    """On the step, an edge of the box flat on the 0.15 m riser while it reaches above the step:
+    only its lower vertex can stay on the riser.  Every listed witness has the other end down,
+    so only the second stage's turns end over end about the riser's normal (round 4) reach a
+    pose of A from which the edge tilts off; the witness is a pose of B (re-checked)."""
+    from gclosure.gcr import _deep_witness
+
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(e1,F2)"), parse_cf("(v1,F2)")
+    assert relaxes(res, a, b) and refute(ctx, a, b) is None
+    assert all(_witness(ctx, a, [w], b, np.random.default_rng(0)) is None
+               for w in res.witnesses[a])  # the random walk from the listed witnesses fails
+    w = _deep_witness(ctx, res, a, b, np.random.default_rng(1))
+    assert w is not None and pose_cf(ctx, w) == b
+
+
+def test_a_first_order_motion_crosses_the_step_edge():
+    """The box on its side against the riser, {(f1,F1), (f5,F2)}, tilting onto a vertical edge
+    crossing the step's edge and one far floor vertex, {(e9,E2), (v1,F1)}: the linear program
+    over first-order motions (round 5) gives the motion; the poses along it at 10⁻² and 10⁻⁴ are
+    poses of B, and the second is within 20·10⁻⁴ (rad, scale) of A's witness."""
+    from gclosure.gcr import _first_order_witness, _near
+
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(f1,F1), (f5,F2)"), parse_cf("(e9,E2), (v1,F1)")
+    assert relaxes(res, a, b) and refute(ctx, a, b) is None
+    found = [(w, _first_order_witness(ctx, a, w, b)) for w in res.witnesses[a][:4]]
+    w, p = next((w, p) for w, p in found if p is not None)
+    assert pose_cf(ctx, p) == b and _near(ctx, w, p, 1e-4)

@@ -31,8 +31,9 @@ from .contacts import CF, EMPTY, PC
 from .progress import stage
 from .ecf import ECFEnumeration
 from .refutations import RULES, Refuter, tangent_generators
-from .scene import (Pose, Scene, alignments, contact_planes, contact_planes_many,
-                    face_pc_planes, pc_planes, pose_cf, pose_cf_many)
+from .scene import (Pose, Scene, alignments, clip_halfspace, contact_planes,
+                    contact_planes_many, face_pc_planes, ordered_polygon, pc_planes, pose_cf,
+                    pose_cf_many)
 from .so3 import cross3, project_rotations
 from .tolerances import TOL
 
@@ -143,10 +144,157 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
     for n, spread in DEEP_POSES:
         if found is None:
             found = walk(res.sample_poses(a, n, rng, spread), DEEP_BATCHES)
+    if found is None and any(ctx.obj.primitive(pc.obj).kind == "edge"
+                             and ctx.env.feature(pc.other).kind == "face" for pc in a):
+        # (4) A holds an edge flat on a face: its witnesses may all have the wrong end of the
+        # edge down (an edge on the step's riser reaching above the step: only its lower vertex
+        # can stay on the riser); turns about the face's normal, evenly spaced
+        found = walk([p for w in res.witnesses[a][:2]
+                      for p in _shifted_poses(ctx, a, w, b, rng, edges=True)], DEEP_BATCHES[:1])
+    if found is None:  # (5) the first-order motion that keeps B's contacts and breaks A's others
+        for w in res.witnesses[a][:4]:
+            found = _first_order_witness(ctx, a, w, b)
+            if found is not None:
+                break
     return found
 
 
-def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator) -> list[Pose]:
+#: (kind, point, normal, solid): a contact point of a pose and the first-order change of its
+#: gap under a small motion δx = ω × x + τ of the object: ``"obj"`` an object point against a
+#: fixed plane of normal n (δgap = n·δx at the point), ``"env"`` a fixed environment point
+#: against a moving object face of outward normal n (δgap = -n·δx at the point)
+_Gap = tuple[str, np.ndarray, np.ndarray, int]
+
+
+def _contact_gaps(ctx: Scene, pose: Pose, cf: CF) -> list[_Gap] | None:
+    """The contact points of ``cf``'s pairs at ``pose`` (corners of each contact set), as the
+    gaps whose first-order change a small motion gives; None when some pair has none."""
+    R, t = pose.rotation, pose.translation
+    X = ctx.V @ R.T + t
+    out: list[_Gap] = []
+    for pc in cf:
+        prim = ctx.obj.primitive(pc.obj)
+        f = ctx.env.feature(pc.other)
+        S = ctx.env.solids[f.solid]
+        P = X[sorted(prim.vertices)]
+        if prim.kind == "edge" and f.kind == "edge":  # the crossing of the two lines
+            d1 = P[1] - P[0]
+            d2 = np.asarray(f.direction, float)
+            n = cross3(d1, d2)
+            if np.linalg.norm(n) <= TOL.parallel:
+                return None
+            n = n / np.linalg.norm(n)
+            q = np.asarray(f.point, float)
+            # the point of the object's edge nearest the environment's edge line
+            w0 = P[0] - q
+            a_, b_, c_ = d1 @ d1, d1 @ d2, d2 @ d2
+            sc = (b_ * (d2 @ w0) - c_ * (d1 @ w0)) / (a_ * c_ - b_ * b_)
+            cpt = P[0] + sc * d1
+            inner = (X.mean(axis=0) - cpt) @ n  # free space lies on the object's side
+            out.append(("obj", cpt, n if inner >= 0 else -n, f.solid))
+            continue
+        if prim.kind == "face":
+            u = -(R @ ctx.FN[next(iter(prim.faces))])
+        else:
+            u = S.A[next(iter(f.planes))] if f.kind == "face" else None
+            if u is None:
+                return None
+        poly = ordered_polygon(P, u)
+        for k in range(len(S.b)):
+            poly = clip_halfspace(poly, S.A[k], S.b[k] + ctx.tol)
+        if not len(poly):
+            return None
+        if f.kind == "face":
+            n = S.A[next(iter(f.planes))]
+            out += [("obj", p, n, f.solid) for p in poly]
+        else:  # an object face against an edge or vertex: fixed points on a moving plane
+            n = R @ ctx.FN[next(iter(prim.faces))]
+            out += [("env", p, n, f.solid) for p in poly]
+    return out
+
+
+def _first_order_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
+    """A pose of ``b`` near the pose ``w`` of ``a`` along a first-order motion: the linear
+    program over small motions (ω, τ) that keeps every contact point of B's pairs at first
+    order and opens every other contact point of A by the largest margin; the motion is taken
+    at each step size of WITNESS_STEPS, B's alignments and contact planes re-solved exactly and
+    the pose re-checked by pose_cf.  None when the margin is not positive (a cusp: the second
+    order decides) or a check fails."""
+    gaps_a, gaps_b = _contact_gaps(ctx, w, a), _contact_gaps(ctx, w, b)
+    if gaps_a is None or gaps_b is None:
+        return None
+    o = w.translation  # moments about the object's origin: better conditioned
+    tol = TOL.contact_set * ctx.scale
+
+    def row(g: _Gap) -> np.ndarray:
+        kind, p, n, _ = g
+        r = np.concatenate([cross3(p - o, n), n]) if kind == "obj" else \
+            -np.concatenate([cross3(p - o, n), n])
+        return r  # δgap = r · (ω, τ)
+
+    stay = [row(g) for g in gaps_b]
+    leave = [row(g) for g in gaps_a
+             if not any(g[3] == h[3] and np.linalg.norm(g[1] - h[1]) <= tol for h in gaps_b)]
+    if not leave:
+        return None
+    # variables (ω, τ/scale, m): maximise m
+    L = ctx.scale
+    scale = np.array([1, 1, 1, L, L, L], float)
+    A_ub = np.array([np.append(-(r * scale), 1.0) for r in leave])
+    A_eq = np.array([np.append(r * scale, 0.0) for r in stay]) if stay else None
+    b_eq = np.zeros(len(stay)) if stay else None
+    got = linprog(np.array([0, 0, 0, 0, 0, 0, -1.0]), A_ub=A_ub, b_ub=np.zeros(len(A_ub)),
+                  A_eq=A_eq, b_eq=b_eq, bounds=[(-1, 1)] * 6 + [(None, 1.0)], method="highs")
+    if got.status != 0 or got.x[6] < -TOL.refute_cosine:
+        return None  # some contact of A cannot open, even at first order
+    motions = [got.x[:6]]
+    if got.x[6] <= TOL.refute_cosine:
+        # no motion opens every contact at first order (a cusp): the second order decides;
+        # also try the motion that opens them most in sum
+        more = linprog(np.append(A_ub[:, :6].sum(axis=0), 0.0), A_ub=A_ub,
+                       b_ub=np.zeros(len(A_ub)), A_eq=A_eq, b_eq=b_eq,
+                       bounds=[(-1, 1)] * 6 + [(0.0, 0.0)], method="highs")
+        if more.status == 0:
+            motions.append(more.x[:6])
+    for x in motions:
+        found = _along(ctx, w, b, x[:3], x[3:6] * L)
+        if found is not None:
+            return found
+    return None
+
+
+def _along(ctx: Scene, w: Pose, b: CF, om: np.ndarray, tau: np.ndarray) -> Pose | None:
+    """The pose of ``b`` reached from ``w`` by the motion (ω, τ) (about the object's origin) at
+    every step size of WITNESS_STEPS, B's alignments and contact planes re-solved exactly and
+    each pose re-checked; None when some step fails."""
+    o = w.translation
+    W, D = alignments(ctx, b)
+    best = None
+    for step in WITNESS_STEPS:
+        Q = Rotation.from_rotvec(step * om).as_matrix()
+        R = Q @ w.rotation
+        if W:
+            Rp, r = project_rotations(R[None], np.array(W)[None], np.array(D)[None])
+            if r[0] >= TOL.align_accept:
+                return None
+            R = Rp[0]
+        t0 = Q @ (w.translation - o) + o + step * tau
+        planes = contact_planes(ctx, R, b)
+        if planes is None:
+            return None
+        if planes:
+            M = np.array([u for u, _ in planes])
+            rhs = np.array([c for _, c in planes])
+            t0 = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
+        p = Pose.of(R, t0)
+        if not (_near(ctx, w, p, step) and pose_cf(ctx, p) == b):
+            return None
+        best = p
+    return best
+
+
+def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator,
+                   edges: bool = False) -> list[Pose]:
     """Poses of ``a`` where every PC (a', b') of ``b`` has a' inside b' (a vertex that hangs
     over a step's edge at every witness of A): at the rotation of ``w`` and at SHIFT_TURNS - 1
     further rotations of A's orientation set (evenly spaced turns about the normal of A's
@@ -155,11 +303,13 @@ def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator) 
     the planes of its b' and every vertex of a' inside b's other planes by a margin, the object
     above every half-space A does not touch by
     the same margin, which is maximised (up to SHIFT_MARGIN of the scale).  Each pose is
-    re-checked by pose_cf."""
+    re-checked by pose_cf.  ``edges``: an edge flat on a face counts as flat too (a turn about
+    the face's normal keeps it on the face, and turning it end over end brings the other
+    vertex down)."""
     W, D = alignments(ctx, a)
     Rs = [w.rotation]
     flat = [pc for pc in a if ctx.env.feature(pc.other).kind == "face"
-            and ctx.obj.primitive(pc.obj).kind == "face"]
+            and ctx.obj.primitive(pc.obj).kind in (("face", "edge") if edges else ("face",))]
     if flat:  # turns about the first flat face's normal keep it flat: evenly spaced
         f = ctx.env.feature(flat[0].other)
         n = ctx.env.solids[f.solid].A[next(iter(f.planes))]
