@@ -64,17 +64,12 @@ def batching() -> None:
     gcr_graph runs) against one pair at a time (gcr._decide with a single candidate)."""
     import numpy as np
 
-    from gclosure.contacts import EMPTY
-    from gclosure.gcr import CHUNK, _candidates, _decide
-    from gclosure.scene import Pose, Scene
+    from gclosure.gcr import CHUNK, _candidates, _decide, nodes_of
+    from gclosure.scene import Pose
 
     sc = load_scenario("corner")
     res = enumerate_ecfs(sc.obj, sc.env)
-    ctx = Scene(sc.obj, sc.env)
-    prims = res.primitive_cfs
-    nodes = [EMPTY, *prims]
-    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
-    index = {cf: i for i, cf in enumerate(nodes)}
+    ctx, prims, _, valid, valid_pcs, index = nodes_of(res)
     items = list(enumerate(prims))
     t = time.perf_counter()
     batched = {}

@@ -11,7 +11,7 @@ from gclosure.contacts import CF, EMPTY, parse_cf
 from gclosure.geometry import ConvexObject, Environment, Solid
 from gclosure.refutations import Refuter, refute
 from gclosure.scene import Pose, Scene, alignments, contact_planes_many, pose_cf
-from gclosure.gcr import _witness, gcr_graph, relaxes
+from gclosure.gcr import _witness, gcr_graph, nodes_of, relaxes
 from gclosure.so3 import project_rotations, rotvec_matrix
 
 
@@ -163,11 +163,7 @@ def _decide_sample(res, every, seed=0):
     """The decisions of the graph on every ``every``-th primitive CF (all its relaxations)."""
     from gclosure.gcr import _edges_from
 
-    prims = res.primitive_cfs
-    nodes = [EMPTY, *prims]
-    ctx = Scene(res.obj, res.env)
-    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
-    index = {cf: i for i, cf in enumerate(nodes)}
+    ctx, prims, nodes, valid, valid_pcs, index = nodes_of(res)
     out = []
     for ia in range(0, len(prims), every):
         for ib, o in _edges_from(res, ctx, ia, prims[ia], valid, valid_pcs, index, seed):
@@ -330,9 +326,7 @@ def test_aimed_turns_are_the_pairwise_construction():
 
     sc = load_scenario("corner")
     res = enumerate_ecfs(sc.obj, sc.env)
-    ctx = Scene(sc.obj, sc.env)
-    prims = res.primitive_cfs
-    valid, valid_pcs = {EMPTY, *prims}, {pc for cf in prims for pc in cf}
+    ctx, prims, _, valid, valid_pcs, _ = nodes_of(res)
     seen = 0
     for a in prims[::25]:
         for b in _candidates(res, a, valid, valid_pcs):
@@ -354,11 +348,7 @@ def test_batched_walks_repeat_the_one_pair_walks():
 
     sc = load_scenario("corner")
     res = enumerate_ecfs(sc.obj, sc.env)
-    ctx = Scene(sc.obj, sc.env)
-    prims = res.primitive_cfs
-    nodes = [EMPTY, *prims]
-    valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
-    index = {cf: i for i, cf in enumerate(nodes)}
+    ctx, prims, nodes, valid, valid_pcs, index = nodes_of(res)
     items = [(ia, prims[ia]) for ia in range(0, len(prims), 45)]
     batched = dict(_decide(res, ctx, items, valid, valid_pcs, index, seed=5))
     kinds = set()

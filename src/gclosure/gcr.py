@@ -21,6 +21,7 @@ decision counts in ``G.graph`` (see :func:`gcr_graph`).
 from __future__ import annotations
 
 import itertools
+from typing import NamedTuple
 
 import networkx as nx
 import numpy as np
@@ -584,15 +585,11 @@ def gcr_into(res: ECFEnumeration, target: CF, seed: int = 0) -> nx.Graph:
     pair has its own random stream, so searching one pair alone finds what the whole graph
     does).  What ``gclosure check`` needs, without the whole graph's searches.  ``G.graph``
     holds the decisions of those pairs alone, as :func:`gcr_graph` does for all."""
-    prims = res.primitive_cfs
-    nodes = [EMPTY, *prims]
+    ctx, prims, nodes, valid, valid_pcs, index = nodes_of(res)
     G = nx.Graph()
     G.add_nodes_from(nodes)
     found: dict[int, list[tuple[int, Outcome]]] = {}
     if target == EMPTY or target in res.witnesses:
-        ctx = Scene(res.obj, res.env)
-        valid, valid_pcs = set(nodes), {pc for cf in prims for pc in cf}
-        index = {cf: i for i, cf in enumerate(nodes)}
         for ia, a in enumerate(prims):
             if a != target and relaxes(res, a, target):
                 found[ia] = _edges_from(res, ctx, ia, a, valid, valid_pcs, index, seed,
@@ -651,7 +648,28 @@ def _build(res: ECFEnumeration, seed: int, workers: int = 1,
 #: CFs per chunk of work (the unit of progress and of sharing between workers)
 CHUNK = 128
 
-_SCENES: dict[int, tuple[ECFEnumeration, Scene, set, set, dict, list[CF]]] = {}
+class Nodes(NamedTuple):
+    """What the decisions on one enumeration's pairs read: the scene, the primitive CFs in
+    canonical order, the nodes (∅ first, then those), the nodes as a set, every PC of a
+    primitive CF, and each node's index (``at``)."""
+
+    ctx: Scene
+    prims: list[CF]
+    nodes: list[CF]
+    valid: set[CF]
+    valid_pcs: set[PC]
+    at: dict[CF, int]
+
+
+def nodes_of(res: ECFEnumeration) -> Nodes:
+    """:class:`Nodes` of an enumeration (``res.primitive_cfs`` is sorted once here)."""
+    prims = res.primitive_cfs
+    nodes = [EMPTY, *prims]
+    return Nodes(Scene(res.obj, res.env), prims, nodes, set(nodes),
+                 {pc for cf in prims for pc in cf}, {cf: i for i, cf in enumerate(nodes)})
+
+
+_SCENES: dict[int, tuple[ECFEnumeration, Nodes]] = {}
 
 
 def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
@@ -659,14 +677,12 @@ def _edges_of(payload: tuple[ECFEnumeration, int], chunk: list[int]
     res, seed = payload
     got = _SCENES.get(id(res))
     if got is None or got[0] is not res:
-        prims = res.primitive_cfs  # a sorted copy each time it is asked for: once here
-        nodes = [EMPTY, *prims]
-        got = (res, Scene(res.obj, res.env), set(nodes), {pc for cf in prims for pc in cf},
-               {cf: i for i, cf in enumerate(nodes)}, prims)
+        got = (res, nodes_of(res))
         _SCENES.clear()
         _SCENES[id(res)] = got
-    _, ctx, valid, valid_pcs, index, prims = got
-    return _decide(res, ctx, [(ia, prims[ia]) for ia in chunk], valid, valid_pcs, index, seed)
+    n = got[1]
+    return _decide(res, n.ctx, [(ia, n.prims[ia]) for ia in chunk], n.valid, n.valid_pcs,
+                   n.at, seed)
 
 
 def _edges_from(res: ECFEnumeration, ctx: Scene, ia: int, a: CF, valid: set,
