@@ -38,7 +38,7 @@ from .scene import (Pose, Scene, alignments, clip_halfspace, contact_planes,
 from .so3 import cross3, project_rotations
 from .tolerances import TOL
 
-__all__ = ["gcr_graph", "gcr_into", "relaxes", "step_into"]
+__all__ = ["Nodes", "gcr_graph", "gcr_into", "nodes_of", "relaxes", "step_into"]
 
 #: what :func:`_edges_from` says about one candidate pair: a witness pose (confirmed), the name
 #: of the refuting rule, or None (undecided)
