@@ -49,6 +49,9 @@ WITNESS_STEPS = (1e-2, 1e-4)
 #: the batches of :func:`_witness` (random turns per step size and pose of A), which
 #: :func:`_first_walks` runs for all pairs at once
 FIRST_BATCHES = (4, 16, 64)
+#: CFs per chunk of work: the unit of progress, of sharing between workers, and of the batches
+#: in which the walks of all the chunk's pairs run
+CHUNK = 128
 
 
 def relaxes(res: ECFEnumeration, a: CF, b: CF) -> bool:
@@ -115,13 +118,15 @@ SHIFT_TURNS = 24
 
 def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.Generator,
                   first: int = 0) -> Pose | None:
-    """The second, longer walk for a pair the first one missed, in three rounds that stop at
-    the first witness: (1) aimed turns (:class:`_Aim`) from every witness of ``a``; (2) from
+    """The second, longer walk for a pair the first one missed, in rounds that stop at the
+    first witness: (1) aimed turns (:class:`_Aim`) from every witness of ``a``; (2) from
     witnesses of ``a`` shifted inside its stratum so that B's pairs touch
     (:func:`_shifted_poses`: a vertex that hangs over a step's edge at every witness), aimed
     then random turns; (3) from further poses of ``a`` drawn in its stratum, aimed then larger
-    random batches.  ``first``: round (1) starts at that witness (:func:`_deep_walks` has
-    tried the ones before with this stream)."""
+    random batches; (4) when ``a`` holds an edge flat on a face, shifted poses turned about
+    that face's normal; (5) a first-order motion (:func:`_first_order_witness`).
+    ``first``: round (1) starts at that witness (:func:`_deep_walks` has tried the ones before
+    with this stream)."""
     W, D = alignments(ctx, b)
     kept = {ctx.env.feature(pc.other).solid for pc in b}
 
@@ -219,8 +224,9 @@ def _first_order_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
     program over small motions (ω, τ) that keeps every contact point of B's pairs at first
     order and opens every other contact point of A by the largest margin; the motion is taken
     at each step size of WITNESS_STEPS, B's alignments and contact planes re-solved exactly and
-    the pose re-checked by pose_cf.  None when the margin is not positive (a cusp: the second
-    order decides) or a check fails."""
+    the pose re-checked by pose_cf.  When the best margin is zero (a cusp: the second order
+    decides) the motion that opens A's points most in sum is tried too.  None when some point
+    of A cannot open even at first order, or no motion's poses pass the checks."""
     gaps_a, gaps_b = _contact_gaps(ctx, w, a), _contact_gaps(ctx, w, b)
     if gaps_a is None or gaps_b is None:
         return None
@@ -268,7 +274,6 @@ def _along(ctx: Scene, w: Pose, b: CF, om: np.ndarray, tau: np.ndarray) -> Pose 
     """The pose of ``b`` reached from ``w`` by the motion (ω, τ) (about the object's origin) at
     every step size of WITNESS_STEPS, B's alignments and contact planes re-solved exactly and
     each pose re-checked; None when some step fails."""
-    o = w.translation
     W, D = alignments(ctx, b)
     best = None
     for step in WITNESS_STEPS:
@@ -279,7 +284,7 @@ def _along(ctx: Scene, w: Pose, b: CF, om: np.ndarray, tau: np.ndarray) -> Pose 
             if r[0] >= TOL.align_accept:
                 return None
             R = Rp[0]
-        t0 = Q @ (w.translation - o) + o + step * tau
+        t0 = w.translation + step * tau  # the turn Q is about the object's origin
         planes = contact_planes(ctx, R, b)
         if planes is None:
             return None
@@ -555,10 +560,8 @@ def _near_many(ctx: Scene, A: list[Pose], B: list[Pose], step: float) -> np.ndar
 
 
 def _near(ctx: Scene, a: Pose, b: Pose, step: float) -> bool:
-    cosang = (np.trace(a.rotation.T @ b.rotation) - 1) / 2
-    ang = float(np.arccos(np.clip(cosang, -1, 1)))
-    dist = float(np.linalg.norm(a.translation - b.translation))
-    return ang <= 20 * step and dist <= 20 * step * ctx.scale
+    """Whether ``b`` is within 20 steps of ``a`` (radians, and fractions of the scale)."""
+    return bool(_near_many(ctx, [a], [b], step)[0])
 
 
 def gcr_graph(res: ECFEnumeration, seed: int = 0, workers: int = 1,
@@ -644,9 +647,6 @@ def _build(res: ECFEnumeration, seed: int, workers: int = 1,
     _merge(G, prims, nodes, found)
     return G
 
-
-#: CFs per chunk of work (the unit of progress and of sharing between workers)
-CHUNK = 128
 
 class Nodes(NamedTuple):
     """What the decisions on one enumeration's pairs read: the scene, the primitive CFs in
@@ -758,8 +758,9 @@ def _first_walks(ctx: Scene, res: ECFEnumeration, pairs: list[tuple[int, int, CF
 
     The same numbers in the same order: each pair's stream is drawn as :func:`_witness` draws
     it (the batch's turns, then one translation per checked turn), and the turns of all pairs
-    are projected (grouped by the number of alignment constraints) and tested (grouped by B)
-    in batches whose rows do not interact."""
+    are projected (grouped by the number of alignment constraints), their contact planes
+    computed (grouped by PC, or by environment face) and their poses checked in batches whose
+    rows do not interact (:func:`_round`)."""
     n = len(pairs)
     found: list[Pose | None] = [None] * n
     if n == 0:

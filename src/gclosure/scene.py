@@ -186,13 +186,27 @@ def in_edge_cone(S: Solid, key: frozenset[int], U: FloatArray,
     """Rows of ``U`` (unit directions) in the relative interior of the normal cone of the edge
     of ``S`` where the planes ``key`` meet: perpendicular to the edge, and α a + β b with α,
     β > ``tol``."""
-    e = S.edge_of_planes[key]
-    k, l = sorted(key)
-    a, b = S.A[k], S.A[l]
-    coef = np.stack([U @ a, U @ b], axis=-1) @ _gram_inv(S, key).T
-    perp = np.abs(U @ np.asarray(e.direction)) <= tol
-    resid = np.linalg.norm(coef[:, :1] * a + coef[:, 1:] * b - U, axis=-1)
-    return perp & (coef.min(axis=-1) > tol) & (resid < TOL.cone_residual)
+    U = np.asarray(U, dtype=float).reshape(-1, 3)
+    c = _cones(S)
+    e = c.keys.index(key)
+    return _edge_cones(S, U, U @ S.A.T, np.array([e]), tol)[:, 0]
+
+
+def _edge_cones(S: Solid, U: FloatArray, UA: FloatArray, edges: NDArray[np.int64],
+                tol: float) -> NDArray[np.bool_]:
+    """(n, len(edges)): whether each row of ``U`` (with its products ``UA`` = U Aᵀ with the
+    solid's normals) lies in the relative interior of the normal cone of each edge (indices
+    into ``_cones(S).keys``): perpendicular to the edge, and α a + β b with α, β > ``tol``."""
+    c = _cones(S)
+    P, G = c.edge_planes[edges], c.edge_inv[edges]
+    ua, ub = UA[:, P[:, 0]], UA[:, P[:, 1]]  # (n, ne)
+    ca = ua * G[:, 0, 0] + ub * G[:, 0, 1]
+    cb = ua * G[:, 1, 0] + ub * G[:, 1, 1]
+    rest = (ca[..., None] * S.A[P[:, 0]][None] + cb[..., None] * S.A[P[:, 1]][None]
+            - U[:, None, :])
+    resid = np.sqrt((rest * rest).sum(axis=-1))
+    perp = np.abs(U @ c.key_dirs[edges].T) <= tol
+    return perp & (np.minimum(ca, cb) > tol) & (resid < TOL.cone_residual)
 
 
 def exposed_index(S: Solid, U: FloatArray, tol: float = TOL.cone) -> NDArray[np.int64]:
@@ -212,18 +226,7 @@ def exposed_index(S: Solid, U: FloatArray, tol: float = TOL.cone) -> NDArray[np.
         # every edge at once (in_edge_cone for all of them): cones of two edges meet only at a
         # ray, and the first edge in key order whose cone holds the direction is taken
         rows = np.flatnonzero(open_)
-        Ur = U[rows]
-        P = c.edge_planes
-        Ur_A = UA[rows]
-        ua, ub = Ur_A[:, P[:, 0]], Ur_A[:, P[:, 1]]  # (n, ne)
-        G = c.edge_inv
-        ca = ua * G[:, 0, 0] + ub * G[:, 0, 1]
-        cb = ua * G[:, 1, 0] + ub * G[:, 1, 1]
-        rest = (ca[..., None] * S.A[P[:, 0]][None] + cb[..., None] * S.A[P[:, 1]][None]
-                - Ur[:, None, :])
-        resid = np.sqrt((rest * rest).sum(axis=-1))
-        perp = np.abs(Ur @ c.key_dirs.T) <= tol
-        inside = perp & (np.minimum(ca, cb) > tol) & (resid < TOL.cone_residual)
+        inside = _edge_cones(S, U[rows], UA[rows], np.arange(len(c.keys)), tol)
         any_ = inside.any(axis=1)
         first = np.argmax(inside, axis=1)
         out[rows[any_]] = c.edge[first[any_]]
@@ -540,6 +543,8 @@ def pc_planes(ctx: Scene, RT: FloatArray, X0: FloatArray, pc: PC
     B = len(RT)
     a = ctx.obj.primitive(pc.obj)
     b = ctx.env.feature(pc.other)
+    if b.kind == "face":
+        return face_pc_planes(ctx, X0, pc.other, {pc: list(range(B))})[pc]
     S = ctx.env.solids[b.solid]
     target = _cones(S).by_label[b.label]
     verts = np.zeros(len(ctx.V), dtype=bool)
@@ -547,9 +552,7 @@ def pc_planes(ctx: Scene, RT: FloatArray, X0: FloatArray, pc: PC
     U = np.zeros((B, 3))
     C = np.zeros(B)
     ok = np.ones(B, dtype=bool)
-    if b.kind == "face":
-        cands = [np.broadcast_to(S.A[next(iter(b.planes))], (B, 3))]
-    elif a.kind == "face":
+    if a.kind == "face":
         cands = [-np.matmul(ctx.FN[next(iter(a.faces))], RT)]
     else:  # edge–edge
         v = cross3(np.asarray(b.direction, float), np.matmul(ctx.E[int(pc.obj[1:]) - 1], RT))
