@@ -48,7 +48,7 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from .tolerances import TOL
-from .wrenches import RANK_TOL, cross, tangents, wrench
+from .wrenches import RANK_TOL, cross, rnorm, tangents, vnorm, wrench
 
 __all__ = ["SOLVER_STATUS", "Generators", "Status", "Verdict", "closure", "closure_cvxpy",
            "separates", "support"]
@@ -98,7 +98,7 @@ class Generators:
     rays: list[FloatArray] = field(default_factory=list)    # (6,)
 
     def add_cone(self, p: FloatArray, n: FloatArray, mu: float, L: float) -> None:
-        n = n / np.linalg.norm(n)
+        n = n / vnorm(n)
         if mu <= 0:
             self.add_ray(p, n, L)
             return
@@ -107,7 +107,7 @@ class Generators:
         self.cone_mu.append(float(mu))
 
     def add_ray(self, p: FloatArray, u: FloatArray, L: float) -> None:
-        self.rays.append(wrench(p, u / np.linalg.norm(u), L))
+        self.rays.append(wrench(p, u / vnorm(u), L))
 
     def add_cones(self, P: FloatArray, N: FloatArray, mu: float, L: float) -> None:
         """A friction cone of ``mu`` at every pair (point of ``P``, normal of ``N``), points
@@ -116,7 +116,7 @@ class Generators:
         if mu <= 0:
             self.add_rays(P, N, L)
             return
-        N = N / np.linalg.norm(N, axis=1, keepdims=True)
+        N = N / rnorm(N, keepdims=True)
         t1, t2 = tangents(N)
         pp = np.repeat(P, len(N), axis=0)
         F = np.stack([np.tile(N, (len(P), 1)), np.tile(t1, (len(P), 1)), np.tile(t2, (len(P), 1))], 2)
@@ -128,7 +128,7 @@ class Generators:
     def add_rays(self, P: FloatArray, U: FloatArray, L: float) -> None:
         """A ray at every pair (point of ``P``, direction of ``U``), points major."""
         P, U = np.asarray(P, float).reshape(-1, 3), np.asarray(U, float).reshape(-1, 3)
-        U = U / np.linalg.norm(U, axis=1, keepdims=True)
+        U = U / rnorm(U, keepdims=True)
         pp = np.repeat(P, len(U), axis=0)
         uu = np.tile(U, (len(P), 1))
         self.rays.extend(wrench(pp, uu, L))
@@ -352,7 +352,7 @@ def support(gens: Generators, Y: FloatArray) -> FloatArray:
         W = np.stack(gens.cone_w)                       # (nc,6,3)
         P = np.einsum("kr,crj->kcj", Y, W)              # (k,nc,3)
         mu = np.asarray(gens.cone_mu)
-        s = P[..., 0] + mu * np.linalg.norm(P[..., 1:], axis=-1)
+        s = P[..., 0] + mu * rnorm(P[..., 1:])
         out = np.maximum(out, s.max(axis=1))
     if gens.rays:
         out = np.maximum(out, (Y @ np.stack(gens.rays).T).max(axis=1))
@@ -363,7 +363,7 @@ def separates(gens: Generators, Y: FloatArray, tol: float | None = None) -> NDAr
     """Which rows y of ``Y`` are separating wrenches of ``gens``: ‖y‖ = 1 (rows are normalised
     here) and y·w <= ``tol`` (default ``TOL.separation``) for every generator w."""
     Y = np.atleast_2d(np.asarray(Y, float))
-    n = np.linalg.norm(Y, axis=1)
+    n = rnorm(Y)
     ok = n > 0
     Yn = Y / np.where(ok, n, 1.0)[:, None]
     return ok & (support(gens, Yn) <= (TOL.separation if tol is None else tol))
@@ -371,9 +371,9 @@ def separates(gens: Generators, Y: FloatArray, tol: float | None = None) -> NDAr
 
 def _separating(gens: Generators, z: FloatArray) -> FloatArray | None:
     """The solver's multipliers of the balance rows, of either sign, if they separate."""
-    if not np.isfinite(z[:6]).all() or np.linalg.norm(z[:6]) == 0:
+    if not np.isfinite(z[:6]).all() or vnorm(z[:6]) == 0:
         return None
-    y = z[:6] / np.linalg.norm(z[:6])
+    y = z[:6] / vnorm(z[:6])
     ok = separates(gens, np.stack([y, -y]))
     if ok[0]:
         return y
@@ -434,14 +434,14 @@ def _check_primal(gens: Generators, x: FloatArray, mu_scale: float, method: str,
     scale = sum(lam[3 * i] for i in range(nc)) + lam[3 * nc:].sum()
     if scale <= 0:
         return False, 0.0
-    if np.linalg.norm(G @ lam) > RESID_TOL * scale:
+    if vnorm(G @ lam) > RESID_TOL * scale:
         return False, 0.0
     slack = []
     for i in range(nc):
         fn, ft = lam[3 * i], lam[3 * i + 1:3 * i + 3]
         mu = gens.cone_mu[i] * mu_scale
         if method == "socp":
-            slack.append(min(fn, mu * fn - float(np.linalg.norm(ft))))
+            slack.append(min(fn, mu * fn - vnorm(ft)))
         else:
             ang = 2 * np.pi * (np.arange(k) + 0.5) / k
             D = np.stack([np.cos(ang), np.sin(ang)], 1)
@@ -480,7 +480,7 @@ def _in_dual_cone(shape: _Shape, z: FloatArray, tol: float) -> bool:
             return False
         for i in range(shape.nc):
             c = z[7 + nn + 3 * i: 7 + nn + 3 * i + 3]
-            if c[0] < np.linalg.norm(c[1:]) - tol:
+            if c[0] < vnorm(c[1:]) - tol:
                 return False
         return True
     return bool((z[7:] >= -tol).all())

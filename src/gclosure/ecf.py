@@ -39,7 +39,7 @@ from scipy.spatial.transform import Rotation
 from .contacts import CF, EMPTY, PC
 from .geometry import ConvexObject, EnvFeature, Environment
 from .scene import (PC_TYPES, Pose, Scene, alignments, contact_planes_many, exposed,
-                    exposed_index, in_edge_cone, is_clear, pose_cf)
+                    exposed_index, in_edge_cone, is_clear, pose_cf, pose_cf_many)
 from .so3 import project_rotations
 from .tolerances import TOL
 
@@ -990,23 +990,27 @@ def settle_poses(ctx: Scene, cf: CF, Rs: FloatArray, t0s: FloatArray, clearance:
     if not len(idx):
         return out
     U, C, ok = contact_planes_many(ctx, Rs, cf)
-    for i, R, M, rhs, good in zip(idx, Rs, U, C, ok):
+    # the translations solved pose by pose, checked in one batch; the poses that hit an
+    # untouched solid are cleared one by one
+    first = []
+    for kk, R, M, rhs, good in zip(idx, Rs, U, C, ok):
         if good:
-            out[int(i)] = _settle_translation(ctx, cf, R, t0s[i], M, rhs, clearance)
+            t = (t0s[kk] + np.linalg.lstsq(M, rhs - M @ t0s[kk], rcond=None)[0] if len(M)
+                 else np.asarray(t0s[kk], float))
+            first.append((int(kk), R, M, rhs, Pose.of(R, t)))
+    for (i, R, M, rhs, p), got in zip(first, pose_cf_many(ctx, [f[4] for f in first])):
+        out[i] = p if got == cf else _clear_translation(ctx, cf, R, M, rhs, p.translation,
+                                                        clearance)
     return out
 
 
-def _settle_translation(ctx: Scene, cf: CF, R: FloatArray, t0: FloatArray, M: FloatArray,
-                        rhs: FloatArray, clearance: float) -> Pose | None:
-    """The translation of :func:`settle_pose` at a projected orientation ``R`` whose contact
-    planes are ``M t = rhs``."""
-    if len(M):
-        t = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
-    else:
-        M, rhs, t = np.zeros((0, 3)), np.zeros(0), np.asarray(t0, float)
-    p = Pose.of(R, t)
-    if pose_cf(ctx, p) == cf:
-        return p
+def _clear_translation(ctx: Scene, cf: CF, R: FloatArray, M: FloatArray, rhs: FloatArray,
+                       t: FloatArray, clearance: float) -> Pose | None:
+    """The last step of :func:`settle_pose` at a projected orientation ``R`` whose contact
+    planes are ``M t = rhs``, when the translation ``t`` that solves them is not a pose of
+    ``cf``."""
+    if not len(M):
+        M, rhs = np.zeros((0, 3)), np.zeros(0)
     # The contacts hold but an untouched solid may be hit: slide within the contact constraints
     # to the translation nearest t that clears every other solid (on its currently best plane).
     touched = {ctx.env.feature(pc.other).solid for pc in cf}

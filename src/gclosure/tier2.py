@@ -756,23 +756,45 @@ class Tier2:
         out, rng = got["out"], got["rng"]
         walls = self._has_walls(e)
         cap = 12 * max(n, horizon or 0)
-        while base and sum(1 for t, _ in out if t < cap) < n and got["tries"] < cap:
-            Rs, ts, tries = [], [], []
+        fresh: list = []  # settled poses of this call, centred in one batch at the end
+        while base and sum(1 for t, _ in out if t < cap) + sum(
+                1 for t, _ in fresh if t < cap) < n and got["tries"] < cap:
+            # the stream draw by draw (a yaw, then a turn near a witness or a uniformly random
+            # orientation's quaternion), the rotations built in one batch
+            ws: list = []
+            yaws: list[float] = []
+            near: list[FloatArray | None] = []
+            quats: list[FloatArray | None] = []
+            tries: list[int] = []
             for _ in range(min(_POOL_BATCH, cap - got["tries"])):
-                w = base[got["tries"] % len(base)]
+                ws.append(base[got["tries"] % len(base)])
                 tries.append(got["tries"])
                 got["tries"] += 1
-                yaw = rng.uniform(0, 2 * np.pi) if walls else 0.0
-                Z = Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix()
+                yaws.append(rng.uniform(0, 2 * np.pi) if walls else 0.0)
                 if got["tries"] % 2:  # near a witness, or anywhere (mostly rejected for small CFs)
-                    D = w.rotation @ Rotation.from_rotvec(rng.normal(size=3) * 0.5).as_matrix()
+                    near.append(rng.normal(size=3) * 0.5)
+                    quats.append(None)
                 else:
-                    D = Rotation.random(random_state=rng).as_matrix()
-                Rs.append(Z @ D)
-                ts.append(Z @ w.translation)
-            for t, pose in zip(tries, settle_poses(ms.ctx, cf, np.array(Rs), np.array(ts))):
-                if pose is not None:
-                    out.append((t, _centred(ms, cf, pose) if cf else pose))
+                    near.append(None)
+                    quats.append(rng.normal(size=4))  # as Rotation.random draws it
+            Z = Rotation.from_rotvec(np.array([[0.0, 0.0, y] for y in yaws])).as_matrix()
+            kn = [k for k, v in enumerate(near) if v is not None]
+            kq = [k for k, q in enumerate(quats) if q is not None]
+            D = np.empty((len(ws), 3, 3))
+            if kn:
+                D[kn] = np.matmul(np.array([ws[k].rotation for k in kn]),
+                                  Rotation.from_rotvec(np.array([near[k] for k in kn])).as_matrix())
+            if kq:
+                D[kq] = Rotation.from_quat(np.array([quats[k] for k in kq])).as_matrix()
+            Rs = np.matmul(Z, D)
+            ts = np.array([Zk @ w.translation for Zk, w in zip(Z, ws)])
+            fresh.extend((t, pose) for t, pose in zip(tries, settle_poses(ms.ctx, cf, Rs, ts))
+                         if pose is not None)
+        if fresh:
+            poses = [p for _, p in fresh]
+            if cf:
+                poses = _centred_many(ms, cf, poses)
+            out.extend((t, p) for (t, _), p in zip(fresh, poses))
         return [p for t, p in out if t < cap][:n]
 
     def random_search(self, e: int, c: int, start: int = 0, stop: int | None = None):
@@ -1161,35 +1183,53 @@ class Tier2:
 def _centred(ms, cf, pose, iters: int = 6):
     """Slide a pose of ``cf`` within its contact planes so that the centre of mass moves over
     the centroid of the contact points (kept only while the CF stays ``cf``): enumeration
-    witnesses tend to sit at the edges of their cells, e.g. a box half over the step edge."""
-    from .scene import Pose, contact_planes, pose_cf
+    witnesses tend to sit at the edges of their cells, e.g. a box half over the step edge.
+    One pose of :func:`_centred_many`."""
+    return _centred_many(ms, cf, [pose], iters)[0]
+
+
+def _centred_many(ms, cf, poses: list, iters: int = 6) -> list:
+    """:func:`_centred` of each pose: per round, the slide of every pose still moving is
+    computed pose by pose and the slid poses are checked in batches (step 1, then ½ for those
+    that fail, then ¼), so every pose takes the same steps as it would alone."""
+    from .scene import Pose, contact_planes_many, pose_cf_many
     from .wrenches import env_contacts
 
     ctx = ms.ctx
-    obj = ms.sc.obj
-    R = pose.rotation
-    rows = contact_planes(ctx, R, cf)  # the orientation stays: so do the planes
-    if rows is None:
-        return pose
-    Q, _ = np.linalg.qr(np.array([u for u, _ in rows]).T)
+    thr = 1e-6 * ms.sc.obj.scale
+    out = list(poses)
+    moving: list[tuple[int, FloatArray, FloatArray]] = []  # (index, R, Q)
+    if not poses:
+        return out
+    Rs = np.array([p.rotation for p in poses])
+    # the orientation stays: so do the contact planes
+    for i, (R, U, good) in enumerate(zip(Rs, *contact_planes_many(ctx, Rs, cf)[::2])):
+        if good:
+            moving.append((i, R, np.linalg.qr(np.asarray(U).T)[0]))
     for _ in range(iters):
-        t = pose.translation
-        cts = env_contacts(ctx, cf, pose, all_points=True)
-        pts = np.concatenate([c.points for c in cts]) if cts else np.zeros((0, 3))
-        if not len(pts):
-            return pose
-        d = R @ pts.mean(axis=0)  # contact centroid relative to the centre of mass, world frame
-        d = d - Q @ (Q.T @ d)  # keep every contact plane
-        if np.linalg.norm(d) < 1e-6 * obj.scale:
-            return pose
+        steps = []
+        for i, R, Q in moving:
+            cts = env_contacts(ctx, cf, out[i], all_points=True)
+            pts = np.concatenate([c.points for c in cts]) if cts else np.zeros((0, 3))
+            if not len(pts):
+                continue
+            d = R @ pts.mean(axis=0)  # contact centroid relative to the centre of mass (world)
+            d = d - Q @ (Q.T @ d)  # keep every contact plane
+            if np.linalg.norm(d) >= thr:
+                steps.append((i, R, Q, out[i].translation, d))
+        moved = []
         for a in (1.0, 0.5, 0.25):
-            cand = Pose.of(R, t + a * d)
-            if pose_cf(ctx, cand) == cf:
-                pose = cand
-                break
-        else:
-            return pose
-    return pose
+            cands = [Pose.of(R, t + a * d) for _, R, _, t, d in steps]
+            left = []
+            for st, cand, got in zip(steps, cands, pose_cf_many(ctx, cands)):
+                if got == cf:
+                    out[st[0]] = cand
+                    moved.append(st[:3])
+                else:
+                    left.append(st)
+            steps = left
+        moving = sorted(moved, key=lambda m: m[0])
+    return out
 
 
 def _robot_sources(model: str, mu: float, pad, p: FloatArray, n: FloatArray, e1, e2,

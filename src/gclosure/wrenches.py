@@ -7,6 +7,8 @@ and the torque rows are of the same order, so one absolute tolerance serves ever
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +50,19 @@ def cross(a: FloatArray, b: FloatArray) -> FloatArray:
     return out
 
 
+def vnorm(v: FloatArray) -> float:
+    """numpy.linalg.norm of a vector (any shape, flattened), bit for bit, without its
+    dispatch: the square root of v·v."""
+    v = np.asarray(v, float).ravel()
+    return math.sqrt(v.dot(v))
+
+
+def rnorm(X: FloatArray, keepdims: bool = False) -> FloatArray:
+    """numpy.linalg.norm(X, axis=-1, keepdims=keepdims), bit for bit, without its dispatch."""
+    X = np.asarray(X, float)
+    return np.sqrt((X * X).sum(axis=-1, keepdims=keepdims))
+
+
 def wrench(p: FloatArray, f: FloatArray, L: float) -> FloatArray:
     """Eq. 1: the wrench (f, p × f / L) of force(s) ``f`` at point(s) ``p`` (..., 3) → (..., 6)."""
     p, f = np.asarray(p, float), np.asarray(f, float)
@@ -60,7 +75,7 @@ def tangents(n: FloatArray) -> tuple[FloatArray, FloatArray]:
     n = np.asarray(n, float)
     a = np.where(np.abs(n[..., :1]) < 0.9, [1.0, 0, 0], [0, 1.0, 0])
     t1 = cross(n, a)
-    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    t1 /= rnorm(t1, keepdims=True)
     return t1, cross(n, t1)
 
 
