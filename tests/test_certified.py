@@ -15,8 +15,8 @@ import pytest
 
 from gclosure import load_scenario
 from gclosure.closure import SOLVER_STATUS, Status, closure
-from gclosure.contacts import Mode, parse_cf
 from gclosure import so3
+from gclosure.contacts import Mode, parse_cf
 from gclosure.scene import pose_cf
 from gclosure.modegraph import ModeGraph
 from gclosure.tier1 import ModeSpace
@@ -283,16 +283,16 @@ def test_a_pose_pool_grown_far_ahead_gives_no_more_than_a_fresh_one(corner_small
 def test_batched_settling_and_centring_repeat_the_one_pose_work(corner_small_no_gcr):
     """The pose pools settle a batch of draws at once (projection, contact planes and one
     pose_cf_many pass) and slide the settled poses over their contacts together: each pose must
-    come out exactly as it does alone (settle_pose, _centred on one pose), and the slid poses
-    must still be poses of the CF with the centroid of their contacts closer under the centre
-    of mass.  Contact formations with a wall (a yaw), an edge and a vertex on the floor."""
+    come out exactly as it does alone (settle_pose, _centred on one pose), the slid poses must
+    still be poses of the CF, and some must have moved (the slide is not a no-op).  Contact
+    formations with a wall (a yaw), an edge and a vertex on the floor."""
     from gclosure.ecf import settle_pose, settle_poses
     from gclosure.tier2 import _centred, _centred_many
 
     mg = corner_small_no_gcr
     ms = mg.ms
     rng = np.random.default_rng(7)
-    checked = 0
+    checked = moved = 0
     for text in ("(f2,F1)st,(f3,F2)st", "(e5,F1)st", "(v1,F1)st,(e9,F2)dn"):
         cf = parse_cf(text).primitive()
         base = ms.res.witnesses[cf]
@@ -306,10 +306,11 @@ def test_batched_settling_and_centring_repeat_the_one_pose_work(corner_small_no_
         assert len(poses) >= 3, text
         slid = _centred_many(ms, cf, poses)
         assert slid == [_centred(ms, cf, p) for p in poses]
-        for q in slid:
+        for p, q in zip(poses, slid):
             assert pose_cf((ms.sc.obj, ms.sc.env), q) == cf
             checked += 1
-    assert checked >= 9
+            moved += p != q
+    assert checked >= 9 and moved > 0
 
 
 @pytest.fixture(scope="module")
