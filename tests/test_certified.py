@@ -378,12 +378,12 @@ def test_a_shut_pose_has_no_closing_placement(corner_small_no_gcr, ecf, rcf):
     rng = np.random.default_rng(7)
     seen = set()
     for pose in t2.pose_pool(e, 16):
-        shut, n = t2._shut(e, pose, robots, frames)
+        shut, n, _ = t2._shut(e, pose, robots, frames)
         seen.add(shut)
         assert n == 1 or (shut and n == 0)
         if not shut:
             continue
-        assert t2._shut(e, pose, robots, frames) == (True, 0)
+        assert t2._shut(e, pose, robots, frames)[:2] == (True, 0)
         for _ in range(40):
             rob = [(fr.to3((rng.dirichlet(np.ones(len(fr.poly))) @ fr.poly)[None])[0],
                     _disc(rng) if rs.model == "actuator-line" else None)
@@ -533,3 +533,101 @@ def test_a_cell_straddling_the_window_boundary_is_split_then_resolved():
     covered = sorted(certified + closed + unresolved)
     assert np.isclose(covered[0][0], np.radians(36)) and np.isclose(covered[-1][1], np.radians(45))
     assert all(np.isclose(a[1], b[0]) for a, b in zip(covered, covered[1:]))  # no gaps
+
+
+def _slack_at(t2, e, pose, robots, frames, rob):
+    conf = t2.configuration(e, pose, robots, frames, rob)
+    return closure(conf["generators"]), conf
+
+
+@pytest.mark.parametrize("ecf, rcf", [("(e6,F3)st, (v2,F2)dn", "∅"),
+                                       ("(v4,F3)dn, (v6,F2)dn", "(f6,r1)ac, (f2,r3)ps"),
+                                       ("(e7,F1)dn, (v8,F3)st", "(f2,r1)ac, (f6,r2)ac")])
+def test_the_margin_gradient_is_the_derivative_of_the_signed_optimum(corner_small_no_gcr, ecf,
+                                                                     rcf):
+    """Tier2._margin_gradient (the envelope theorem: −y·∂(Gλ)/∂θ from the program's multipliers
+    and dual) against central differences of the re-solved optimum, along random directions
+    (object turns kept in the orientation constraints' tangent space, robot points in their
+    faces, actuator axes in their cones), wherever the optimum is smooth there (the one-sided
+    differences agree).  Not vacuous: at least five smooth points per class, and a gradient
+    that moves the turn, a point and (with an actuator) an axis."""
+    from gclosure.ecf import settle_poses
+    from gclosure.scene import alignments
+    from gclosure.so3 import rotvec_matrix
+    from gclosure.tier2 import _disc
+
+    mg = corner_small_no_gcr
+    ms = mg.ms
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    e, c = mg.locate(Mode(parse_cf(ecf), parse_cf(rcf)))
+    cf = ms.pcf_list[int(ms.ecf_pcf[e])]
+    W, D = alignments(ms.ctx, cf)
+    robots, frames = t2._robots_of(c)
+    rng = np.random.default_rng(3)
+    h = 1e-5
+    smooth = 0
+    moved = np.zeros(3, bool)
+    for pose in t2.pose_pool(e, 24):
+        rob = [(fr.to3((rng.dirichlet(np.ones(len(fr.poly))) @ fr.poly)[None])[0],
+                0.5 * _disc(rng) if rs.model == "actuator-line" else None)
+               for rs, fr in zip(robots, frames)]
+        v, conf = _slack_at(t2, e, pose, robots, frames, rob)
+        if v.dual is None or v.status == "closed":
+            continue
+        grad = t2._margin_gradient(e, pose, robots, frames, rob, conf, v, W, D)
+        moved |= [np.abs(grad[0]).max() > 1e-6,
+                  any(np.abs(x).max() > 1e-6 for x in grad[1::2]),
+                  any(np.abs(x).max() > 1e-6 for x in grad[2::2])]
+        # a random direction: the turn in the tangent space, point and axis steps in the plane
+        d = [rng.normal(size=x.shape) for x in grad]
+        if W:
+            J = np.cross(np.array(D), (pose.rotation.T @ np.array(W).T).T)
+            _, sv, Vt = np.linalg.svd(J)
+            Nb = Vt[int((sv > 1e-9 * sv[0]).sum()):]
+            d[0] = Nb.T @ (Nb @ d[0])
+        slopes = []
+        for s in (-1.0, 1.0):
+            R = pose.rotation @ rotvec_matrix((s * h * d[0])[None])[0]
+            p = settle_poses(ms.ctx, cf, R[None], pose.translation[None], clear=False)[0]
+            if p is None:
+                break
+            rr = []
+            for j, (rs, fr) in enumerate(zip(robots, frames)):
+                q, ab = rob[j]
+                q = q + s * h * t2.L * (d[1 + 2 * j][0] * fr.t1 + d[1 + 2 * j][1] * fr.t2)
+                rr.append((q, None if ab is None else ab + s * h * d[2 + 2 * j]))
+            vs, _ = _slack_at(t2, e, p, robots, frames, rr)
+            slopes.append(s * (vs.slack - v.slack) / h)
+        if len(slopes) < 2 or not np.isfinite(slopes).all():
+            continue
+        if abs(slopes[0] - slopes[1]) > 1e-3 * max(1.0, abs(slopes[1])):
+            continue  # a kink of the optimum between the two sides
+        smooth += 1
+        want = sum(float(g @ x) for g, x in zip(grad, d))
+        assert abs(0.5 * (slopes[0] + slopes[1]) - want) <= 2e-3 * max(1.0, abs(want)), (
+            slopes, want)
+    assert smooth >= 5, smooth
+    assert moved[0] and (not robots or moved[1]), moved
+    assert moved[2] == any(rs.model == "actuator-line" for rs in robots), moved
+
+
+def test_climbing_the_margin_finds_the_leaning_box(corner_small_no_gcr):
+    """The box leaning on its edge e6 on the floor with a corner on the frictionless wall F2, no
+    robot: it holds itself (the independent sampler finds it closed), yet none of the random
+    search's poses closes it; the climb from its best pose does, and what it returns is an
+    explicit configuration of the mode whose closure re-checks."""
+    mg = corner_small_no_gcr
+    ms = mg.ms
+    e, c = mg.locate(Mode(parse_cf("(e6,F3)st, (v2,F2)dn"), parse_cf("∅")))
+    plain = Tier2(mg, Tier2Settings(filter="certified", climbs=0))
+    assert plain.random_search(e, c)[0] is None
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    found, solves = t2.random_search(e, c)
+    assert found is not None
+    v, conf = found
+    assert v.status == "closed" and v.margin > 0.01
+    assert closure(conf["generators"]).status == "closed"
+    assert pose_cf(ms.ctx, conf["pose"]) == ms.pcf_list[int(ms.ecf_pcf[e])]
+    assert t2.usable(e, conf["pose"])
+    sc = load_scenario("corner-small")
+    assert find_closing(sc, "{(e6,F3)st, (v2,F2)dn}", "∅", n=500) is not None

@@ -158,6 +158,15 @@ class Verdict:
     certificate: FloatArray | None = field(default=None, repr=False, compare=False)
     #: the generators the verdict is about (what render draws)
     generators: Generators | None = field(default=None, repr=False, compare=False)
+    #: the program's optimum N·t*, signed (negative: every balance needs some generator to pull
+    #: by that much), and its dual on the balance equations; NaN / None when the program was
+    #: not solved (the rank test decided, or solver trouble).  What :meth:`Tier2.climb` climbs;
+    #: never a verdict by itself.
+    slack: float = field(default=float("nan"), compare=False)
+    dual: FloatArray | None = field(default=None, repr=False, compare=False)
+    #: the program's primal multipliers at that optimum (any status; ``multipliers`` is the
+    #: re-checked certificate of a closed verdict)
+    balance: FloatArray | None = field(default=None, repr=False, compare=False)
 
 
 # ---------------------------------------------------------------------------- problem shapes
@@ -299,7 +308,8 @@ def closure(gens: Generators, method: str = "socp", pyramid: int = 8) -> Verdict
     """The gravity-closure verdict of one configuration (see the module docstring).  The verdict
     carries ``gens``; ``not-closed`` verdicts carry their separating wrench when one re-checks."""
     v = _closure(gens, method, pyramid)
-    return Verdict(v.status, v.margin, v.reason, v.multipliers, v.certificate, gens)
+    return Verdict(v.status, v.margin, v.reason, v.multipliers, v.certificate, gens, v.slack,
+                   v.dual, v.balance)
 
 
 def _closure(gens: Generators, method: str, pyramid: int) -> Verdict:
@@ -402,12 +412,15 @@ def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str,
     sep = method == "socp" or mu_scale >= 1
     if status == "Solved":
         t = float(x[-1])
+        slack = (dict(slack=t * N, dual=z[:6].copy(), balance=x[:-1].copy())
+                 if np.isfinite(z[:6]).all() and np.isfinite(x).all() else {})
         if t > MARGIN_TOL / N:
             ok, m = _check_primal(gens, x, mu_scale, method, k, G)
             if ok and m > MARGIN_TOL:
                 return Verdict(Status.CLOSED, float(m), f"{what}: strictly interior balance, "
-                               f"margin {m:.3g}", x[:-1].copy())
-            return Verdict(Status.UNDETERMINED, 0.0, f"{what}: the multipliers do not re-check")
+                               f"margin {m:.3g}", x[:-1].copy(), **slack)
+            return Verdict(Status.UNDETERMINED, 0.0, f"{what}: the multipliers do not re-check",
+                           **slack)
         y = _separating(gens, z) if sep else None
         bound = _check_dual(shape, data, z)
         why = None
@@ -417,8 +430,9 @@ def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str,
             why = f"(dual bound {bound * N:.2g})"
         if why is not None:
             return Verdict(Status.NOT_CLOSED, 0.0, f"{what}: no strictly interior balance {why}",
-                           certificate=y)
-        return Verdict(Status.UNDETERMINED, 0.0, f"{what}: margin ~0 without a checked certificate")
+                           certificate=y, **slack)
+        return Verdict(Status.UNDETERMINED, 0.0, f"{what}: margin ~0 without a checked certificate",
+                       **slack)
     # PrimalInfeasible
     if _check_infeasible(shape, data, z):
         y = _separating(gens, z) if sep else None

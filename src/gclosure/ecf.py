@@ -971,11 +971,13 @@ def settle_pose(ctx: Scene, cf: CF, R: FloatArray, t0: FloatArray, clearance: fl
                         clearance)[0]
 
 
-def settle_poses(ctx: Scene, cf: CF, Rs: FloatArray, t0s: FloatArray, clearance: float = 1e-4
-                 ) -> list[Pose | None]:
+def settle_poses(ctx: Scene, cf: CF, Rs: FloatArray, t0s: FloatArray, clearance: float = 1e-4,
+                 clear: bool = True) -> list[Pose | None]:
     """:func:`settle_pose` for a batch of orientations ``Rs`` (B,3,3) and translations ``t0s``
     (B,3): the projection onto the orientation constraints and the contact planes are computed
-    for the whole batch at once, the translation and the pose check per pose."""
+    for the whole batch at once, the translation and the pose check per pose.  ``clear=False``:
+    a pose whose solved translation hits an untouched solid is None instead of being moved
+    clear of it (a linear program per pose)."""
     Rs = np.asarray(Rs, float).reshape(-1, 3, 3)
     t0s = np.asarray(t0s, float).reshape(-1, 3)
     out: list[Pose | None] = [None] * len(Rs)
@@ -999,8 +1001,8 @@ def settle_poses(ctx: Scene, cf: CF, Rs: FloatArray, t0s: FloatArray, clearance:
                  else np.asarray(t0s[kk], float))
             first.append((int(kk), R, M, rhs, Pose.of(R, t)))
     for (i, R, M, rhs, p), got in zip(first, pose_cf_many(ctx, [f[4] for f in first])):
-        out[i] = p if got == cf else _clear_translation(ctx, cf, R, M, rhs, p.translation,
-                                                        clearance)
+        out[i] = p if got == cf else (_clear_translation(ctx, cf, R, M, rhs, p.translation,
+                                                         clearance) if clear else None)
     return out
 
 

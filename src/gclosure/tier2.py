@@ -35,6 +35,10 @@ FloatArray = NDArray[np.float64]
 
 
 
+#: climbs of the margin from the best configurations of a random search that fails
+_CLIMBS_DEFAULT = 4
+
+
 @dataclass(frozen=True)
 class Tier2Settings:
     """``filter``: ``certified`` (verdicts about the whole mode) or ``sampled`` (K structured
@@ -56,13 +60,14 @@ class Tier2Settings:
     inner: int = 15
     strong: bool = False
     certificates: bool = False
+    climbs: int = _CLIMBS_DEFAULT
 
     def __post_init__(self) -> None:
         from .errors import GClosureError
 
         if self.filter not in ("certified", "sampled"):
             raise GClosureError(f"tier 2: filter must be certified or sampled, got {self.filter!r}")
-        for name in ("budget", "pool", "inner"):
+        for name in ("budget", "pool", "inner", "climbs"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "budget" else 0):
                 raise GClosureError(f"tier 2: {name} must be an integer >= "
@@ -127,6 +132,16 @@ _ENV_CACHE = 4096
 
 #: object poses settled together when an ECF's pose pool grows (any size gives the same pool)
 _POOL_BATCH = 24
+
+
+#: iterations of :meth:`Tier2.climb` and its first step (rad, units of L and μ)
+_CLIMB_ITERS = 16
+_CLIMB_STEP = 0.3
+
+
+def _slack(v: Verdict) -> float:
+    """The signed optimum of the closure program behind ``v`` (−inf when it was not solved)."""
+    return v.slack if v.slack == v.slack else -np.inf
 
 
 def _disc(rng: np.random.Generator) -> FloatArray:
@@ -797,11 +812,16 @@ class Tier2:
             out.extend((t, p) for (t, _), p in zip(fresh, poses))
         return [p for t, p in out if t < cap][:n]
 
-    def random_search(self, e: int, c: int, start: int = 0, stop: int | None = None):
+    def random_search(self, e: int, c: int, start: int = 0, stop: int | None = None,
+                      climbs: int | None = None):
         """Closure at random configurations: poses ``start:stop`` of the ECF's pool (default:
         the first ``pool``) with robot points drawn uniformly in their faces and actuator axes
         uniformly in their friction cones, then improved by the exact block steps of
-        :meth:`_polish`.  Returns ((verdict, configuration) or None, solves)."""
+        :meth:`_polish`; when none closes, :meth:`climb` from the best configurations tried
+        (highest signed optimum, one per pose; ``climbs`` of them, default the settings').
+        Returns ((verdict, configuration) or None, solves)."""
+        climbs = self.st.climbs if climbs is None else climbs
+        seen: list = []
         robots, frames = self._robots_of(c)
         rng = np.random.default_rng([self.st.seed, 14, e, c, start])
         solves = 0
@@ -822,17 +842,31 @@ class Tier2:
                 P2 = fr.poly
                 rob.append((fr.to3((rng.dirichlet(np.ones(len(P2))) @ P2)[None])[0],
                             _disc(rng) if rs.model == "actuator-line" else None))
-            shut, n = self._shut(e, pose, robots, frames)
+            shut, n, relaxed = self._shut(e, pose, robots, frames)
             solves += n
-            if shut:  # no placement of these robots closes at this pose: nothing to polish
-                continue
-            got, n = self._polish(e, pose, None, robots, frames, rob)
+            tried: list = []
+            if not shut:
+                got, n = self._polish(e, pose, None, robots, frames, rob, tried)
+                solves += n
+                if got is not None:
+                    return got, solves
+            # the pose's start for a climb: its best explicit configuration (else the robots as
+            # drawn), ranked by the pose's relaxation (how near the pose is to admitting a
+            # closure; the explicit optimum where no relaxation is built)
+            sl, base = max(((x[0], x[2]) for x in tried), key=lambda x: x[0],
+                           default=(-np.inf, rob))
+            rank = relaxed if relaxed == relaxed else sl
+            if rank > -np.inf and self.usable(e, pose):
+                seen.append((rank, i, pose, base))
+        seen.sort(key=lambda b: (-b[0], b[1]))
+        for _, _, pose, rob in seen[:climbs]:
+            got, n = self.climb(e, pose, robots, frames, rob)
             solves += n
             if got is not None:
                 return got, solves
         return None, solves
 
-    def _shut(self, e: int, pose, robots: list, frames: list) -> tuple[bool, int]:
+    def _shut(self, e: int, pose, robots: list, frames: list) -> tuple[bool, int, float]:
         """Whether no placement of ``robots`` closes ECF ``e`` at ``pose``, proved by one
         separating wrench of the pose's *relaxation*: each robot's generators at every vertex of
         its face polygon (a universal joint: its friction cone; an actuator: the cone of its
@@ -840,15 +874,16 @@ class Tier2:
         convex combination of the same force at the vertices, so the relaxation's cone holds
         every wrench :meth:`_polish` can try at this pose; a wrench separating it separates them
         all.  Wrenches found at a pose are kept and tried first on the next class at the same
-        pose (a matrix product).  Returns (shut, solves); never shut for pad robots or robots
-        on edges and vertices (no relaxation is built for them)."""
+        pose (a matrix product).  Returns (shut, solves, the relaxation's signed optimum or NaN
+        when it was not solved); never shut for pad robots or robots on edges and vertices (no
+        relaxation is built for them)."""
         from .closure import separates
 
         if not self.usable(e, pose):  # no configuration at this pose is reported closed
-            return True, 0
+            return True, 0, np.nan
         if any(fr is None or rs.model not in ("actuator-line", "universal-joint")
                for rs, fr in zip(robots, frames)):
-            return False, 0
+            return False, 0, np.nan
         g, _ = self.env_at(e, pose)
         for rs, fr in zip(robots, frames):
             mu = 0.95 * rs.mu if rs.model == "actuator-line" else rs.mu
@@ -856,14 +891,14 @@ class Tier2:
         key = self._pose_key(e, pose)
         Y = self._shut_cache.get(key)
         if Y and separates(g, np.array(Y)).any():
-            return True, 0
+            return True, 0, np.nan
         v = closure(g, "socp")
         if v.status == "not-closed" and v.certificate is not None:
             if len(self._shut_cache) > _ENV_CACHE:
                 self._shut_cache.clear()
             self._shut_cache.setdefault(key, []).append(v.certificate)
-            return True, 1
-        return False, 1
+            return True, 1, v.slack
+        return False, 1, v.slack
 
     def _has_walls(self, e: int) -> bool:
         """Whether ECF ``e`` touches an environment face that is not horizontal (then the yaw
@@ -878,12 +913,14 @@ class Tier2:
                 return True
         return False
 
-    def _polish(self, e: int, pose, cell, robots: list, frames: list, rob: list):
+    def _polish(self, e: int, pose, cell, robots: list, frames: list, rob: list,
+                seen: list | None = None):
         """Closure at ``pose`` with the robots at ``rob``, improved by block steps that are
         exact convex programs: with the points fixed, an actuator's ray is freed to its friction
         cone (the solved force gives the axis); with the axes fixed, its point is freed to the
         vertices of its cell's polygon, shrunk towards the centroid (the weights give the
-        point).  Each candidate is then re-checked as an explicit configuration."""
+        point).  Each candidate is then re-checked as an explicit configuration.  ``seen`` (if
+        given) collects (signed optimum, pose, robots) of every explicit configuration tried."""
         rob = list(rob)
         solves = 0
         if not self.usable(e, pose):
@@ -900,6 +937,8 @@ class Tier2:
             solves += 1
             if gv.status == "closed":
                 return (gv, conf), solves
+            if seen is not None:
+                seen.append((_slack(gv), pose, list(rob)))
             if not act and not joints:
                 return None, solves
             if act:  # axes free: a friction cone at each actuator's point
@@ -921,6 +960,8 @@ class Tier2:
                     solves += 1
                     if gv.status == "closed":
                         return (gv, conf), solves
+                    if seen is not None:
+                        seen.append((_slack(gv), pose, list(rob)))
             # points free: rays (an actuator's, its axis fixed) or friction cones (a universal
             # joint's) at the shrunk polygon's vertices; the normal forces weigh the new point
             conf = self.configuration(e, pose, robots, frames, rob, free="point", cell=cell)
@@ -943,6 +984,173 @@ class Tier2:
                 if w.sum() > 0:
                     rob[j] = ((w @ V) / w.sum(), None)
         return None, solves
+
+    def climb(self, e: int, pose, robots: list, frames: list, rob: list,
+              iters: int = _CLIMB_ITERS):
+        """Closure by a local search that maximises the margin over the configuration, from
+        ``pose`` with the robots at ``rob``: the conic program's signed optimum N·t* (negative
+        while every balance needs some generator to pull) is differentiated through its
+        multipliers λ and the dual y of its balance equations (d t*/dθ = −y·∂(Gλ)/∂θ, the
+        envelope theorem): a turn δ of the object (the environment's forces and gravity, fixed in
+        the world, turn by −δ in the object frame; δ kept in the tangent space of the contact
+        formation's orientation constraints), a robot point moved in its face, an actuator's axis
+        turned in its cone.  Each iteration takes one step along the normalised gradient (radians,
+        units of L and of μ alike; its length grows ×1.5 after a gain and shrinks ÷3 otherwise,
+        up to ``iters`` steps), the turned pose settled onto the contacts (a turn into another
+        solid is not taken), and keeps it if the optimum rises.  Every candidate is an explicit
+        configuration and a closed verdict is the plain closure test's, so the search can only
+        miss a closure, never invent one.  Returns ((verdict, configuration) or None, solves)."""
+        from .ecf import settle_poses
+        from .scene import alignments
+        from .so3 import rotvec_matrix
+
+        ms = self.ms
+        cf = ms.pcf_list[int(ms.ecf_pcf[e])]
+        if not self.usable(e, pose):
+            return None, 0
+        W, D = alignments(ms.ctx, cf)
+        solves = 0
+        rob = list(rob)
+        conf = self.configuration(e, pose, robots, frames, rob)
+        v = closure(conf["generators"], "socp")
+        solves += 1
+        alpha = _CLIMB_STEP
+        for _ in range(iters):
+            if v.status == "closed":
+                break
+            if v.dual is None or v.balance is None:
+                return None, solves
+            grad = self._margin_gradient(e, pose, robots, frames, rob, conf, v, W, D)
+            size = float(np.sqrt(sum(float(x @ x) for x in grad)))
+            if not size > 0:
+                return None, solves
+            grad = [x / size for x in grad]
+            turn = grad[0]
+            p = pose
+            if turn @ turn > 0:  # a turn that would hit another solid is not taken
+                R = pose.rotation @ rotvec_matrix((alpha * turn)[None])[0]
+                p = settle_poses(ms.ctx, cf, R[None], pose.translation[None], clear=False)[0]
+            better = False
+            if p is not None and self.usable(e, p):
+                moved = [self._robot_step(rs, fr, r, grad[1 + 2 * j], grad[2 + 2 * j], alpha)
+                         for j, (rs, fr, r) in enumerate(zip(robots, frames, rob))]
+                cand = self.configuration(e, p, robots, frames, moved)
+                cv = closure(cand["generators"], "socp")
+                solves += 1
+                if _slack(cv) > _slack(v):
+                    v, conf, pose, rob, better = cv, cand, p, moved, True
+            if better:
+                alpha = min(2 * _CLIMB_STEP, 1.5 * alpha)
+            else:
+                alpha /= 3
+                if alpha < _CLIMB_STEP / 100:
+                    break
+        if v.status != "closed":
+            return None, solves
+        if self.st.method != "socp":  # the closed verdict is the configured test's
+            v = closure(conf["generators"], self.st.method, self.st.pyramid)
+            solves += 1
+            if v.status != "closed":
+                return None, solves
+        return (v, conf), solves
+
+    def _margin_gradient(self, e: int, pose, robots: list, frames: list, rob: list, conf: dict,
+                         v: Verdict, W: list, D: list) -> list[FloatArray]:
+        """The gradient of the signed optimum of :meth:`climb` at ``conf``: [turn δ (object
+        frame, rad), then per robot (point step in its face's 2-D frame, in units of L; axis
+        step in units of μ)].  Contact points on environment features (an environment vertex
+        on an object face) are taken as fixed: the gradient only steers, the candidates are
+        evaluated exactly."""
+        from .wrenches import cross
+
+        g = conf["generators"]
+        lam = v.balance
+        assert lam is not None and v.dual is not None
+        y = len(g) * v.dual  # the dual is t*'s; the slack is N·t*
+        yf, ym = y[:3], y[3:]
+        L = self.L
+        nc, nr = len(g.cone_w), len(g.rays)
+        # every column's force at the balance: cones (nc,3) then rays (nr,3)
+        Fc = (np.einsum("kij,kj->ki", np.array(g.cone_w)[:, :3], lam[:3 * nc].reshape(nc, 3))
+              if nc else np.zeros((0, 3)))
+        Fr = (np.array(g.rays)[:, :3] * lam[3 * nc:3 * nc + nr, None]) if nr else np.zeros((0, 3))
+        _, contacts = self.env_at(e, pose)
+        cone_pts: list = []
+        ray_pts: list = []
+        for _, pts, _, _, kind in contacts:
+            (cone_pts if kind == "cone" else ray_pts).extend(np.asarray(pts, float))
+        ray_pts.append(np.zeros(3))  # gravity, at the centre of mass
+        ke, re = len(cone_pts), len(ray_pts)
+        F = np.concatenate([Fc[:ke], Fr[:re]])
+        P = np.array(cone_pts + ray_pts)
+        # Σ over the world-fixed forces of y_f × f + ((y_m × p) × f) / L
+        Y = np.broadcast_to(ym, P.shape)
+        turn = -(cross(np.broadcast_to(yf, F.shape), F) + cross(cross(Y, P), F) / L).sum(axis=0)
+        if W:  # keep the orientation constraints: project onto their tangent space
+            J = np.cross(np.array(D), (pose.rotation.T @ np.array(W).T).T)
+            _, sv, Vt = np.linalg.svd(J)
+            Nb = Vt[int((sv > 1e-9 * max(1.0, sv[0])).sum()):]
+            turn = Nb.T @ (Nb @ turn)
+        out = [turn]
+        starts = [conf["index"][j] for j in range(len(robots))]
+        ends = starts[1:] + [(nc, (nr, nr))]
+        for j, (rs, fr) in enumerate(zip(robots, frames)):
+            (c0, (r0, _)), (c1, (r1, _)) = starts[j], ends[j]
+            if fr is None:
+                out += [np.zeros(2), np.zeros(2)]
+                continue
+            f = Fc[c0:c1].sum(axis=0) + Fr[r0:r1].sum(axis=0)
+            gp = -np.cross(f, ym)  # d t*/d(point / L)
+            out.append(np.array([gp @ fr.t1, gp @ fr.t2]))
+            p, ab = rob[j]
+            if rs.model == "actuator-line" and r1 - r0 == 1:
+                a, b = (0.0, 0.0) if ab is None else (float(ab[0]), float(ab[1]))
+                u = g.rays[r0][:3]
+                w = fr.n + rs.mu * (a * fr.t1 + b * fr.t2)
+                Pm = (np.eye(3) - np.outer(u, u)) / np.linalg.norm(w)
+                lr = lam[3 * nc + r0]
+                out.append(np.array([-lr * (yf @ du + ym @ np.cross(p, du) / L)
+                                     for du in (Pm @ (rs.mu * fr.t1), Pm @ (rs.mu * fr.t2))]))
+            else:
+                out.append(np.zeros(2))
+        return out
+
+    def _robot_step(self, rs, fr, r: tuple, gp: FloatArray, gab: FloatArray, a: float) -> tuple:
+        """Robot placement ``r`` moved by ``a`` along (point step ``gp``, axis step ``gab``):
+        the point stopped at its face's polygon shrunk 2 % towards the centroid, the axis
+        parameters kept inside the disc of radius 0.95."""
+        p, ab = r
+        if fr is None:
+            return r
+        A, b = self._face_halfplanes(fr)
+        q0 = np.array([(p - fr.c) @ fr.t1, (p - fr.c) @ fr.t2])
+        d = a * self.L * gp
+        ad = A @ d
+        room = b - A @ q0
+        hit = ad > 0
+        s = float(min(1.0, (np.maximum(room[hit], 0.0) / ad[hit]).min())) if hit.any() else 1.0
+        q = q0 + s * d
+        p = fr.c + q[0] * fr.t1 + q[1] * fr.t2
+        if ab is not None:
+            ab = np.asarray(ab, float) + a * gab
+            rad = float(np.hypot(ab[0], ab[1]))
+            if rad > 0.95:
+                ab = ab * 0.95 / rad
+        return (p, ab)
+
+    def _face_halfplanes(self, fr) -> tuple[FloatArray, FloatArray]:
+        """The face polygon of ``fr`` shrunk 2 % towards its centroid as half-planes A q <= b."""
+        key = ("halfplanes", id(fr))
+        got = self._robot_cache.get(key)
+        if got is None:
+            c2 = _centroid2(fr.poly)[0]
+            P2 = c2 + 0.98 * (fr.poly - c2)
+            d = np.roll(P2, -1, axis=0) - P2
+            A = np.stack([d[:, 1], -d[:, 0]], 1)  # outward for a counter-clockwise polygon
+            if (A @ c2 - (A * P2).sum(axis=1) > 0).any():
+                A = -A
+            got = self._robot_cache[key] = (A, (A * P2).sum(axis=1), fr)  # fr: keeps id valid
+        return got[0], got[1]
 
     def pose_with_up(self, e: int, u: FloatArray, yaw: float = 0.0):
         """A pose of ECF ``e``'s primitive CF whose up vector Rᵀe_z is (after projection onto
