@@ -81,7 +81,7 @@ def test_frictionless_floor_and_wall_with_one_pusher_is_certified(tmp_path, face
     v = t2.certify(e, c, analytic=False)  # the branch and bound alone
     assert v.status == Status.NOT_CLOSED
     assert (v.cells > 1 and len(v.certified) >= 2) == splits
-    robots, frames = t2._robots_of(c)
+    robots, frames = t2.robots_of(c)
     fr = frames[0]
     rng = np.random.default_rng(0)
     for cell, y, _ in v.certified:
@@ -238,7 +238,7 @@ def test_a_vertical_edge_on_a_wall_with_two_pushers_is_certified_by_counting(tmp
     assert find_closing(sc, "{(f2,F1)dn, (e8,F2)dn}", "{" + rcf + "}", n=1500) is None
     # a third pusher would be a fourth ray: then the count decides nothing
     _, model, _ = t2._cover_of(e)
-    robots, _ = t2._robots_of(c)
+    robots, _ = t2.robots_of(c)
     assert model.quotient_rays(t2._cover_of(e)[0][0], robots) == 3
     assert model.quotient_rays(t2._cover_of(e)[0][0], robots + robots[:1]) == 4
 
@@ -333,7 +333,7 @@ def test_a_transporter_point_is_moved_by_the_block_step(corner_small_no_gcr):
     mg = corner_small_no_gcr
     t2 = Tier2(mg, Tier2Settings(filter="certified"))
     e, c = mg.locate(Mode(parse_cf("(f1,F2)dn, (e5,F3)dn"), parse_cf("(f2,r3)ps")))
-    robots, frames = t2._robots_of(c)
+    robots, frames = t2.robots_of(c)
     assert [rs.model for rs in robots] == ["universal-joint"]
     fr = frames[0]
     moved = 0
@@ -374,7 +374,7 @@ def test_a_shut_pose_has_no_closing_placement(corner_small_no_gcr, ecf, rcf):
     mg = corner_small_no_gcr
     t2 = Tier2(mg, Tier2Settings(filter="certified"))
     e, c = mg.locate(Mode(parse_cf(ecf), parse_cf(rcf)))
-    robots, frames = t2._robots_of(c)
+    robots, frames = t2.robots_of(c)
     rng = np.random.default_rng(7)
     seen = set()
     for pose in t2.pose_pool(e, 16):
@@ -490,7 +490,7 @@ def test_a_cell_straddling_the_window_boundary_is_split_then_resolved():
     t2, mg = _tier2(sc)
     e, c = mg.locate(Mode(parse_cf("(e5,F1)st"), parse_cf("(f6,r1)ac")))
     roots, model, _ = t2._cover_of(e)
-    robots, frames = t2._robots_of(c)
+    robots, frames = t2.robots_of(c)
     (arc,) = roots
     # the up vector seen from the box tilted by θ is (−sin θ, 0, cos θ): the arc's angle is θ
     assert np.allclose(arc.a, [0, 0, 1]) and np.allclose(arc.b, [-1, 0, 0])
@@ -562,7 +562,7 @@ def test_the_margin_gradient_is_the_derivative_of_the_signed_optimum(corner_smal
     e, c = mg.locate(Mode(parse_cf(ecf), parse_cf(rcf)))
     cf = ms.pcf_list[int(ms.ecf_pcf[e])]
     W, D = alignments(ms.ctx, cf)
-    robots, frames = t2._robots_of(c)
+    robots, frames = t2.robots_of(c)
     rng = np.random.default_rng(3)
     h = 1e-5
     smooth = 0

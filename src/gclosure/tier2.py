@@ -513,7 +513,7 @@ class Tier2:
         return solves, implied
 
     # -------------------------------------------------------------- the certified filter
-    def _robots_of(self, c: int) -> tuple[list, list]:
+    def robots_of(self, c: int) -> tuple[list, list]:
         """The robots of class ``c`` as cover.RobotSlot, and the face frame of each."""
         from .cover import FaceFrame, RobotSlot
 
@@ -592,7 +592,7 @@ class Tier2:
         from .cover import SPLIT_KINDS, Cell, may_hold, root_cells
 
         roots, model, cons = self._cover_of(e)
-        robots, frames = self._robots_of(c)
+        robots, frames = self.robots_of(c)
         pool = [] if pool is None else pool
         rng = np.random.default_rng([self.st.seed, 12, e, c])
         heap: list = []
@@ -822,7 +822,7 @@ class Tier2:
         Returns ((verdict, configuration) or None, solves)."""
         climbs = self.st.climbs if climbs is None else climbs
         seen: list = []
-        robots, frames = self._robots_of(c)
+        robots, frames = self.robots_of(c)
         rng = np.random.default_rng([self.st.seed, 14, e, c, start])
         solves = 0
         stop = self.st.pool if stop is None else stop
@@ -1074,7 +1074,7 @@ class Tier2:
         Fc = (np.einsum("kij,kj->ki", np.array(g.cone_w)[:, :3], lam[:3 * nc].reshape(nc, 3))
               if nc else np.zeros((0, 3)))
         Fr = (np.array(g.rays)[:, :3] * lam[3 * nc:3 * nc + nr, None]) if nr else np.zeros((0, 3))
-        _, contacts = self.env_at(e, pose)
+        contacts = self._env_entry(e, pose)[1]  # read only: no copy of the generators
         cone_pts: list = []
         ray_pts: list = []
         for _, pts, _, _, kind in contacts:
