@@ -631,3 +631,24 @@ def test_climbing_the_margin_finds_the_leaning_box(corner_small_no_gcr):
     assert t2.usable(e, conf["pose"])
     sc = load_scenario("corner-small")
     assert find_closing(sc, "{(e6,F3)st, (v2,F2)dn}", "∅", n=500) is not None
+
+
+def test_climbs_that_stall_at_zero_skip_the_longer_search(corner_small_no_gcr):
+    """The box on its edge e10 on the frictionless floor, the transporter under f2 and a pusher
+    on f6: every balance the climbs meet leaves some generator idle (their best optimum is zero
+    to 10⁻⁶), so the run does not spend the longer random search on it — and the independent
+    sampler finds no closing configuration either.  The class stays undetermined (kept)."""
+    from gclosure.closure import MARGIN_TOL
+
+    mg = corner_small_no_gcr
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    e, c = mg.locate(Mode(parse_cf("(e10,F3)dn"), parse_cf("(f2,r3)ps, (f6,r1)ac")))
+    found, _ = t2.random_search(e, c)
+    assert found is None and abs(t2.climbed) < MARGIN_TOL, t2.climbed
+    calls = []
+    search = t2.random_search
+    t2.random_search = lambda *a, **k: calls.append(a) or search(*a, **k)  # type: ignore
+    assert t2.decide(e, c).status == "undetermined"
+    assert [a[2:] for a in calls] == [()], calls  # the first search only, no longer one
+    sc = load_scenario("corner-small")
+    assert find_closing(sc, "{(e10,F3)dn}", "{(f2,r3)ps, (f6,r1)ac}", n=2000) is None

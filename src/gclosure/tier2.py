@@ -212,6 +212,8 @@ class Tier2:
         self._robot_cache: dict = {}
         self._env_cache: dict = {}
         self._shut_cache: dict = {}
+        #: the best signed optimum the climbs of the last random search reached
+        self.climbed = -np.inf
 
     # -------------------------------------------------------------- configuration pieces
     def env_generators(self, e: int, s: int) -> Generators | None:
@@ -563,9 +565,10 @@ class Tier2:
             fv, conf = found
             return ModeVerdict(Status.CLOSED, fv.margin, "closed at a configuration of the random "
                                f"search (margin {fv.margin:.3g})", fv, conf, 0, n, 0, [], 0.0, 0.0)
+        stalled = abs(self.climbed) < MARGIN_TOL  # as the run decides (_certify_ecf)
         mv = self.certify(e, c)
         mv.solves += n + used
-        if mv.status == "undetermined":
+        if mv.status == "undetermined" and not stalled:
             found, n = self.random_search(e, c, self.st.pool, 4 * self.st.pool)
             mv.solves += n
             if found is not None:
@@ -821,6 +824,7 @@ class Tier2:
         (highest signed optimum, one per pose; ``climbs`` of them, default the settings').
         Returns ((verdict, configuration) or None, solves)."""
         climbs = self.st.climbs if climbs is None else climbs
+        self.climbed = -np.inf
         seen: list = []
         robots, frames = self.robots_of(c)
         rng = np.random.default_rng([self.st.seed, 14, e, c, start])
@@ -1045,6 +1049,7 @@ class Tier2:
                 alpha /= 3
                 if alpha < _CLIMB_STEP / 100:
                     break
+        self.climbed = max(self.climbed, _slack(v))
         if v.status != "closed":
             return None, solves
         if self.st.method != "socp":  # the closed verdict is the configured test's
@@ -1337,11 +1342,14 @@ class Tier2:
                 closed[e, c] = True
                 how[c] = ("config", found[1], found[0])
                 continue
+            # climbs that stalled at an optimum of zero (every balance they met leaves some
+            # generator idle, however the configuration moves) are not worth a longer search
+            stalled = abs(self.climbed) < MARGIN_TOL
             v = self.certify(e, c, pool)
             out["solves"] += v.solves
             out["cells"] += v.cells
             out["reused"] += v.reused
-            if v.status == "undetermined":
+            if v.status == "undetermined" and not stalled:
                 # the cover is not resolved: look further, among more poses of the ECF
                 found, n = self.random_search(e, c, self.st.pool, 4 * self.st.pool)
                 out["solves"] += n
