@@ -412,8 +412,8 @@ def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str,
     sep = method == "socp" or mu_scale >= 1
     if status == "Solved":
         t = float(x[-1])
-        slack = (dict(slack=t * N, dual=z[:6].copy(), balance=x[:-1].copy())
-                 if np.isfinite(z[:6]).all() and np.isfinite(x).all() else {})
+        slack: dict[str, Any] = (dict(slack=t * N, dual=z[:6].copy(), balance=x[:-1].copy())
+                                 if np.isfinite(z[:6]).all() and np.isfinite(x).all() else {})
         if t > MARGIN_TOL / N:
             ok, m = _check_primal(gens, x, mu_scale, method, k, G)
             if ok and m > MARGIN_TOL:
