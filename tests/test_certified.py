@@ -652,3 +652,23 @@ def test_climbs_that_stall_at_zero_skip_the_longer_search(corner_small_no_gcr):
     assert [a[2:] for a in calls] == [()], calls  # the first search only, no longer one
     sc = load_scenario("corner-small")
     assert find_closing(sc, "{(e10,F3)dn}", "{(f2,r3)ps, (f6,r1)ac}", n=2000) is None
+
+
+def test_an_ecfs_verdicts_do_not_depend_on_the_ecfs_before_it(corner_small_no_gcr, monkeypatch):
+    """What a worker process did before must not change an ECF's record (verdicts, solves): a
+    reused separating wrench decides a pose without a solve, and which poses the climbs start
+    from follows from it.  With a pose cache small enough to be emptied mid-ECF, the same ECFs
+    in opposite orders (as two schedules would hand them out) give the same records."""
+    import gclosure.tier2 as t2mod
+
+    monkeypatch.setattr(t2mod, "_ENV_CACHE", 8)
+    mg = corner_small_no_gcr
+    # ECFs with robots whose searches screen and climb (vertex and edge contacts on the walls);
+    # without each ECF's fresh caches two of them differ in their solves
+    E = [1595, 1867, 1803, 1915, 1963, 1103]
+    fwd = Tier2(mg, Tier2Settings(filter="certified"))
+    rev = Tier2(mg, Tier2Settings(filter="certified"))
+    a = {e: fwd._one(e) for e in E}
+    b = {e: rev._one(e) for e in reversed(E)}
+    assert a == b
+    assert sum(r[3] for r in a.values()) > 100  # solves: the searches ran

@@ -86,7 +86,7 @@ def _configuration(conf: dict, verdict: Any) -> dict:
 
 def ecf_entries(t2: Any, e: int, how: dict, closed: Any) -> list[dict]:
     """The certificate entries of ECF ``e``'s closed and pruned classes, from what decided each
-    (``how``, filled by the run: ("sample", s), ("config", configuration, verdict),
+    (``how``, filled by the run: ("sample", s, verdict), ("config", configuration, verdict),
     ("cover", cells) or ("by", class))."""
     from .closure import closure
 
@@ -103,9 +103,12 @@ def ecf_entries(t2: Any, e: int, how: dict, closed: Any) -> list[dict]:
         if h[0] == "by":
             d["by"] = _robots(t2, h[1])
         elif h[0] == "sample":
+            # the generators of sample s are rebuilt (cached pieces, the same values); the
+            # verdict is the run's own, so no conic program is solved twice
             conf = t2.sample_configuration(e, c, h[1])
-            v = closure(conf["generators"], t2.st.method, t2.st.pyramid) if conf else None
-            if v is None or v.status != "closed":
+            v = h[2] if len(h) > 2 else (
+                closure(conf["generators"], t2.st.method, t2.st.pyramid) if conf else None)
+            if conf is None or v is None or v.status != "closed":
                 raise AssertionError(f"sample {h[1]} of {label} no longer closes")
             d["configuration"] = _configuration(conf, v)
         elif h[0] == "config":

@@ -454,6 +454,11 @@ class Tier2:
         return d
 
     def _one(self, e: int) -> Record:
+        # the pose caches are keyed by ECF, so another ECF's entries are never used: starting
+        # each ECF with empty caches keeps what it reuses (a shut pose's wrench, and with it the
+        # climbs' starting poses) independent of which ECFs this process did before
+        self._env_cache.clear()
+        self._shut_cache.clear()
         size = self.CV.sum(axis=1)
         cls = np.flatnonzero(self.mg.M[e])
         cls = cls[np.argsort(size[cls], kind="stable")]
@@ -479,7 +484,7 @@ class Tier2:
     def _ecf(self, e: int, cls: NDArray[np.int64], closed, undet, how: dict | None = None
              ) -> tuple[int, int]:
         """The structured samples of ECF ``e``'s classes.  ``how`` (if given) records, per
-        closed class, ("sample", s) or ("by", a closed sub-class)."""
+        closed class, ("sample", s, its verdict) or ("by", a closed sub-class)."""
         how = {} if how is None else how
         solves = implied = 0
         for s in range(self.st.samples):
@@ -506,7 +511,10 @@ class Tier2:
                 solves += 1
                 if v.status == "closed":
                     closed[e, c] = True
-                    how[int(c)] = ("sample", s)
+                    # the verdict's multipliers (not its generators): certificates need no
+                    # second solve
+                    how[int(c)] = ("sample", s, Verdict(v.status, v.margin, v.reason,
+                                                        v.multipliers))
                     here.append(int(c))
                 elif v.status == "undetermined":
                     undet[e, c] = True
