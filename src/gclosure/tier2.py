@@ -828,9 +828,12 @@ class Tier2:
         """Closure at random configurations: poses ``start:stop`` of the ECF's pool (default:
         the first ``pool``) with robot points drawn uniformly in their faces and actuator axes
         uniformly in their friction cones, then improved by the exact block steps of
-        :meth:`_polish`; when none closes, :meth:`climb` from the best configurations tried
-        (highest signed optimum, one per pose; ``climbs`` of them, default the settings').
-        Returns ((verdict, configuration) or None, solves)."""
+        :meth:`_polish`; when none closes, :meth:`climb` from the ``climbs`` (default: the
+        settings') best poses — ranked by the signed optimum of the pose's relaxation
+        (:meth:`_shut`; the explicit one where no relaxation is built; a pose shut by a reused
+        wrench has neither and is not climbed from), each with its best explicit robot
+        placement or the one drawn.  ``self.climbed`` is then the best optimum the climbs
+        reached.  Returns ((verdict, configuration) or None, solves)."""
         climbs = self.st.climbs if climbs is None else climbs
         self.climbed = -np.inf
         seen: list = []
