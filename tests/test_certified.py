@@ -672,3 +672,41 @@ def test_an_ecfs_verdicts_do_not_depend_on_the_ecfs_before_it(corner_small_no_gc
     b = {e: rev._one(e) for e in reversed(E)}
     assert a == b
     assert sum(r[3] for r in a.values()) > 100  # solves: the searches ran
+
+
+def test_a_class_the_search_closes_closes_its_super_classes_before_their_samples(
+        corner_small_no_gcr, monkeypatch):
+    """The certified run takes an ECF's classes one at a time, smallest first: once the search
+    closes a class, each super-class is closed by it (recorded as ("by", sub-class), the
+    sub-class closed and contained in it) and none of the super-class's structured samples is
+    solved.  The sampled filter's order (sample by sample over all classes) would have solved
+    them before the search ran."""
+    mg = corner_small_no_gcr
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    solved: list = []
+    orig = t2.robot_generators
+
+    def counting(c, s):
+        solved.append(int(c))
+        return orig(c, s)
+
+    monkeypatch.setattr(t2, "robot_generators", counting)
+    searched_then_implied = 0
+    for e in (1595, 1867, 1803, 1915, 1963, 1103):
+        solved.clear()
+        t2._env_cache.clear()
+        t2._forget()
+        cls = np.flatnonzero(mg.M[e])
+        closed = np.zeros(mg.M.shape, bool)
+        undet = np.zeros(mg.M.shape, bool)
+        how: dict = {}
+        t2._certify_ecf(e, cls, closed, undet, how)
+        assert set(how) | set(np.flatnonzero(undet[e]).tolist()) == set(cls.tolist())
+        for c, h in how.items():
+            if h[0] != "by" or not closed[e, c]:
+                continue
+            sub = h[1]
+            assert closed[e, sub] and (t2.CV[sub] <= t2.CV[c]).all() and sub != c
+            assert c not in solved  # implied before any of its samples
+            searched_then_implied += how[sub][0] == "config"
+    assert searched_then_implied > 0

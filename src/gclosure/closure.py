@@ -379,15 +379,26 @@ def separates(gens: Generators, Y: FloatArray, tol: float | None = None) -> NDAr
     return ok & (support(gens, Yn) <= (TOL.separation if tol is None else tol))
 
 
-def _separating(gens: Generators, z: FloatArray) -> FloatArray | None:
-    """The solver's multipliers of the balance rows, of either sign, if they separate."""
+def _separating(gens: Generators, z: FloatArray, G: FloatArray) -> FloatArray | None:
+    """The solver's multipliers of the balance rows, of either sign, if they separate (the
+    test of :func:`separates`, on the generator matrix ``G`` already built)."""
     if not np.isfinite(z[:6]).all() or vnorm(z[:6]) == 0:
         return None
     y = z[:6] / vnorm(z[:6])
-    ok = separates(gens, np.stack([y, -y]))
-    if ok[0]:
+    nc = len(gens.cone_w)
+    P = y @ G  # y·w for every column; −y gives the negatives
+    tol = TOL.separation
+    if nc:
+        C = P[:3 * nc].reshape(nc, 3)
+        mu = np.asarray(gens.cone_mu)
+        tn = mu * np.sqrt(C[:, 1] ** 2 + C[:, 2] ** 2)
+        plus = max(float((C[:, 0] + tn).max()), float(P[3 * nc:].max(initial=-np.inf)))
+        minus = max(float((tn - C[:, 0]).max()), float((-P[3 * nc:]).max(initial=-np.inf)))
+    else:
+        plus, minus = float(P.max(initial=-np.inf)), float((-P).max(initial=-np.inf))
+    if plus <= tol:
         return y
-    if ok[1]:
+    if minus <= tol:
         return -y
     return None
 
@@ -421,13 +432,14 @@ def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str,
                                f"margin {m:.3g}", x[:-1].copy(), **slack)
             return Verdict(Status.UNDETERMINED, 0.0, f"{what}: the multipliers do not re-check",
                            **slack)
-        y = _separating(gens, z) if sep else None
-        bound = _check_dual(shape, data, z)
+        y = _separating(gens, z, G) if sep else None
         why = None
         if y is not None:
             why = "(separating wrench)"
-        elif bound is not None and bound * N <= MARGIN_TOL:
-            why = f"(dual bound {bound * N:.2g})"
+        else:
+            bound = _check_dual(shape, data, z)
+            if bound is not None and bound * N <= MARGIN_TOL:
+                why = f"(dual bound {bound * N:.2g})"
         if why is not None:
             return Verdict(Status.NOT_CLOSED, 0.0, f"{what}: no strictly interior balance {why}",
                            certificate=y, **slack)
@@ -435,7 +447,7 @@ def _solve(gens: Generators, method: str, k: int, mu_scale: float, what: str,
                        **slack)
     # PrimalInfeasible
     if _check_infeasible(shape, data, z):
-        y = _separating(gens, z) if sep else None
+        y = _separating(gens, z, G) if sep else None
         return Verdict(Status.NOT_CLOSED, 0.0, f"{what}: no balance at all (infeasibility "
                        "certificate)", certificate=y)
     return Verdict(Status.UNDETERMINED, 0.0, f"{what}: infeasibility certificate does not check")

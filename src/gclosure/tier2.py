@@ -212,6 +212,9 @@ class Tier2:
         self._robot_cache: dict = {}
         self._env_cache: dict = {}
         self._shut_cache: dict = {}
+        #: indices of the pose pool at which the random search closed a class of the current
+        #: ECF, latest first (tried first by the next search)
+        self._good: list[int] = []
         #: the best signed optimum the climbs of the last random search reached
         self.climbed = -np.inf
 
@@ -444,6 +447,7 @@ class Tier2:
         d["_robot_cache"] = {}
         d["_env_cache"] = {}
         d["_shut_cache"] = {}
+        d["_good"] = []
         K = self.st.samples  # sample s < K uses pose s % len: beyond K poses none is used
         if self.st.filter == "sampled":
             d["poses"] = [seq if len(seq) <= K else seq[:K] for seq in self.poses]
@@ -458,21 +462,20 @@ class Tier2:
         # each ECF with empty caches keeps what it reuses (a shut pose's wrench, and with it the
         # climbs' starting poses) independent of which ECFs this process did before
         self._env_cache.clear()
-        self._shut_cache.clear()
+        self._forget()
         size = self.CV.sum(axis=1)
         cls = np.flatnonzero(self.mg.M[e])
         cls = cls[np.argsort(size[cls], kind="stable")]
         closed = np.zeros(self.mg.M.shape, bool)
         undet = np.zeros(self.mg.M.shape, bool)
         how: dict = {}
-        ns, ni = self._ecf(e, cls, closed, undet, how)
         stats = [0.0, 0.0, 0.0]
         if self.st.filter == "certified":
-            undet[e] = False  # a sample's solver trouble says nothing about the mode
             cert = self._certify_ecf(e, cls, closed, undet, how)
-            ns += cert["solves"]
-            ni += cert["implied"]
+            ns, ni = cert["solves"], cert["implied"]
             stats = [float(cert["cells"]), float(cert["reused"]), float(cert["unresolved"])]
+        else:
+            ns, ni = self._ecf(e, cls, closed, undet, how)
         rec: Record = (e, np.flatnonzero(closed[e]).tolist(), np.flatnonzero(undet[e]).tolist(),
                        ns, ni, stats)
         if self.st.filter == "certified" and self.st.certificates:
@@ -560,9 +563,20 @@ class Tier2:
             self._robot_cache[key] = got
         return got
 
+    def _forget(self) -> None:
+        """Drop what the searches learnt from the classes before (wrenches that shut a pose,
+        the poses that closed a class): what a search decides then depends on its own class
+        alone, not on what this object (a worker, or the main process after running ECFs
+        itself) did before."""
+        self._shut_cache.clear()
+        self._good.clear()
+
     def decide(self, e: int, c: int) -> ModeVerdict:
         """The certified verdict of one mode class as the run reaches it: the structured
-        samples, then the random search, then branch and bound (:meth:`certify`)."""
+        samples, then the random search, then branch and bound (:meth:`certify`).  The same
+        verdict whatever this object did before (:meth:`_forget`), though the run may decide
+        the class with what it learnt from the ECF's smaller classes."""
+        self._forget()
         v, used = self.check(e, c)
         if v.status == "closed":
             conf = self.sample_configuration(e, c, used - 1)
@@ -841,7 +855,11 @@ class Tier2:
         rng = np.random.default_rng([self.st.seed, 14, e, c, start])
         solves = 0
         stop = self.st.pool if stop is None else stop
-        for i in range(start, stop):
+        # the poses at which classes of this ECF closed come first, latest first: a pose that
+        # lets one set of robots hold the object often lets a similar set hold it
+        good = [i for i in self._good if start <= i < stop]
+        order = good + [i for i in range(start, stop) if i not in good]
+        for i in order:
             got = self.pose_pool(e, i + 1, stop)  # drawn as needed: often the first poses do
             if len(got) <= i:
                 break
@@ -864,6 +882,9 @@ class Tier2:
                 got, n = self._polish(e, pose, None, robots, frames, rob, tried)
                 solves += n
                 if got is not None:
+                    if i in self._good:
+                        self._good.remove(i)
+                    self._good.insert(0, i)
                     return got, solves
             # the pose's start for a climb: its best explicit configuration (else the robots as
             # drawn), ranked by the pose's relaxation (how near the pose is to admitting a
@@ -1311,19 +1332,31 @@ class Tier2:
                 "index": index, "cone_index": cone_index, "verts": verts, "sources": sources}
 
     def _certify_ecf(self, e: int, cls, closed, undet, how: dict | None = None) -> dict:
-        """The certified verdict of every class of ECF ``e`` that the samples did not close:
-        largest classes first; a certified class certifies its sub-classes (fewer generators),
-        a closed class closes its super-classes (more generators).  ``how`` (if given) records
-        what decided each class: ("by", class), ("config", configuration, verdict) or
-        ("cover", certified cells)."""
+        """The certified verdict of every class of ECF ``e``, one class at a time, smallest
+        first: a class with a closed sub-class is closed (more generators at the same
+        configuration); otherwise its structured samples, the counting certificate, the random
+        search, branch and bound and the longer search, in that order, until one decides.  Taking
+        the classes one by one (not sample by sample, as the sampled filter does) lets a class
+        the search closes close its super-classes before their samples are solved.  ``how`` (if
+        given) records what decided each class: ("sample", s, verdict), ("by", class),
+        ("config", configuration, verdict) or ("cover", certified cells)."""
         how = {} if how is None else how
         CV = self.CV
         size = CV.sum(axis=1)
-        todo = [int(c) for c in cls if not closed[e, c]]
+        todo = [int(c) for c in cls]
         todo.sort(key=lambda c: (size[c], c))
         pruned: list[int] = []
         pool: list = []
         out = {"solves": 0, "implied": 0, "cells": 0, "reused": 0, "unresolved": 0.0}
+        # the structured samples this ECF can use: (s, environment generators)
+        envs: list[tuple[int, Generators]] = []
+        for s in range(self.st.samples):
+            env = self.env_generators(e, s)
+            if env is None:
+                break
+            if not self._skip_sample(e, s):
+                envs.append((s, env))
+        closed_here: list[int] = []
         for c in todo:
             if pruned:
                 sup = (CV[pruned] >= CV[c]).all(axis=1)
@@ -1331,14 +1364,27 @@ class Tier2:
                     out["implied"] += 1
                     how[c] = ("by", pruned[int(np.argmax(sup))])
                     continue
-            sub = np.flatnonzero(closed[e])
-            if len(sub):
-                below = (CV[sub] <= CV[c]).all(axis=1)
+            if closed_here:
+                below = (CV[closed_here] <= CV[c]).all(axis=1)
                 if below.any():
                     closed[e, c] = True
-                    how[c] = ("by", int(sub[int(np.argmax(below))]))
+                    how[c] = ("by", closed_here[int(np.argmax(below))])
                     out["implied"] += 1
+                    closed_here.append(c)
                     continue
+            for s, env in envs:
+                v = closure(env.extend(self.robot_generators(c, s)), self.st.method,
+                            self.st.pyramid)
+                out["solves"] += 1
+                if v.status == "closed":
+                    closed[e, c] = True
+                    # the verdict's multipliers (not its generators): certificates need no
+                    # second solve
+                    how[c] = ("sample", s, Verdict(v.status, v.margin, v.reason, v.multipliers))
+                    break
+            if closed[e, c]:
+                closed_here.append(c)
+                continue
             # the cheap certificate first (counting, on every root cell; no conic program):
             # most classes that are not closed anywhere are decided here
             v = self.certify(e, c, pool, budget=_QUICK_CELLS, inner=0)
@@ -1351,6 +1397,7 @@ class Tier2:
             out["solves"] += n
             if found is not None:
                 closed[e, c] = True
+                closed_here.append(c)
                 how[c] = ("config", found[1], found[0])
                 continue
             # climbs that stalled at an optimum of zero (every balance they met leaves some
@@ -1366,10 +1413,12 @@ class Tier2:
                 out["solves"] += n
                 if found is not None:
                     closed[e, c] = True
+                    closed_here.append(c)
                     how[c] = ("config", found[1], found[0])
                     continue
             if v.status == "closed":
                 closed[e, c] = True
+                closed_here.append(c)
                 how[c] = ("config", v.config, v.verdict)
             elif v.status == "not-closed":
                 pruned.append(c)
@@ -1377,15 +1426,6 @@ class Tier2:
             else:
                 undet[e, c] = True
                 out["unresolved"] += v.unresolved
-        # a class examined before one of its sub-classes closed is closed too (monotonicity)
-        sub = np.flatnonzero(closed[e])
-        for c in map(int, np.flatnonzero(undet[e])):
-            if len(sub):
-                below = (CV[sub] <= CV[c]).all(axis=1)
-                if below.any():
-                    undet[e, c] = False
-                    closed[e, c] = True
-                    how[c] = ("by", int(sub[int(np.argmax(below))]))
         return out
 
     def check(self, e: int, c: int) -> tuple[Verdict, int]:
