@@ -1373,14 +1373,15 @@ class Tier2:
                     closed_here.append(c)
                     continue
             for s, env in envs:
-                v = closure(env.extend(self.robot_generators(c, s)), self.st.method,
-                            self.st.pyramid)
+                sv = closure(env.extend(self.robot_generators(c, s)), self.st.method,
+                             self.st.pyramid)
                 out["solves"] += 1
-                if v.status == "closed":
+                if sv.status == "closed":
                     closed[e, c] = True
                     # the verdict's multipliers (not its generators): certificates need no
                     # second solve
-                    how[c] = ("sample", s, Verdict(v.status, v.margin, v.reason, v.multipliers))
+                    how[c] = ("sample", s, Verdict(sv.status, sv.margin, sv.reason,
+                                                   sv.multipliers))
                     break
             if closed[e, c]:
                 closed_here.append(c)
