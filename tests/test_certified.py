@@ -710,3 +710,26 @@ def test_a_class_the_search_closes_closes_its_super_classes_before_their_samples
             assert c not in solved  # implied before any of its samples
             searched_then_implied += how[sub][0] == "config"
     assert searched_then_implied > 0
+
+
+@pytest.mark.parametrize("face, splits", [("f5", True), ("f3", False)])
+def test_the_cheap_step_certifies_with_known_wrenches_only(tmp_path, face, splits):
+    """certify(solve=False), the step before the random search: no conic program at all — a
+    root cell is certified by a wrench already in the pool or not at all.  With the pool of a
+    full branch and bound of the same class: a root certified at once by one wrench (a pusher
+    on f3) is certified again with no solve; a root that had to be split (f5: the hull over
+    the whole axis cone balances, so no wrench separates it) stays undetermined."""
+    sc = _frictionless(tmp_path, face)
+    t2, mg = _tier2(sc)
+    e, c = mg.locate(Mode(parse_cf("(f2,F1)dn, (f1,F2)dn"), parse_cf(f"({face},r1)ac")))
+    empty = t2.certify(e, c, [], analytic=False, solve=False)
+    assert empty.status == Status.UNDETERMINED and empty.solves == 0
+    pool: list = []
+    full = t2.certify(e, c, pool, analytic=False)
+    assert full.status == Status.NOT_CLOSED and full.solves > 0 and pool
+    again = t2.certify(e, c, list(pool), analytic=False, solve=False)
+    assert again.solves == 0
+    if splits:
+        assert again.status == Status.UNDETERMINED
+    else:
+        assert again.status == Status.NOT_CLOSED and again.reused == again.cells == 1

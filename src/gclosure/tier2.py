@@ -123,8 +123,10 @@ class ModeVerdict:
     largest_radius: float
 
 
-#: cells of branch and bound the certified filter spends on a class before its random search:
-#: 0, so only the counting certificate on the root cells (no conic program)
+#: cells of branch and bound the certified filter spends on a class before its random search
+#: when no separating wrench of the ECF is known yet: 0, so only the counting certificate on
+#: the root cells (no conic program); once some are known, every root cell is also tried
+#: against them (still no conic program)
 _QUICK_CELLS = 0
 
 #: (ECF, pose) entries of the environment-generator cache before it is emptied
@@ -601,7 +603,8 @@ class Tier2:
         return mv
 
     def certify(self, e: int, c: int, pool: list | None = None, analytic: bool = True,
-                budget: int | None = None, inner: int | None = None) -> ModeVerdict:
+                budget: int | None = None, inner: int | None = None, solve: bool = True
+                ) -> ModeVerdict:
         """Decide mode class (ECF ``e``, RCF class ``c``) over its whole configuration set by
         branch and bound over cells (module :mod:`gclosure.cover`): a cell whose outer generators
         are separated by a re-checked wrench y holds no closed configuration; a cell whose outer
@@ -610,7 +613,9 @@ class Tier2:
         separating wrenches found before (of this ECF): each is tried on a cell before a solve.
         ``analytic``: first try the counting certificate of
         :meth:`gclosure.cover.OuterModel.quotient_rays` on each root cell.  ``budget`` and
-        ``inner`` (default: the settings') bound the cells examined and the searches in them."""
+        ``inner`` (default: the settings') bound the cells examined and the searches in them;
+        ``solve=False``: no conic program — a cell that neither counting nor ``pool`` certifies
+        ends the call, undetermined."""
         import heapq
 
         from .closure import separates
@@ -652,6 +657,10 @@ class Tier2:
                     certified.append((cell, pool[int(np.argmax(ok))], path))
                     largest = max(largest, cell.up.radius())
                     continue
+            if not solve:
+                return ModeVerdict(Status.UNDETERMINED, 0.0, "a cell that no known certificate "
+                                   "separates (no conic program solved)", None, None, cells,
+                                   solves, reused, certified, 1.0, largest)
             v = closure(g, "socp")
             solves += 1
             if v.status == "not-closed" and v.certificate is not None:
@@ -1386,11 +1395,14 @@ class Tier2:
             if closed[e, c]:
                 closed_here.append(c)
                 continue
-            # the cheap certificate first (counting, on every root cell; no conic program):
-            # most classes that are not closed anywhere are decided here
-            v = self.certify(e, c, pool, budget=_QUICK_CELLS, inner=0)
+            # the cheap certificates first (counting, and the separating wrenches of the ECF's
+            # classes before, on every root cell; no conic program): most classes that are
+            # not closed anywhere are decided here
+            v = self.certify(e, c, pool, budget=_QUICK_CELLS if not pool else None, inner=0,
+                             solve=False)
             if v.status == "not-closed":
                 out["cells"] += v.cells  # else the full certify below counts them
+                out["reused"] += v.reused
                 pruned.append(c)
                 how[c] = ("cover", v.certified)
                 continue
