@@ -351,54 +351,47 @@ def _null_wrench(gens: Generators) -> FloatArray:
     return U[:, -1].copy()
 
 
-def support(gens: Generators, Y: FloatArray) -> FloatArray:
+def support(gens: Generators, Y: FloatArray, G: FloatArray | None = None) -> FloatArray:
     """max over every generator w of y·w for each row y of ``Y`` (k,6), forces normalised to
     unit normal component: for a friction cone with wrench columns (normal, t1, t2) and μ that is
     y·w_n + μ ‖(y·w_t1, y·w_t2)‖; for a ray y·w.  ``y`` separates (certifies that the generators
-    do not positively span R^6) iff y ≠ 0 and this is <= 0."""
+    do not positively span R^6) iff y ≠ 0 and this is <= 0.  ``G``: ``gens.matrix()`` if the
+    caller has it already."""
     Y = np.atleast_2d(Y)
+    P = Y @ (gens.matrix() if G is None else G)          # (k, 3·nc + nr): y·w for every column
+    nc = len(gens.cone_w)
     out = np.full(len(Y), -np.inf)
-    if gens.cone_w:
-        W = np.stack(gens.cone_w)                       # (nc,6,3)
-        P = np.einsum("kr,crj->kcj", Y, W)              # (k,nc,3)
-        mu = np.asarray(gens.cone_mu)
-        s = P[..., 0] + mu * rnorm(P[..., 1:])
+    if nc:
+        C = P[:, :3 * nc].reshape(len(Y), nc, 3)
+        s = C[..., 0] + np.asarray(gens.cone_mu) * rnorm(C[..., 1:])
         out = np.maximum(out, s.max(axis=1))
-    if gens.rays:
-        out = np.maximum(out, (Y @ np.stack(gens.rays).T).max(axis=1))
+    if P.shape[1] > 3 * nc:
+        out = np.maximum(out, P[:, 3 * nc:].max(axis=1))
     return out
 
 
-def separates(gens: Generators, Y: FloatArray, tol: float | None = None) -> NDArray[np.bool_]:
+def separates(gens: Generators, Y: FloatArray, tol: float | None = None,
+              G: FloatArray | None = None) -> NDArray[np.bool_]:
     """Which rows y of ``Y`` are separating wrenches of ``gens``: ‖y‖ = 1 (rows are normalised
-    here) and y·w <= ``tol`` (default ``TOL.separation``) for every generator w."""
+    here) and y·w <= ``tol`` (default ``TOL.separation``) for every generator w.  ``G``:
+    ``gens.matrix()`` if the caller has it already."""
     Y = np.atleast_2d(np.asarray(Y, float))
     n = rnorm(Y)
     ok = n > 0
     Yn = Y / np.where(ok, n, 1.0)[:, None]
-    return ok & (support(gens, Yn) <= (TOL.separation if tol is None else tol))
+    return ok & (support(gens, Yn, G) <= (TOL.separation if tol is None else tol))
 
 
 def _separating(gens: Generators, z: FloatArray, G: FloatArray) -> FloatArray | None:
-    """The solver's multipliers of the balance rows, of either sign, if they separate (the
-    test of :func:`separates`, on the generator matrix ``G`` already built)."""
+    """The solver's multipliers of the balance rows, of either sign, if they separate (on the
+    generator matrix ``G`` the program was built from)."""
     if not np.isfinite(z[:6]).all() or vnorm(z[:6]) == 0:
         return None
     y = z[:6] / vnorm(z[:6])
-    nc = len(gens.cone_w)
-    P = y @ G  # y·w for every column; −y gives the negatives
-    tol = TOL.separation
-    if nc:
-        C = P[:3 * nc].reshape(nc, 3)
-        mu = np.asarray(gens.cone_mu)
-        tn = mu * np.sqrt(C[:, 1] ** 2 + C[:, 2] ** 2)
-        plus = max(float((C[:, 0] + tn).max()), float(P[3 * nc:].max(initial=-np.inf)))
-        minus = max(float((tn - C[:, 0]).max()), float((-P[3 * nc:]).max(initial=-np.inf)))
-    else:
-        plus, minus = float(P.max(initial=-np.inf)), float((-P).max(initial=-np.inf))
-    if plus <= tol:
+    ok = separates(gens, np.stack([y, -y]), G=G)
+    if ok[0]:
         return y
-    if minus <= tol:
+    if ok[1]:
         return -y
     return None
 
