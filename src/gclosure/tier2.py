@@ -1354,7 +1354,6 @@ class Tier2:
         size = CV.sum(axis=1)
         todo = [int(c) for c in cls]
         todo.sort(key=lambda c: (size[c], c))
-        pruned: list[int] = []
         pool: list = []
         out = {"solves": 0, "implied": 0, "cells": 0, "reused": 0, "unresolved": 0.0}
         # the structured samples this ECF can use: (s, environment generators)
@@ -1366,13 +1365,8 @@ class Tier2:
             if not self._skip_sample(e, s):
                 envs.append((s, env))
         closed_here: list[int] = []
+        # (a pruned class would prune its sub-classes, but those are smaller: decided before)
         for c in todo:
-            if pruned:
-                sup = (CV[pruned] >= CV[c]).all(axis=1)
-                if sup.any():
-                    out["implied"] += 1
-                    how[c] = ("by", pruned[int(np.argmax(sup))])
-                    continue
             if closed_here:
                 below = (CV[closed_here] <= CV[c]).all(axis=1)
                 if below.any():
@@ -1403,7 +1397,6 @@ class Tier2:
             if v.status == "not-closed":
                 out["cells"] += v.cells  # else the full certify below counts them
                 out["reused"] += v.reused
-                pruned.append(c)
                 how[c] = ("cover", v.certified)
                 continue
             found, n = self.random_search(e, c)
@@ -1434,7 +1427,6 @@ class Tier2:
                 closed_here.append(c)
                 how[c] = ("config", v.config, v.verdict)
             elif v.status == "not-closed":
-                pruned.append(c)
                 how[c] = ("cover", v.certified)
             else:
                 undet[e, c] = True
