@@ -691,24 +691,35 @@ def test_a_class_the_search_closes_closes_its_super_classes_before_their_samples
         return orig(c, s)
 
     monkeypatch.setattr(t2, "robot_generators", counting)
+    hows: list = []
+    orig_cert = t2._certify_ecf
+
+    def keeping(e, cls, closed, undet, how=None):
+        hows.append(how)
+        return orig_cert(e, cls, closed, undet, how)
+
+    monkeypatch.setattr(t2, "_certify_ecf", keeping)
     searched_then_implied = 0
     for e in (1595, 1867, 1803, 1915, 1963, 1103):
         solved.clear()
-        t2._env_cache.clear()
-        t2._forget()
-        cls = np.flatnonzero(mg.M[e])
-        closed = np.zeros(mg.M.shape, bool)
-        undet = np.zeros(mg.M.shape, bool)
-        how: dict = {}
-        t2._certify_ecf(e, cls, closed, undet, how)
-        assert set(how) | set(np.flatnonzero(undet[e]).tolist()) == set(cls.tolist())
+        hows.clear()
+        rec = t2._one(e)  # the run's path for one ECF
+        how = hows[0]
+        closed, undet = set(rec[1]), set(rec[2])
+        assert set(how) | undet == set(np.flatnonzero(mg.M[e]).tolist())
         for c, h in how.items():
-            if h[0] != "by" or not closed[e, c]:
+            if h[0] != "by" or c not in closed:
                 continue
             sub = h[1]
-            assert closed[e, sub] and (t2.CV[sub] <= t2.CV[c]).all() and sub != c
+            assert sub in closed and (t2.CV[sub] <= t2.CV[c]).all() and sub != c
             assert c not in solved  # implied before any of its samples
             searched_then_implied += how[sub][0] == "config"
+        # and no super-class of a class the search closed had a sample solved
+        cls = np.flatnonzero(mg.M[e])
+        for c, h in how.items():
+            if h[0] == "config":
+                sup = [int(d) for d in cls if d != c and (t2.CV[c] <= t2.CV[d]).all()]
+                assert not set(sup) & set(solved)
     assert searched_then_implied > 0
 
 
