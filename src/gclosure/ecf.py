@@ -487,35 +487,46 @@ class _Plane:
 
 
 def _co_planes(ctx: Scene, R: FloatArray) -> list[_Plane]:
-    """Supporting planes ``u·t = c`` of every configuration obstacle at orientation ``R``."""
+    """Supporting planes ``u·t = c`` of every configuration obstacle at orientation ``R``: per
+    solid its facet normals, the object's face normals reversed and both signs of every
+    env-edge × object-edge cross product, each direction once (the first of those within
+    ``TOL.parallel`` of each other), with the features they expose."""
     X = ctx.V @ R.T
     RN = ctx.FN @ R.T
     RE = ctx.E @ R.T
     planes: list[_Plane] = []
-    feat: EnvFeature | None
     for si, S in enumerate(ctx.env.solids):
-        cand: list[FloatArray] = [S.A[k] for k in range(len(S.b))]
-        cand.extend(-RN)
+        cand: list[FloatArray] = [S.A, -RN]
         for feat in S.features:
             if feat.kind != "edge":
                 continue
-            dE = np.asarray(feat.direction)
-            cr = np.cross(dE, RE)
+            cr = np.cross(np.asarray(feat.direction), RE)
             nr = np.linalg.norm(cr, axis=1)
-            for v, n in zip(cr, nr):
-                if n > TOL.parallel:
-                    cand.append(v / n)
-                    cand.append(-v / n)
-        seen: list[FloatArray] = []
-        for u in cand:
-            if any(np.linalg.norm(u - s) < TOL.parallel for s in seen):
-                continue
-            seen.append(u)
-            feat = exposed(S, u)
-            if feat is None:
-                continue
-            a = ctx.exposed_object(X, u)
-            c = float(u @ np.asarray(feat.point) - (X @ u).min())
+            ok = nr > TOL.parallel
+            v = cr[ok] / nr[ok, None]
+            both = np.empty((2 * len(v), 3))
+            both[0::2], both[1::2] = v, -v
+            cand.append(both)
+        U = np.concatenate(cand)
+        # the first of every group of directions within TOL.parallel of a kept one
+        D = U[:, None, :] - U[None, :, :]
+        close = np.sqrt((D * D).sum(axis=-1)) < TOL.parallel
+        gone = np.zeros(len(U), dtype=bool)
+        keep: list[int] = []
+        for i in range(len(U)):
+            if not gone[i]:
+                keep.append(i)
+                gone |= close[i]
+        U = U[keep]
+        idx = exposed_index(S, U)
+        VU = X @ U.T
+        low = VU.min(axis=0)
+        for j in np.flatnonzero(idx >= 0):
+            feat = S.features[idx[j]]
+            u = U[j]
+            ids = np.flatnonzero(VU[:, j] <= low[j] + ctx.tol)
+            a = ctx.obj.by_vertex_set.get(frozenset(int(i) for i in ids))
+            c = float(u @ np.asarray(feat.point) - low[j])
             pc = None
             if a is not None and (ctx.kind[a], feat.kind) in PC_TYPES:
                 pc = (a, feat.label)

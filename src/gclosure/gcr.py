@@ -330,10 +330,11 @@ def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator,
     Rs += list(turns)
     touched = {ctx.env.feature(pc.other).solid for pc in a}
     out: list[Pose] = []
-    for R in Rs:
-        planes = contact_planes(ctx, R, a)
-        if planes is None:
+    PU, PC_, pok = contact_planes_many(ctx, np.array(Rs), a)  # every turn's planes at once
+    for R, U_, C_, good in zip(Rs, PU, PC_, pok):
+        if not good:
             continue
+        planes = [(U_[i], float(C_[i])) for i in range(U_.shape[0])]
         # variables t (3), mu (1): maximise mu
         A_ub: list[np.ndarray] = []
         b_ub: list[float] = []

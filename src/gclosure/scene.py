@@ -125,6 +125,30 @@ class Scene:
                                                               dtype=np.int64)
         self.by_hash = {int(self.vhash[sorted(p.vertices)].sum()): p.label
                         for p in obj.primitives.values()}
+        self._vmask: dict[str, NDArray[np.bool_]] = {}
+        self._face_exposes: dict[str, bool] = {}
+
+    def vertex_mask(self, label: str) -> NDArray[np.bool_]:
+        """Which object vertices the primitive ``label`` has (a read-only mask, cached)."""
+        m = self._vmask.get(label)
+        if m is None:
+            m = np.zeros(len(self.V), dtype=bool)
+            m[sorted(self.obj.primitive(label).vertices)] = True
+            m.flags.writeable = False
+            self._vmask[label] = m
+        return m
+
+    def face_exposes(self, label: str) -> bool:
+        """Whether the normal of environment face ``label`` exposes that face on its solid
+        (cached: it does not depend on the pose)."""
+        got = self._face_exposes.get(label)
+        if got is None:
+            b = self.env.feature(label)
+            S = self.env.solids[b.solid]
+            got = bool(exposed_index(S, S.A[next(iter(b.planes))][None])[0]
+                       == _cones(S).by_label[b.label])
+            self._face_exposes[label] = got
+        return got
 
     # ---------------------------------------------------------------- object exposure
     def exposed_object(self, X: FloatArray, u: FloatArray) -> str | None:
@@ -151,6 +175,8 @@ class _Cones:
     # (nv, 3, 3) per vertex the matrix taking a direction to its coefficients on the vertex's
     # three plane normals (rows act on the right); None when some vertex has four or more
     vertex_inv: FloatArray | None
+    facet_rows: NDArray[np.int64]  # the planes that carry a facet
+    facet_off: FloatArray          # a·p of each of those planes' normal a and facet point p
 
 
 def _cones(S: Solid) -> _Cones:
@@ -171,7 +197,10 @@ def _cones(S: Solid) -> _Cones:
             np.array([S.edge_of_planes[k].direction for k in keys], float).reshape(-1, 3),
             (np.array([np.linalg.inv(S.A[sorted(v.planes)].T).T for v in S.vertices],
                       float).reshape(-1, 3, 3)
-             if all(len(v.planes) == 3 for v in S.vertices) else None))
+             if all(len(v.planes) == 3 for v in S.vertices) else None),
+            np.array(sorted(S.facet_of_plane), dtype=np.int64),
+            np.array([S.A[k] @ np.asarray(S.facet_of_plane[k].point, float)
+                      for k in sorted(S.facet_of_plane)], float))
     return S.cones
 
 
@@ -367,6 +396,14 @@ def solid_contact(ctx: Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float
         gaps.append(float((X @ u).min() - S.b[0]))
         pairs.append((u, S.facet_of_plane[0]))
     else:
+        # the facet normals first: each exposes its facet, so a gap beyond ``tol`` along one of
+        # them is a gap of the full test below (which then answers None); the margin keeps
+        # round-off at the threshold on the full test's side
+        c = _cones(S)
+        if len(c.facet_rows):
+            fg = (X @ S.A[c.facet_rows].T).min(axis=0) - c.facet_off
+            if fg.max() > tol + TOL.degenerate * ctx.scale:
+                return None
         U = support_axes(ctx, S, R)
         feats = exposed_many(S, U)
         hit = [(i, f) for i, f in enumerate(feats) if f is not None]
@@ -547,8 +584,7 @@ def pc_planes(ctx: Scene, RT: FloatArray, X0: FloatArray, pc: PC
         return face_pc_planes(ctx, X0, pc.other, {pc: list(range(B))})[pc]
     S = ctx.env.solids[b.solid]
     target = _cones(S).by_label[b.label]
-    verts = np.zeros(len(ctx.V), dtype=bool)
-    verts[sorted(a.vertices)] = True
+    verts = ctx.vertex_mask(pc.obj)
     U = np.zeros((B, 3))
     C = np.zeros(B)
     ok = np.ones(B, dtype=bool)
@@ -587,15 +623,14 @@ def face_pc_planes(ctx: Scene, X0: FloatArray, label: str, groups: dict[PC, list
     u = np.broadcast_to(S.A[next(iter(b.planes))], (len(rows), 3))
     vals = np.matmul(X0[rows], u[:, :, None])[..., 0]
     vmin = vals.min(axis=1)
-    exposes = exposed_index(S, u[:1])[0] == _cones(S).by_label[b.label]
+    exposes = ctx.face_exposes(label)
     tight = vals <= vmin[:, None] + ctx.tol
     P, u0 = np.asarray(b.point, float), S.A[next(iter(b.planes))]
     offset = u0[0] * P[0] + u0[1] * P[1] + u0[2] * P[2]  # u·p as a 3-vector dot sums it
     out = {}
     for pc, rr in groups.items():
         k = at[rr]
-        verts = np.zeros(len(ctx.V), dtype=bool)
-        verts[sorted(ctx.obj.primitive(pc.obj).vertices)] = True
+        verts = ctx.vertex_mask(pc.obj)
         here = (tight[k] == verts[None]).all(axis=1) & exposes
         U = np.zeros((len(rr), 3))
         U[here] = u0
