@@ -238,3 +238,64 @@ def test_the_batched_pose_check_is_the_pose_check(name):
     assert got == want
     kinds = {"apart" if cf == CF() else "none" if cf is None else "touch" for cf in want}
     assert kinds == {"apart", "none", "touch"}
+
+
+def test_the_bounded_solid_shortcuts_are_the_full_separating_axis_test():
+    """solid_contact decides a bounded solid from the facet normals and, for the other axes, the
+    solid's vertices (exposed features only where an axis can be tight): the same CF as with
+    every axis's exposed feature, at poses on both sides of the contact tolerance around touching
+    a crate and a pyramid (faces, edges and vertices of both, random turns)."""
+    import dataclasses
+
+    from scipy.spatial.transform import Rotation
+
+    from gclosure.scene import Pose, Scene, _cones, pose_cf
+
+    obj = ConvexObject.from_points(np.array([[x, y, z] for x in (-0.2, 0.2) for y in (-0.15, 0.15)
+                                             for z in (-0.1, 0.1)]))
+    rng = np.random.default_rng(5)
+    ss = solids()
+    checked = touching = 0
+    for S in (ss[0], ss[1]):
+        env = Environment([Solid("s", S.A, S.b, [0.5] * len(S.b), [None] * len(S.b))])
+        ctx = Scene(obj, env)
+        solid = env.solids[0]
+        corners = np.array([v.point for v in solid.vertices])
+        poses = []
+        for _ in range(200):
+            # a random turn, or a turn about z (object edges parallel to the crate's faces),
+            # exactly or tilted by ~1e-10 rad: cross-product axes within the cone tolerance of a
+            # facet normal, whose facet's support value is not the vertices' to the last digits
+            R = Rotation.from_euler("z", rng.choice([0, np.pi / 2, 0.3])).as_matrix()
+            pick = rng.random()
+            if pick < 0.4:
+                R = Rotation.random(random_state=rng).as_matrix()
+            elif pick < 0.7:
+                R = Rotation.from_rotvec(rng.normal(size=3) * 3e-10).as_matrix() @ R
+            X0 = ctx.V @ R.T
+            if rng.random() < 0.5:  # an object vertex or edge or face on a facet of the solid
+                k = rng.integers(len(solid.b))
+                u = solid.A[k]
+                on = corners[np.abs(corners @ u - solid.b[k]) < 1e-12]
+                p_s = rng.dirichlet(np.ones(len(on))) @ on
+                low = X0 @ u
+                p_o = X0[np.flatnonzero(low <= low.min() + 1e-12)].mean(axis=0)
+            else:  # a vertex or edge of the solid on an object face
+                f = rng.integers(len(obj.face_normals))
+                u = -(R @ obj.face_normals[f])
+                high = corners @ u
+                p_s = corners[np.flatnonzero(high >= high.max() - 1e-12)].mean(axis=0)
+                face = X0[np.abs(X0 @ u - (X0 @ u).min()) < 1e-12]
+                p_o = rng.dirichlet(np.ones(len(face))) @ face
+            for d in (-3, -1.5, -1.05, -0.97, -0.5, 0, 0.5, 1.5, 3, 1e4):
+                # the object's point p_o on the solid's p_s, moved by d·tol along u (not by
+                # exactly ±tol, where the last bit of a dot product decides either way)
+                poses.append(Pose.of(R, p_s - p_o + d * ctx.tol * u))
+        fast = [pose_cf(ctx, p) for p in poses]
+        solid.cones = dataclasses.replace(_cones(solid), corners=None)
+        full = [pose_cf(ctx, p) for p in poses]
+        solid.cones = None
+        assert fast == full
+        checked += len(poses)
+        touching += sum(1 for f in full if f)
+    assert touching > 0.2 * checked  # the poses do exercise contacts

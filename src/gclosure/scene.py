@@ -177,6 +177,12 @@ class _Cones:
     vertex_inv: FloatArray | None
     facet_rows: NDArray[np.int64]  # the planes that carry a facet
     facet_off: FloatArray          # a·p of each of those planes' normal a and facet point p
+    #: the solid's vertices (nv, 3) when it is bounded (every facet bounded), else None
+    corners: FloatArray | None
+    #: how far an exposed feature's support value can be from the vertices' along a direction
+    #: the cone tests accept within TOL.cone of its normal cone: TOL.cone times the solid's
+    #: diameter, twice (0 when ``corners`` is None)
+    support_slack: float
 
 
 def _cones(S: Solid) -> _Cones:
@@ -200,7 +206,12 @@ def _cones(S: Solid) -> _Cones:
              if all(len(v.planes) == 3 for v in S.vertices) else None),
             np.array(sorted(S.facet_of_plane), dtype=np.int64),
             np.array([S.A[k] @ np.asarray(S.facet_of_plane[k].point, float)
-                      for k in sorted(S.facet_of_plane)], float))
+                      for k in sorted(S.facet_of_plane)], float),
+            (np.array([v.point for v in S.vertices], float).reshape(-1, 3)
+             if S.vertices and all(f.bounded for f in S.facet_of_plane.values()) else None),
+            (2 * TOL.cone * float(np.ptp(np.array([v.point for v in S.vertices], float),
+                                         axis=0).max()) * 3 ** 0.5
+             if S.vertices else 0.0))
     return S.cones
 
 
@@ -405,8 +416,23 @@ def solid_contact(ctx: Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float
             if fg.max() > tol + TOL.degenerate * ctx.scale:
                 return None
         U = support_axes(ctx, S, R)
-        feats = exposed_many(S, U)
-        hit = [(i, f) for i, f in enumerate(feats) if f is not None]
+        if c.corners is not None:
+            # a bounded solid: every axis's gap from the solid's vertices (the exposed
+            # feature's support value up to ``support_slack``: the cone tests accept a
+            # direction within TOL.cone of the cone), so only the axes that can be tight or
+            # separating need their exposed feature; the others lie below -tol and change
+            # neither the verdict nor the tight pairs (their order is kept)
+            gv = (X @ U.T).min(axis=0) - (c.corners @ U.T).max(axis=0)
+            near = np.flatnonzero(gv >= -tol - c.support_slack - TOL.degenerate * ctx.scale)
+            if not len(near):
+                return "pen"  # the facet axes (always exposed) are among them: all below -tol
+            idx = exposed_index(S, U[near])
+            hit = [(int(i), S.features[j]) for i, j in zip(near, idx) if j >= 0]
+            if not hit:
+                return "pen"
+        else:
+            feats = exposed_many(S, U)
+            hit = [(i, f) for i, f in enumerate(feats) if f is not None]
         if hit:
             Us = U[[i for i, _ in hit]]
             P = np.array([f.point for _, f in hit], float)
