@@ -77,6 +77,12 @@ class TransitionVerifier:
         self._placed: dict[tuple[Any, int, int], list[Any]] = {}
         #: per (ECF, pose): the pose, its CF and the ECF's generators there
         self._env: dict[tuple[int, int], tuple[Any, Any, Any]] = {}
+        #: per config object: (the config, its robots as sources), so a config's sources are one
+        #: object and closure tests at it can be remembered
+        self._src: dict[int, tuple[Any, Sources]] = {}
+        #: per (mode, pose, robots' source lists, exact): (the pose and lists, kept alive so
+        #: their ids stay theirs, and the margin)
+        self._margin: dict[tuple, tuple[Any, list, float]] = {}
         sc = t2.ms.sc
         #: robot label -> its type's ``max_force`` (N), for the robots whose type gives one
         self.limits: dict[str, float] = {
@@ -160,13 +166,13 @@ class TransitionVerifier:
         ca, cb = self._config(a), self._config(b)
         if not (ca.posed and cb.posed):
             return Transition(a, b, rule, False, "a mode has no configuration")
-        robots_a, robots_b = _sources(ca), _sources(cb)
+        robots_a, robots_b = self._sources_of(ca), self._sources_of(cb)
         if rule == "1a":
             return self._contact_change(a, b, robots_a, robots_b)
         # one configuration, both closed: a pose of either mode's configurations, the robots as
         # there, those it lacks as in the other mode's decided configuration
-        tries = [(c.pose, _sources(c), robots_b) for c in self._candidates(a)]
-        tries += [(c.pose, _sources(c), robots_a) for c in self._candidates(b)]
+        tries = [(c.pose, self._sources_of(c), robots_b) for c in self._candidates(a)]
+        tries += [(c.pose, self._sources_of(c), robots_a) for c in self._candidates(b)]
         extra = self._placements(a, b)
         tries += [(c.pose, r, {}) for c in (ca, cb) for r in extra]
         for pose, own, other in tries:
@@ -191,8 +197,9 @@ class TransitionVerifier:
             big, small, rsmall = b, a, robots_a
         else:
             return Transition(a, b, "1a", False, "the two CFs are not related by relaxation")
-        tries = [(c.pose, _merge(_sources(c), rsmall)) for c in self._candidates(big)]
-        tries += [(c.pose, _merge(rsmall, _sources(c))) for c in self._candidates(big)[:1]]
+        tries = [(c.pose, _merge(self._sources_of(c), rsmall)) for c in self._candidates(big)]
+        tries += [(c.pose, _merge(rsmall, self._sources_of(c)))
+                  for c in self._candidates(big)[:1]]
         extra = self._placements(a, b)
         tries += [(c.pose, r) for c in self._candidates(big)[:EXTRA_POSES] for r in extra]
         for pose, robots in tries:
@@ -214,6 +221,13 @@ class TransitionVerifier:
                                   pose_a, pose_b, _only(robots, a, b), margins)
         return Transition(a, b, "1a", False, "no configuration tried stays closed across the "
                           "contact change")
+
+    def _sources_of(self, c: Any) -> Sources:
+        got = self._src.get(id(c))
+        if got is None or got[0] is not c:
+            got = (c, _sources(c))
+            self._src[id(c)] = got
+        return got[1]
 
     def generators(self, m: Mode, pose: Any, robots: Sources) -> list[Any]:
         """Mode ``m``'s generators at (pose, robots), each tagged with its source (what plans
@@ -253,7 +267,18 @@ class TransitionVerifier:
     def _closed(self, m: Mode, pose: Any, robots: Sources, exact: bool = True) -> float:
         """Tier 2's margin of mode ``m`` at (pose, robots), 0 when not closed there; with
         ``exact`` false the pose need not realise m's contact formation exactly (its contacts
-        are evaluated at the pose all the same)."""
+        are evaluated at the pose all the same).  Remembered per (mode, pose, the robots' source
+        lists): the verified search meets one mode at one configuration from many neighbours."""
+        lists = [robots.get(pc.other) for pc in sorted(m.rcf, key=lambda q: q.sort_key())]
+        mkey = (m, id(pose), exact, tuple(id(x) for x in lists))
+        seen = self._margin.get(mkey)
+        if seen is not None and seen[0] is pose and all(x is y for x, y in zip(seen[1], lists)):
+            return seen[2]
+        margin = self._closed_at(m, pose, robots, exact)
+        self._margin[mkey] = (pose, lists, margin)
+        return margin
+
+    def _closed_at(self, m: Mode, pose: Any, robots: Sources, exact: bool) -> float:
         from .closure import Generators, closure
         from .scene import pose_cf
 
