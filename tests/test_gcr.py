@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gclosure import enumerate_ecfs, load_scenario
-from gclosure.contacts import CF, EMPTY, parse_cf
+from gclosure.contacts import CF, EMPTY, PC, parse_cf
 from gclosure.geometry import ConvexObject, Environment, Solid
 from gclosure.refutations import Refuter, refute
 from gclosure.scene import Pose, Scene, alignments, contact_planes_many, pose_cf
@@ -409,3 +409,43 @@ def test_a_first_order_motion_crosses_the_step_edge():
     found = [(w, _first_order_witness(ctx, a, w, b)) for w in res.witnesses[a][:4]]
     w, p = next((w, p) for w, p in found if p is not None)
     assert pose_cf(ctx, p) == b and _near(ctx, w, p, 1e-4)
+
+
+def test_collinear_rule_an_edge_kept_parallel_to_an_edge_of_its_face():
+    """A box standing on the floor with a vertical edge flat against a crate's side (the crate
+    shorter than the box): that edge can cross the crate's top edge (not refuted), but never
+    its vertical side edge, which it stays parallel to at every pose of A (refuted by the
+    collinear rule: meeting that edge would put A's contact on the edge itself).  The longer,
+    independent witness search finds no witness of the refuted pair from poses of A slid all
+    along the face up to that edge, and does find one of the kept pair."""
+    from scipy.spatial.transform import Rotation
+
+    obj = ConvexObject.box([0.4, 0.3, 0.6])
+    lo, hi = np.array([0.5, -0.25, 0.0]), np.array([1.0, 0.25, 0.5])
+    A = np.vstack([np.eye(3), -np.eye(3)])
+    crate = Solid("crate", A, np.concatenate([hi, -lo]), [0.5] * 6, [None] * 6)
+    floor = Solid("floor", np.array([[0, 0, 1.0]]), np.array([0.0]), [0.5], ["F1"])
+    env = Environment([floor, crate])
+    ctx = Scene(obj, env)
+    R = Rotation.from_euler("z", np.pi / 4).as_matrix()
+    X = obj.vertices @ R.T
+    poses = [Pose.of(R, np.array([0.5 - X[:, 0].max(), y - X[np.argmax(X[:, 0]), 1], 0.3]))
+             for y in (0.1, 0.2, 0.24, 0.249)]
+    a = pose_cf(ctx, poses[0])
+    assert all(pose_cf(ctx, p) == a for p in poses)
+    (edge,) = [pc.obj for pc in a if pc.other != "F1"]
+    side = env.feature(next(pc.other for pc in a if pc.other != "F1"))
+    feats = env.solids[1].features
+
+    def crate_edge(direction, axis, value):  # the edge of the side along direction at x_axis
+        return next(f.label for f in feats if f.kind == "edge" and side.planes <= f.planes
+                    and np.allclose(np.abs(f.direction), direction)
+                    and np.isclose(f.point[axis], value))
+    vertical = crate_edge([0, 0, 1], 1, 0.25)
+    top = crate_edge([0, 1, 0], 2, 0.5)
+    refuted, kept = CF([PC(edge, vertical)]), CF([PC(edge, top)])
+    assert refute(ctx, a, refuted) == "collinear"
+    assert refute(ctx, a, kept) is None
+    rng = np.random.default_rng(11)
+    assert not _long_search(ctx, None, a, refuted, rng, poses=poses, turns=1024)
+    assert _long_search(ctx, None, a, kept, rng, poses=poses, turns=1024)

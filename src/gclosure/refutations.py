@@ -20,6 +20,14 @@ plane n·y = h) means that the object lies in n·y >= h and its points on that p
     pose of A); for every other PC (a, F) of A, z is on or above F, on it when a' lies in cl a.
     The PC is refuted when that linear program is infeasible by more than ``TOL.refute_gap`` of
     the scene scale.
+``collinear``
+    B's PC (a', b') puts an object edge a' on an environment edge b', A touches that solid with
+    (a', F) where b' is an edge of the face F, and a face–face PC (f, G) of A keeps a' parallel
+    to b' at every pose of A (a' ∥ n_f in the object and b' ∥ n_G: R d_a' = ∓n_G).  At a limit
+    pose a' lies on F's plane, parallel to b' and meeting it, so on the line of b', whose points
+    in the solid are cl b' (the line lies in a plane that exposes b').  A's contact set with the
+    solid lies in a', hence in cl b': its PC would be on b' or one of its vertices, not on F.
+    So no pose of A is a limit pose.
 ``turn``
     Two PCs (a'ᵢ, Fᵢ), (a'ⱼ, Fⱼ) of B on environment faces that A also touches (A's PCs
     (aᵢ, Fᵢ), (aⱼ, Fⱼ)) need a rotation R near A's with yᵢ = -Rᵀnᵢ in relint N(a'ᵢ) and yⱼ in
@@ -57,7 +65,7 @@ __all__ = ["RULES", "Refuter", "refute", "tangent_generators"]
 FloatArray = NDArray[np.float64]
 
 #: the refutation rules, in the order they are tried
-RULES = ("touch", "turn")
+RULES = ("touch", "collinear", "turn")
 
 
 class Refuter:
@@ -88,6 +96,9 @@ class Refuter:
                 self._touch[key] = not _touch_feasible(self.ctx, self.a, pc)
             if self._touch[key]:
                 return "touch"
+        for pc in pcs:
+            if _collinear_refuted(self.ctx, self.a, self._big(pc), pc):
+                return "collinear"
         faced = [pc for pc in pcs if self._same_face(pc)]
         for i in range(len(faced)):
             for j in range(i + 1, len(faced)):
@@ -118,6 +129,36 @@ def refute(ctx: Scene, a: CF, b: CF) -> str | None:
     """The rule that refutes the GCR candidate pair ``a`` → ``b`` (``b`` a relaxation of ``a``,
     :func:`gclosure.gcr.relaxes`), or None when none does (module docstring)."""
     return Refuter(ctx, a).refute(b)
+
+
+# ---------------------------------------------------------------------------- collinear
+
+
+def _collinear_refuted(ctx: Scene, a: CF, big: PC, pc: PC) -> bool:
+    """B's PC ``pc`` = (a', b'), an object edge crossing an environment edge, where A's PC on
+    that solid ``big`` is (a', F) with b' an edge of the face F, and a face–face PC (f, G) of A
+    keeps a' parallel to b' at every pose of A (a' ∥ n_f and b' ∥ n_G: R d_a' = ∓n_G).  At a
+    limit pose a' would lie on F's plane, parallel to b' and meeting it, so on b''s line, whose
+    points in the solid are cl b'; A's contact set with the solid, inside a', would then lie in
+    cl b' — a PC on b' or its vertex, not (a', F).  So no pose of A is a limit: refuted."""
+    env, obj = ctx.env, ctx.obj
+    if big.obj != pc.obj or obj.primitive(pc.obj).kind != "edge":
+        return False
+    F, E = env.feature(big.other), env.feature(pc.other)
+    if F.kind != "face" or E.kind != "edge" or F.solid != E.solid or not F.planes <= E.planes:
+        return False
+    d = ctx.E[int(pc.obj[1:]) - 1]
+    dE = np.asarray(E.direction, float)
+    for q in a:
+        g = env.feature(q.other)
+        if g.kind != "face" or obj.primitive(q.obj).kind != "face":
+            continue
+        nf = ctx.FN[next(iter(obj.primitive(q.obj).faces))]
+        nG = env.solids[g.solid].A[next(iter(g.planes))]
+        if (np.linalg.norm(np.cross(d, nf)) < TOL.parallel
+                and np.linalg.norm(np.cross(dE, nG)) < TOL.parallel):
+            return True
+    return False
 
 
 # ---------------------------------------------------------------------------- touch
