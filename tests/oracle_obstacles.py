@@ -140,8 +140,12 @@ def irregular(n=10, seed=7):
 
 STEP = [((-1.0, 0.0, 0.0), 0.0), ((0.0, 0.0, 1.0), 0.15)]  # {x >= 0, z <= 0.15}
 
+# 5. the shipped scenario `crate`: a tall box 0.3 x 0.2 x 0.6 beside the crate 0.5 x 0.5 x 0.5
+SHIPPED_BOX = (0.3, 0.2, 0.6)
+
 SCENES = {
     "crate": (lambda: box_points(BOX_SIZE), lambda: [floor(), CRATE], CRATE_ACCESS),
+    "crate_shipped": (lambda: box_points(SHIPPED_BOX), lambda: [floor(), CRATE], CRATE_ACCESS),
     "niche": (lambda: box_points(BOX_SIZE), lambda: [floor(), NICHE_L, NICHE_R], None),
     "ramp_wedge": (wedge_points, lambda: [floor(), RAMP], RAMP_ACCESS),
     "ramp_box": (lambda: box_points(BOX_SIZE), lambda: [floor(), RAMP], RAMP_ACCESS),

@@ -19,8 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_list(capsys):
     assert main(["list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert [ln.split()[0] for ln in lines] == ["corner", "corner-small", "floor-box", "hex-drum",
-                                               "step", "step-manipulators"]
+    assert [ln.split()[0] for ln in lines] == ["corner", "corner-small", "crate", "floor-box",
+                                               "hex-drum", "step", "step-manipulators"]
 
 
 def test_describe_corner(capsys):

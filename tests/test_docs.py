@@ -291,8 +291,8 @@ a
 c
 $ gclosure describe no-such
 [exit 2]
-gclosure: no-such: no such scenario (shipped: corner, corner-small, floor-box, hex-drum, step, \
-step-manipulators; or give the path of a .toml file)
+gclosure: no-such: no such scenario (shipped: corner, corner-small, crate, floor-box, hex-drum, \
+step, step-manipulators; or give the path of a .toml file)
 ```
 
 ```python

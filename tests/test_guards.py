@@ -17,7 +17,8 @@ SHIPPED = Path(__file__).resolve().parents[1] / "src" / "gclosure" / "scenarios"
 
 
 def test_class_count_of_shipped_scenarios():
-    for name in ("floor-box", "corner-small", "corner", "hex-drum", "step", "step-manipulators"):
+    for name in ("floor-box", "corner-small", "corner", "crate", "hex-drum", "step",
+                 "step-manipulators"):
         sc = load_scenario(name)
         assert rcf_class_count(sc.robot_types) == len(RobotClasses(sc))
 

@@ -330,3 +330,34 @@ def test_icosphere_on_a_floor_against_a_wall():
     sampled, _, _ = _truth("icosphere_floor_wall")  # sampler's CFs + confirmed package CFs
     assert sampled <= fan, [_label(obj, env, k) for k in sampled - fan]
     _compare("icosphere_floor_wall", truth=frozenset(fan))
+
+
+@pytest.mark.slow
+def test_the_shipped_crate_scene_against_the_oracles():
+    """The geometry of the shipped scenario ``crate`` (a tall box beside the crate), written as
+    plane lists and vertices: the package's primitive CFs are the oracles' truth."""
+    _compare("crate_shipped")
+
+
+@pytest.mark.slow
+def test_the_shipped_crate_scenario_is_that_scene():
+    """The shipped scenario ``crate`` (its crate a ``box = {min, max}`` solid, its box
+    ``box = [...]``) has exactly the primitive CFs of the scene the oracles check, compared by
+    coordinates (the two builds number planes and vertices differently)."""
+    from gclosure import load_scenario
+
+    obj, env, _, _ = _scene("crate_shipped")
+    sc = load_scenario("crate")
+
+    def geo(o, e, cf):
+        out = []
+        for pc in cf:
+            f = e.feature(pc.other)
+            S = e.solids[f.solid]
+            out.append((frozenset(tuple(np.round(o.vertices[i], 9))
+                                  for i in o.primitive(pc.obj).vertices),
+                        f.solid, frozenset(tuple(np.round(S.A[k], 9)) for k in f.planes)))
+        return frozenset(out)
+    shipped = {geo(sc.obj, sc.env, cf) for cf in enumerate_ecfs(sc.obj, sc.env).primitive_cfs}
+    built = {geo(obj, env, cf) for cf in _package("crate_shipped")[0].primitive_cfs}
+    assert shipped == built

@@ -12,7 +12,8 @@ from conftest import prism_points, write_mesh
 from gclosure.cli import main
 from gclosure.scenario import load_scenario, shipped_scenarios
 
-SHIPPED = ["corner", "corner-small", "floor-box", "hex-drum", "step", "step-manipulators"]
+SHIPPED = ["corner", "corner-small", "crate", "floor-box", "hex-drum", "step",
+           "step-manipulators"]
 
 BASE = """
 name = "t"
