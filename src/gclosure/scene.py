@@ -188,6 +188,9 @@ class _Cones:
 def _cones(S: Solid) -> _Cones:
     if S.cones is None:
         at = {id(f): i for i, f in enumerate(S.features)}
+        bounded = bool(S.vertices) and all(f.bounded for f in S.facet_of_plane.values())
+        corners = (np.array([v.point for v in S.vertices], float).reshape(-1, 3) if bounded
+                   else None)
         keys = sorted(S.edge_of_planes, key=sorted)
         S.cones = _Cones(
             np.array([at[id(S.facet_of_plane[k])] if k in S.facet_of_plane else -1
@@ -207,11 +210,9 @@ def _cones(S: Solid) -> _Cones:
             np.array(sorted(S.facet_of_plane), dtype=np.int64),
             np.array([S.A[k] @ np.asarray(S.facet_of_plane[k].point, float)
                       for k in sorted(S.facet_of_plane)], float),
-            (np.array([v.point for v in S.vertices], float).reshape(-1, 3)
-             if S.vertices and all(f.bounded for f in S.facet_of_plane.values()) else None),
-            (2 * TOL.cone * float(np.ptp(np.array([v.point for v in S.vertices], float),
-                                         axis=0).max()) * 3 ** 0.5
-             if S.vertices else 0.0))
+            corners,
+            (2 * TOL.cone * float(np.ptp(corners, axis=0).max()) * 3 ** 0.5
+             if corners is not None else 0.0))
     return S.cones
 
 
