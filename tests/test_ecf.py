@@ -193,3 +193,67 @@ def test_step_against_the_brute_force_sampler(shape):
     for cf, poses in res.witnesses.items():
         want = _as_oracle(obj, env, [cf]).pop()
         assert cf_at_pose(obj.vertices, solids, poses[0].rotation, poses[0].translation) == want
+
+
+def test_an_alignment_is_realised_where_its_contact_can_happen():
+    """``ecf._realised`` (which decides where the enumerator steps off a 0-D cell and which walk
+    orientations it keeps) against first principles, at random orientations on each alignment
+    surface of an irregular polyhedron on the step.  An object edge parallel to the floor is
+    realised exactly where the object lowered onto the floor rests on an edge along it (alone, or
+    in a face): ``pose_cf`` decides.  An object face perpendicular to the step's edge is realised
+    exactly where its outward normal, negated, lies between the edge's two facet normals (angles
+    in the plane across the edge).  Orientations within the realised margin of a tie are left
+    out, and must be few."""
+    from scipy.spatial.transform import Rotation
+
+    from gclosure.ecf import _alignment_circles, _realised
+    from gclosure.scene import Pose, Scene
+    from gclosure.so3 import project_rotations
+    from gclosure.tolerances import TOL
+
+    obj = ConvexObject.from_points(irregular_points())
+    env = step_env()
+    ctx = Scene(obj, env)
+    C = _alignment_circles(ctx)
+    floor_ctx = Scene(obj, floor_env())
+    gen = rng(3)
+    checked = {"face": 0, "edge": 0}
+    ties = 0
+    for ci in range(len(C.W)):
+        R0 = Rotation.random(60, random_state=gen).as_matrix()
+        R, res = project_rotations(R0, np.repeat(C.W[ci][None, None], 60, 0),
+                                   np.repeat(C.D[ci][None, None], 60, 0))
+        R = R[res < TOL.align_accept]
+        got = _realised(ctx, C, R, np.full((len(R), 1), ci))[:, 0]
+        d = C.D[ci]
+        for Rk, g in zip(R, got):
+            if C.kind[ci] == "face":
+                if abs(abs(float(C.W[ci] @ [0, 0, 1])) - 1) > 1e-9:
+                    continue  # the riser's alignments: same rule, checked on the floor's
+                h = (obj.vertices @ Rk.T)[:, 2]
+                srt = np.sort(h)
+                cf = pose_cf(floor_ctx, Pose.of(Rk, [0.0, 0.0, -srt[0]]))
+                (pc,) = tuple(cf)
+                prim = obj.primitive(pc.obj)
+                along = [e for e in range(obj.n_edges)
+                         if set(obj.edge_vertices[e]) <= set(prim.vertices)
+                         and abs(abs(float(obj.edge_direction(e) @ d)) - 1) < 1e-9]
+                truth = bool(along)
+                tie = not truth and srt[1] - srt[0] < 2 * TOL.realised_length * ctx.scale
+            else:
+                e_dir = np.array([0.0, 1.0, 0.0])
+                n1, n2 = np.array([-1.0, 0, 0]), np.array([0.0, 0, 1])
+                truth, tie = False, False
+                for f in np.flatnonzero(np.abs(obj.face_normals @ d) > 1 - 1e-9):
+                    u = -(Rk @ obj.face_normals[f])
+                    assert abs(u @ e_dir) < 1e-9
+                    a1, a2 = (np.arccos(np.clip(u @ n, -1, 1)) for n in (n1, n2))
+                    truth |= abs(a1 + a2 - np.pi / 2) < 1e-9
+                    tie |= min(a1, a2) < 5 * TOL.realised_angle
+            if tie:
+                ties += 1
+                continue
+            checked[C.kind[ci]] += 1
+            assert g == truth, (C.kind[ci], ci, Rk.tolist())
+    assert checked["face"] > 300 and checked["edge"] > 300, checked
+    assert ties < 0.02 * sum(checked.values()), (ties, checked)

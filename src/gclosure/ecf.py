@@ -396,7 +396,9 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     cross = [p for p in pairs if C.group[p[0]] != C.group[p[1]]]
     if cross and st.trace_starts:
         Rt, subt = run(cross, st.trace_starts)
-        out.append(_trace(Rt, np.array(subt), Wc, Dc, st.trace_step, 2 * np.pi))
+        Rw, subw = _trace(Rt, np.array(subt), Wc, Dc, st.trace_step, 2 * np.pi)
+        # a walk's orientation where neither alignment is realised is a generic one
+        out.append(Rw[_realised(ctx, C, Rw, subw).sum(axis=1) >= _TRACE_REALISED])
     # 0-D cells: every solution of every triple, and every cell around each
     R0, sub0 = _point_solutions(C)
     if len(R0):
@@ -406,6 +408,12 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
         R0 = R0[first]
         sub0 = [sub0[i] for i in first]
         out.append(_dedupe_rotations(R0))
+        # the cells around a point are cells of the contact arrangement only where all three
+        # of its alignments are realised; elsewhere the point lies inside a curve or surface
+        # whose cells are sampled on their own
+        real = _realised(ctx, C, R0, np.array(sub0)).all(axis=1)
+        R0 = R0[real]
+        sub0 = [sub0[i] for i in np.flatnonzero(real)]
         out.extend(_offsets(R0, sub0, Wc, Dc, e) for e in radii)
     Rs = np.concatenate([r for r in out if len(r)])
     # No near misses: every alignment must hold exactly or clearly fail.  An orientation a hair's
@@ -417,16 +425,70 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     return _dedupe_rotations(Rs, TOL.rotation_same)
 
 
+_TRACE_REALISED = 1  # a walk's orientation is kept where at least this many alignments hold
+
+
+def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64]
+              ) -> NDArray[np.bool_]:
+    """(N, k): whether alignment ``subs[n, i]`` is *realised* at orientation ``R[n]``, i.e.
+    makes a contact degenerate there (within the loose ``TOL.realised_*`` margins).
+
+    A "face" alignment (object edge direction d parallel to environment faces of normal ±w) is
+    realised when an object edge along d is among the object's nearest points to one of those
+    faces: then it can lie flat on it.  An "edge" alignment (object face normal d perpendicular
+    to environment edges along w) is realised when such a face's outward normal, negated, lies in
+    one such edge's normal cone: then the face can rest on the edge.  Elsewhere the alignment
+    changes no contact: the configuration obstacles' planes that become parallel there expose
+    other features, and nothing is tight along them."""
+    subs = np.asarray(subs, dtype=np.int64).reshape(len(R), -1)
+    out = np.zeros(subs.shape, dtype=bool)
+    if subs.size == 0:
+        return out
+    A = np.concatenate([S.A for S in ctx.env.solids])
+    edges = [f for f in ctx.env.features.values() if f.kind == "edge"]
+    ev = np.asarray(ctx.obj.edge_vertices, dtype=np.int64).reshape(-1, 2)
+    slack = TOL.realised_length * ctx.scale
+    for ci in np.unique(subs):
+        rows, pos = np.nonzero(subs == ci)
+        w, d = C.W[ci], C.D[ci]
+        Rr = R[rows]
+        hit = np.zeros(len(rows), dtype=bool)
+        if C.kind[ci] == "face":
+            par = ev[np.abs(ctx.E @ d) > 1 - TOL.same_axis]
+            for n in A[np.abs(A @ w) > 1 - TOL.same_axis]:
+                h = np.einsum("vj,nij,i->nv", ctx.V, Rr, n)  # n·(R v): heights above the face
+                low = h <= h.min(axis=1, keepdims=True) + slack
+                hit |= (low[:, par[:, 0]] & low[:, par[:, 1]]).any(axis=1)
+        else:
+            fn = ctx.FN[np.abs(ctx.FN @ d) > 1 - TOL.same_axis]
+            mn = -np.einsum("nij,fj->nfi", Rr, fn)  # the faces' outward normals, negated
+            for f in edges:
+                if abs(abs(float(np.dot(np.asarray(f.direction), w))) - 1) > TOL.same_axis:
+                    continue
+                planes = sorted(f.planes)
+                if len(planes) != 2:  # not a two-facet edge: count it as realised
+                    hit[:] = True
+                    continue
+                M = ctx.env.solids[f.solid].A[planes].T  # (3,2): the edge's facet normals
+                ab = mn @ np.linalg.pinv(M).T  # (n,nf,2)
+                res = np.linalg.norm(ab @ M.T - mn, axis=-1)
+                hit |= ((ab.min(axis=-1) > -TOL.realised_angle)
+                        & (res < TOL.realised_angle)).any(axis=1)
+        out[rows, pos] = hit
+    return out
+
+
 def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray,
-           step: float, length: float) -> FloatArray:
+           step: float, length: float) -> tuple[FloatArray, NDArray[np.int64]]:
     """Walk along the curves ``w_i·(R d_i) = 0`` (two constraints) from every start at once, in
     steps of ``step`` radians over an arc of ``length``: even coverage of a 1-D cell, where
-    random projections cluster.  Walkers that reach a singular point of their curve stop."""
+    random projections cluster.  Walkers that reach a singular point of their curve stop.
+    Returns the orientations and the constraint pair of each."""
     W, D = Wc[idx], Dc[idx]  # (N,2,3)
     Rc = R.copy()
     alive = np.ones(len(R), bool)
     prev = np.zeros((len(R), 3))
-    out = []
+    out, subs = [], []
     for _ in range(int(np.ceil(length / step))):
         RtW = np.einsum("nji,nkj->nki", Rc, W)
         J = np.cross(D, RtW)
@@ -442,7 +504,10 @@ def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray
         alive &= res < TOL.align_accept
         Rc = np.where(alive[:, None, None], Rn, Rc)
         out.append(Rc[alive])
-    return np.concatenate(out) if out else np.zeros((0, 3, 3))
+        subs.append(idx[alive])
+    if not out:
+        return np.zeros((0, 3, 3)), np.zeros((0, idx.shape[1]), dtype=np.int64)
+    return np.concatenate(out), np.concatenate(subs)
 
 
 def _offsets(R: FloatArray, subsets: list[tuple[int, ...]], Wc: FloatArray, Dc: FloatArray,
@@ -693,57 +758,158 @@ def _analyse(ctx: Scene, Rs: FloatArray, st: EnumerationSettings
 
 def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, str]], list[Pose]],
                    st: EnumerationSettings) -> int:
-    cells = 0
+    """Contact formations of the orientations ``R``, added to ``found``; returns the number of
+    arrangement cells that are contact formations.
+
+    Orientations are grouped by signature (the principal contact of every candidate plane); a
+    group's planes and their principal contacts are those of its first orientation.  Groups with
+    the same number of planes per obstacle are analysed together in batches, and the witnesses are
+    then taken in one fixed order -- group, then its sub-batch of at most ``_per_batch(m)``
+    orientations, then tight set, then orientation and point -- so the result does not depend on
+    how the groups were batched."""
+    N = len(R)
     col = _columns(ctx, R)
     sig = np.concatenate([col.feat, col.obj], axis=1)
     _, inv = np.unique(sig, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    order = np.argsort(inv, kind="stable")
-    bounds = np.flatnonzero(np.diff(inv[order])) + 1
-    for grp in np.split(order, bounds):
-        cells += _analyse_group(ctx, R[grp], col, grp, found, st)
+    grank = inv.reshape(-1)
+    by_group = np.argsort(grank, kind="stable")
+    sorted_rank = grank[by_group]
+    starts = np.r_[0, np.flatnonzero(np.diff(sorted_rank)) + 1]
+    first = by_group[starts]  # each group's first orientation
+    pos = np.empty(N, dtype=np.int64)  # position of each orientation within its group
+    pos[by_group] = np.arange(N) - np.searchsorted(sorted_rank, sorted_rank)
+    # the planes of each group: candidates with a finite support, the first of every group of
+    # directions within TOL.parallel of a kept one on the same obstacle
+    Ug = col.u[first]
+    valid = col.feat[first] >= 0
+    kept = np.zeros_like(valid)
+    for j in range(valid.shape[1]):
+        cand = valid[:, j].copy()
+        same = np.flatnonzero(col.solid[:j] == col.solid[j])
+        if len(same) and cand.any():
+            near = np.linalg.norm(Ug[:, same] - Ug[:, j:j + 1], axis=-1) < TOL.parallel
+            cand &= ~(near & kept[:, same]).any(axis=1)
+        kept[:, j] = cand
+    # the principal contact each kept plane names (-1: a degenerate contact)
+    gi, ji = np.nonzero(kept)
+    pcid = np.full(kept.shape, -1, dtype=np.int64)
+    pcs: list[tuple[str, str]] = []
+    if len(gi):
+        pairs, pinv = np.unique(np.stack([col.obj[first[gi], ji], col.feat[first[gi], ji]], 1),
+                                axis=0, return_inverse=True)
+        ids = np.full(len(pairs), -1, dtype=np.int64)
+        for q, (h, fi) in enumerate(pairs):
+            a = ctx.by_hash.get(int(h))
+            f = col.feats[int(fi)]
+            if a is not None and (ctx.kind[a], f.kind) in PC_TYPES:
+                ids[q] = len(pcs)
+                pcs.append((a, f.label))
+        pcid[gi, ji] = ids[pinv.reshape(-1)]
+    nS = len(ctx.env.solids)
+    counts = kept.astype(np.int64) @ (col.solid[:, None] == np.arange(nS)[None]).astype(np.int64)
+    profiles, prof_of = np.unique(counts, axis=0, return_inverse=True)
+    prof_of = prof_of.reshape(-1)
+    hits: list[tuple[NDArray[np.int64], ...]] = []
+    for pi, prof in enumerate(profiles):
+        m = int(prof.sum())
+        if m == 0:
+            continue
+        gsel = np.flatnonzero(prof_of == pi)
+        # this profile's orientations, by group and in chunk order within a group
+        rows = by_group[np.isin(sorted_rank, gsel)]
+        per = _per_batch(m)
+        sub = pos[rows] // per
+        bid = grank[rows] * (N + 1) + sub  # the sub-batch of every orientation
+        # slices of whole sub-batches, at most `per` orientations each
+        cut = np.r_[0, np.flatnonzero(np.diff(bid)) + 1, len(rows)]
+        lo = 0
+        while lo < len(rows):
+            hi = int(cut[np.searchsorted(cut, lo + per, side="right") - 1])
+            hits.extend(_analyse_slice(ctx, col, rows[lo:hi], kept[grank[rows[lo:hi]]],
+                                       pcid[grank[rows[lo:hi]]], bid[lo:hi], m, grank, sub[lo:hi],
+                                       pos))
+            lo = hi
+    if not hits:
+        return 0
+    n_h, cfrow, rank_keys, pts = _merge_hits(hits)
+    cells = len(n_h)
+    # every hit in the fixed order, then the first hit of every (formation, orientation)
+    order = np.lexsort(rank_keys[::-1])
+    ucf, cf_inv = np.unique(cfrow, axis=0, return_inverse=True)
+    cf_inv = cf_inv.reshape(-1)[order]
+    n_o = n_h[order]
+    _, firsts = np.unique(cf_inv * (N + 1) + n_o, return_index=True)
+    firsts = np.sort(firsts)
+    cand_cf = cf_inv[firsts]
+    by_cf = np.argsort(cand_cf, kind="stable")
+    cf_starts = np.searchsorted(cand_cf[by_cf], np.arange(len(ucf) + 1))
+    pts_o = pts[order]
+    for u in np.argsort(by_cf[cf_starts[:-1]], kind="stable"):  # formations by first hit
+        cf = frozenset(pcs[int(p)] for p in ucf[u] if p >= 0)
+        lst = found.setdefault(cf, [])
+        if len(lst) >= st.witnesses:
+            continue
+        have = np.array([p.rotation for p in lst]).reshape(-1, 3, 3)
+        for h in firsts[by_cf[cf_starts[u]:cf_starts[u + 1]]]:
+            if len(lst) >= st.witnesses:
+                break
+            n = int(n_o[h])
+            # a new orientation only (np.allclose's rule, against every witness so far)
+            near_w = np.abs(have - R[n]) <= TOL.witness_atol + TOL.witness_rtol * np.abs(R[n])
+            if near_w.all(axis=(1, 2)).any():
+                continue
+            lst.append(Pose.of(R[n], pts_o[h]))
+            have = np.concatenate([have, R[n][None]])
     return cells
 
 
-def _analyse_group(ctx: Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int64],
-                   found: dict[frozenset[tuple[str, str]], list[Pose]],
-                   st: EnumerationSettings) -> int:
-    g0 = grp[0]
-    keep: list[int] = []
-    pcs: list[tuple[str, str] | None] = []
-    for j in range(col.u.shape[1]):
-        fi = int(col.feat[g0, j])
-        if fi < 0:
-            continue
-        u0 = col.u[g0, j]
-        if any(col.solid[k] == col.solid[j] and np.linalg.norm(col.u[g0, k] - u0) < TOL.parallel
-               for k in keep):
-            continue
-        keep.append(j)
-        a = ctx.by_hash.get(int(col.obj[g0, j]))
-        f = col.feats[fi]
-        pcs.append((a, f.label) if a is not None and (ctx.kind[a], f.kind) in PC_TYPES
-                   else None)
-    if not keep:
-        return 0
-    m = len(keep)
-    # the arrangement arrays grow as N·m³: split big groups so they stay in a few tens of MB
-    per = max(1, int(4e6 // max(1, m * m * (m + 1) // 2)))
-    if len(grp) > per:
-        return sum(_analyse_group(ctx, R[i:i + per], col, grp[i:i + per], found, st)
-                   for i in range(0, len(grp), per))
-    U = col.u[grp][:, keep]  # (N,m,3)
-    c = col.c[grp][:, keep]
-    solid = col.solid[keep]
-    n_all, P_all = _arrangement_points_batch(ctx, U, c, solid)  # (M,), (M,3)
+def _per_batch(m: int) -> int:
+    """Orientations analysed at once with ``m`` planes: the arrangement arrays grow as N·m³ and
+    stay a few tens of MB."""
+    return max(1, int(4e6 // max(1, m * m * (m + 1) // 2)))
+
+
+def _merge_hits(hits: list[tuple[NDArray[np.int64], ...]]
+                ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], FloatArray]:
+    """Concatenate the slices' hits: orientation, formation row, order keys, points."""
+    n = np.concatenate([h[0] for h in hits])
+    cfrow = np.concatenate([h[1] for h in hits])
+    words = max(h[2].shape[1] for h in hits)
+    keys = np.concatenate([np.pad(h[2], ((0, 0), (0, words - h[2].shape[1])))
+                           if h[2].shape[1] < words else h[2] for h in hits])
+    pts = np.concatenate([h[3] for h in hits]).astype(float)
+    return n, cfrow, keys.T, pts
+
+
+def _analyse_slice(ctx: Scene, col: _Columns, rows: NDArray[np.int64], kept: NDArray[np.bool_],
+                   pcid: NDArray[np.int64], bid: NDArray[np.int64], m: int,
+                   grank: NDArray[np.int64], sub: NDArray[np.int64], pos: NDArray[np.int64]
+                   ) -> list[tuple[NDArray[np.int64], ...]]:
+    """The formation cells of orientations ``rows`` (same plane count per obstacle, ``m`` in all;
+    ``kept``/``pcid`` their groups' planes and principal contacts): per cell point its
+    orientation, its formation (the principal contact on every obstacle, -1 for none), its order
+    keys (group, sub-batch, tight set, position in the group, point) and the point."""
+    idx = np.argsort(~kept, axis=1, kind="stable")[:, :m]  # the kept columns, ascending
+    U = col.u[rows[:, None], idx]  # (N,m,3)
+    c = col.c[rows[:, None], idx]
+    pc = np.take_along_axis(pcid, idx, axis=1)
+    solid = col.solid[idx[0]]
+    n_all, k_all, P_all = _arrangement_points_batch(ctx, U, c, solid, batch=bid)
     # the sign vectors of the candidate points, in slices that stay a few tens of MB
     tol = ctx.tol
     nS = len(ctx.env.solids)
+    onehot = (solid[:, None] == np.arange(nS)[None]).astype(np.int64)  # (m,nS)
     cols = [np.flatnonzero(solid == si) for si in range(nS)]
     step = max(1, int(4e6 // m))
-    keep_n, keep_pts, keep_tight = [], [], []
+    words = (m + 61) // 62
+    wts = np.zeros((m, words), dtype=np.int64)
+    for j in range(m):
+        wts[j, j // 62] = 1 << (j % 62)
+    seg = [int(cs[0]) for cs in cols if len(cs)]
+    has = [si for si, cs in enumerate(cols) if len(cs)]
+    out = []
     for lo in range(0, len(n_all), step):
-        nn, Pf = n_all[lo:lo + step], P_all[lo:lo + step]
+        nn, Pf, kk = n_all[lo:lo + step], P_all[lo:lo + step], k_all[lo:lo + step]
         G = (Pf[:, None, 0] * U[nn, :, 0] + Pf[:, None, 1] * U[nn, :, 1]
              + Pf[:, None, 2] * U[nn, :, 2]) - c[nn]  # (M,m)
         gmax = np.full((len(nn), nS), np.inf)
@@ -753,69 +919,41 @@ def _analyse_group(ctx: Scene, R: FloatArray, col: _Columns, grp: NDArray[np.int
         pen = (gmax < -tol).any(axis=-1)
         touch = np.abs(gmax) <= tol
         good = ~pen & touch.any(axis=-1)
-        if good.any():
-            keep_n.append(nn[good])
-            keep_pts.append(Pf[good])
-            keep_tight.append((np.abs(G[good]) <= tol) & touch[good][:, solid])
-    if not keep_n:
-        return 0
-    n_idx, pts = np.concatenate(keep_n), np.concatenate(keep_pts)
-    tight = np.concatenate(keep_tight)
-    words = (m + 61) // 62
-    wts = np.zeros((m, words), dtype=np.int64)
-    for j in range(m):
-        wts[j, j // 62] = 1 << (j % 62)
-    codes = tight.astype(np.int64) @ wts
-    if words == 1:  # one word per tight set: a plain sort (np.unique along an axis is slow)
-        uniq, first_inv = np.unique(codes[:, 0], return_inverse=True)
-        uniq = uniq[:, None]
-    else:
-        uniq, first_inv = np.unique(codes, axis=0, return_inverse=True)
-    first_inv = first_inv.reshape(-1)
-    # decode the tight sets at once: a formation has exactly one tight plane per touched solid,
-    # each naming an enumerated PC
-    bits = ((uniq[:, np.arange(m) // 62] >> (np.arange(m) % 62)) & 1).astype(bool)  # (nu,m)
-    per_solid = bits.astype(np.int64) @ (solid[:, None] == np.arange(nS)[None]).astype(np.int64)
-    none_pc = np.array([p is None for p in pcs])
-    ok = ((per_solid <= 1).all(axis=1) & (per_solid == 1).any(axis=1)
-          & ~(bits & none_pc[None]).any(axis=1))
-    order = np.argsort(first_inv, kind="stable")  # hits of every tight set, in order
-    starts = np.searchsorted(first_inv[order], np.arange(len(uniq) + 1))
-    cells = 0
-    named = {j: p for j, p in enumerate(pcs) if p is not None}  # the tight planes of ok rows
-    for ui in np.flatnonzero(ok):
-        cf = frozenset(named[int(j)] for j in np.flatnonzero(bits[ui]))
-        hits = order[starts[ui]:starts[ui + 1]]
-        cells += len(hits)
-        lst = found.setdefault(cf, [])
-        if len(lst) >= st.witnesses:
+        if not good.any():
             continue
-        have = np.array([p.rotation for p in lst]).reshape(-1, 3, 3)
-        for h in hits:
-            if len(lst) >= st.witnesses:
-                break
-            n = int(n_idx[h])
-            # a new orientation only (np.allclose's rule, against every witness so far)
-            near = np.abs(have - R[n]) <= TOL.witness_atol + TOL.witness_rtol * np.abs(R[n])
-            if near.all(axis=(1, 2)).any():
-                continue
-            lst.append(Pose.of(R[n], pts[h]))
-            have = np.concatenate([have, R[n][None]])
-    return cells
+        nn, Pf, kk = nn[good], Pf[good], kk[good]
+        tight = (np.abs(G[good]) <= tol) & touch[good][:, solid]
+        # a formation has exactly one tight plane per touched obstacle, each naming a contact
+        per_solid = tight.astype(np.int64) @ onehot
+        pcn = pc[nn]
+        ok = ((per_solid <= 1).all(axis=1) & (per_solid == 1).any(axis=1)
+              & ~(tight & (pcn < 0)).any(axis=1))
+        if not ok.any():
+            continue
+        nn, Pf, kk, tight, pcn = nn[ok], Pf[ok], kk[ok], tight[ok], pcn[ok]
+        cfrow = np.full((len(nn), nS), -1, dtype=np.int64)
+        cfrow[:, has] = np.maximum.reduceat(np.where(tight, pcn, -1), seg, axis=1)
+        code = tight.astype(np.int64) @ wts
+        keys = np.column_stack([grank[rows[nn]], sub[nn], code, pos[rows[nn]], kk])
+        out.append((rows[nn], cfrow, keys, Pf))
+    return out
 
 
 def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
-                              solid: NDArray[np.int64]
-                              ) -> tuple[NDArray[np.int64], FloatArray]:
+                              solid: NDArray[np.int64],
+                              batch: NDArray[np.int64] | None = None
+                              ) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]:
     """One point in every cell (of dimension 0, 1 and 2) of the arrangement of the planes
     ``U·t = c`` that lies on at least one plane and may touch an obstacle, for N orientations at
     once (same plane count): every plane's foot point, every line's vertices and the midpoints
     of its segments (and points beyond its ends), and beside each such point, on each of the
     line's two planes, a point at a safe distance (half the way to the nearest other plane).
 
-    ``solid[j]`` is the obstacle of plane j.  Returns the orientation index of every point and
-    the points (M,3), ordered by orientation, then by the fixed layout (foot points; per line,
-    its vertices, its line points, the points beside them).
+    ``solid[j]`` is the obstacle of plane j.  A line of two planes of one obstacle is analysed
+    where they meet on it at one orientation of the same ``batch`` (default: of all N).  Returns
+    the orientation index of every point, its index in the fixed layout (foot points; per line,
+    its vertices, its line points, the points beside them) and the points (M,3), in no
+    particular order.
     """
     N, m, _ = U.shape
     L = 4.0 * ctx.scale + 1.0
@@ -858,7 +996,16 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
         up_lim = np.where(own[None] & (ud > TOL.degenerate), s, np.inf).min(axis=-1)
         lo_lim = np.where(own[None] & (ud < -TOL.degenerate), s, -np.inf).max(axis=-1)
         edge = (lo_lim < up_lim) & lok
-        keep_p = ~same | edge.any(axis=0)
+        if batch is None:
+            keep_np = (~same | edge.any(axis=0))[None]
+        else:
+            _, b_of = np.unique(batch, return_inverse=True)
+            b_of = b_of.reshape(-1)
+            met = np.zeros((int(b_of.max()) + 1, Pn), dtype=np.int64)
+            np.add.at(met, b_of, edge)
+            keep_np = ~same[None] | (met[b_of] > 0)  # (N,P)
+        keep_p = keep_np.any(axis=0)
+        lok = lok & keep_np
         pair_id = np.arange(Pn)  # positions in the full layout
         if not keep_p.all():
             k, l, d, lok, p0, s, ud, up = (k[keep_p], l[keep_p], d[:, keep_p], lok[:, keep_p],
@@ -935,8 +1082,7 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
                     block += 1
     n_idx = np.concatenate(n_out)
     k_idx = np.concatenate(k_out)
-    order = np.argsort(n_idx * (int(k_idx.max()) + 1) + k_idx)
-    return n_idx[order], np.concatenate(p_out)[order]
+    return n_idx, k_idx, np.concatenate(p_out)
 
 
 # ============================================================================ pose checking

@@ -89,6 +89,14 @@ class Tolerances:
     # witness's by more than `witness_atol` + `witness_rtol`·|entry| somewhere (np.allclose's rule).
     witness_atol: float = 1e-8
     witness_rtol: float = 1e-5
+    # An alignment (an object edge parallel to an environment face, an object face parallel to
+    # an environment edge) is realised at an orientation when the contact it makes degenerate can
+    # happen there: the edge among the object's nearest points to the face within
+    # `realised_length` times the scene scale, the face's outward normal inside the edge's
+    # (negated) normal cone within `realised_angle`.  Both are loose on purpose (the enumerator
+    # steps 1e-3 rad off its constructed orientations): a near miss counts as realised.
+    realised_length: float = 1e-3
+    realised_angle: float = 1e-3
     # Singular values below `pinv_rcond` times the largest are dropped in Gauss–Newton steps.
     pinv_rcond: float = 1e-10
     # Rodrigues' formula switches to its series below this angle (radians).
