@@ -756,6 +756,10 @@ def _analyse(ctx: Scene, Rs: FloatArray, st: EnumerationSettings
     return found, cells
 
 
+# the formation cells of a slice: orientation, formation row, order keys, point (see _analyse_slice)
+_Hits = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], FloatArray]
+
+
 def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, str]], list[Pose]],
                    st: EnumerationSettings) -> int:
     """Contact formations of the orientations ``R``, added to ``found``; returns the number of
@@ -809,7 +813,7 @@ def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, s
     counts = kept.astype(np.int64) @ (col.solid[:, None] == np.arange(nS)[None]).astype(np.int64)
     profiles, prof_of = np.unique(counts, axis=0, return_inverse=True)
     prof_of = prof_of.reshape(-1)
-    hits: list[tuple[NDArray[np.int64], ...]] = []
+    hits: list[_Hits] = []
     for pi, prof in enumerate(profiles):
         m = int(prof.sum())
         if m == 0:
@@ -869,7 +873,7 @@ def _per_batch(m: int) -> int:
     return max(1, int(4e6 // max(1, m * m * (m + 1) // 2)))
 
 
-def _merge_hits(hits: list[tuple[NDArray[np.int64], ...]]
+def _merge_hits(hits: list[_Hits]
                 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], FloatArray]:
     """Concatenate the slices' hits: orientation, formation row, order keys, points."""
     n = np.concatenate([h[0] for h in hits])
@@ -884,7 +888,7 @@ def _merge_hits(hits: list[tuple[NDArray[np.int64], ...]]
 def _analyse_slice(ctx: Scene, col: _Columns, rows: NDArray[np.int64], kept: NDArray[np.bool_],
                    pcid: NDArray[np.int64], bid: NDArray[np.int64], m: int,
                    grank: NDArray[np.int64], sub: NDArray[np.int64], pos: NDArray[np.int64]
-                   ) -> list[tuple[NDArray[np.int64], ...]]:
+                   ) -> list[_Hits]:
     """The formation cells of orientations ``rows`` (same plane count per obstacle, ``m`` in all;
     ``kept``/``pcid`` their groups' planes and principal contacts): per cell point its
     orientation, its formation (the principal contact on every obstacle, -1 for none), its order
@@ -907,7 +911,7 @@ def _analyse_slice(ctx: Scene, col: _Columns, rows: NDArray[np.int64], kept: NDA
         wts[j, j // 62] = 1 << (j % 62)
     seg = [int(cs[0]) for cs in cols if len(cs)]
     has = [si for si, cs in enumerate(cols) if len(cs)]
-    out = []
+    out: list[_Hits] = []
     for lo in range(0, len(n_all), step):
         nn, Pf, kk = n_all[lo:lo + step], P_all[lo:lo + step], k_all[lo:lo + step]
         G = (Pf[:, None, 0] * U[nn, :, 0] + Pf[:, None, 1] * U[nn, :, 1]
