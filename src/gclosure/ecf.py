@@ -784,16 +784,22 @@ def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, s
     pos[by_group] = np.arange(N) - np.searchsorted(sorted_rank, sorted_rank)
     # the planes of each group: candidates with a finite support, the first of every group of
     # directions within TOL.parallel of a kept one on the same obstacle
-    Ug = col.u[first]
     valid = col.feat[first] >= 0
     kept = np.zeros_like(valid)
-    for j in range(valid.shape[1]):
-        cand = valid[:, j].copy()
-        same = np.flatnonzero(col.solid[:j] == col.solid[j])
-        if len(same) and cand.any():
-            near = np.linalg.norm(Ug[:, same] - Ug[:, j:j + 1], axis=-1) < TOL.parallel
-            cand &= ~(near & kept[:, same]).any(axis=1)
-        kept[:, j] = cand
+    nval = valid.sum(axis=1)
+    V = int(nval.max()) if len(nval) else 0
+    if V:
+        # each group's candidates, compacted in column order (padding: -1)
+        vidx = np.argsort(~valid, axis=1, kind="stable")[:, :V]
+        real = np.arange(V)[None, :] < nval[:, None]
+        Uv = col.u[first[:, None], vidx]  # (G,V,3)
+        sv = np.where(real, col.solid[vidx], -1)
+        close = ((np.linalg.norm(Uv[:, :, None] - Uv[:, None, :], axis=-1) < TOL.parallel)
+                 & (sv[:, :, None] == sv[:, None, :]))
+        kv = np.zeros((len(first), V), dtype=bool)
+        for j in range(V):
+            kv[:, j] = real[:, j] & ~(close[:, :j, j] & kv[:, :j]).any(axis=1)
+        np.put_along_axis(kept, vidx, kv, axis=1)
     # the principal contact each kept plane names (-1: a degenerate contact)
     gi, ji = np.nonzero(kept)
     pcid = np.full(kept.shape, -1, dtype=np.int64)
@@ -839,7 +845,13 @@ def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, s
     cells = len(n_h)
     # every hit in the fixed order, then the first hit of every (formation, orientation)
     order = np.lexsort(rank_keys[::-1])
-    ucf, cf_inv = np.unique(cfrow, axis=0, return_inverse=True)
+    base = len(pcs) + 1
+    if base ** cfrow.shape[1] < 2 ** 62:  # one integer per formation, ordered as the rows
+        code = (cfrow + 1) @ (base ** np.arange(cfrow.shape[1] - 1, -1, -1, dtype=np.int64))
+        _, first_row, cf_inv = np.unique(code, return_index=True, return_inverse=True)
+        ucf = cfrow[first_row]
+    else:
+        ucf, cf_inv = np.unique(cfrow, axis=0, return_inverse=True)
     cf_inv = cf_inv.reshape(-1)[order]
     n_o = n_h[order]
     _, firsts = np.unique(cf_inv * (N + 1) + n_o, return_index=True)
@@ -1008,14 +1020,11 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
             met = np.zeros((int(b_of.max()) + 1, Pn), dtype=np.int64)
             np.add.at(met, b_of, edge)
             keep_np = ~same[None] | (met[b_of] > 0)  # (N,P)
-        keep_p = keep_np.any(axis=0)
-        lok = lok & keep_np
-        pair_id = np.arange(Pn)  # positions in the full layout
-        if not keep_p.all():
-            k, l, d, lok, p0, s, ud, up = (k[keep_p], l[keep_p], d[:, keep_p], lok[:, keep_p],
-                                           p0[:, keep_p], s[:, keep_p], ud[:, keep_p],
-                                           up[:, keep_p])
-            pair_id = pair_id[keep_p]
+        # from here on, one row per line that is analysed: (orientation, pair)
+        rn, rp = np.nonzero(keep_np & lok)
+        kr, lr = k[rp], l[rp]
+        d, p0, s, ud, up = d[rn, rp], p0[rn, rp], s[rn, rp], ud[rn, rp], up[rn, rp]
+        cr = c[rn]  # (K,m)
         Pfull = Pn  # pairs in the full layout (the keys of the points)
         # The stretch of the line inside facet k of its obstacle (k's obstacle's other planes
         # at most 2·tol positive), and inside facet l.  A point of the line outside both touches
@@ -1025,16 +1034,16 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
         # inside their stretches.  So only the stretches are analysed.
         slack = 2.0 * ctx.tol
         with np.errstate(divide="ignore", invalid="ignore"):
-            bound = (c[:, None, :] + slack - up) / ud  # (N,P,m)
+            bound = (cr + slack - up) / ud  # (K,m)
         jj = np.arange(m)[None, :]
-        not_pair = (jj != k[:, None]) & (jj != l[:, None])
+        not_pair = (jj != kr[:, None]) & (jj != lr[:, None])
         stretch = []
-        for side in (k, l):
-            own_s = (solid[None, :] == solid[side][:, None]) & not_pair  # (P,m)
-            hi = np.where(own_s[None] & (ud > 0), bound, np.inf).min(axis=-1)
-            lo = np.where(own_s[None] & (ud < 0), bound, -np.inf).max(axis=-1)
-            dead = (own_s[None] & (ud == 0) & (up - c[:, None, :] > slack)).any(axis=-1)
-            stretch.append((lo[..., None], np.where(dead, -np.inf, hi)[..., None]))
+        for side in (kr, lr):
+            own_s = (solid[None, :] == solid[side][:, None]) & not_pair  # (K,m)
+            hi = np.where(own_s & (ud > 0), bound, np.inf).min(axis=-1)
+            lo = np.where(own_s & (ud < 0), bound, -np.inf).max(axis=-1)
+            dead = (own_s & (ud == 0) & (up - cr > slack)).any(axis=-1)
+            stretch.append((lo[:, None], np.where(dead, -np.inf, hi)[:, None]))
 
         def inside(sig: FloatArray, which: int) -> NDArray[np.bool_]:
             lo, hi = stretch[which]
@@ -1044,44 +1053,46 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
         sv = ~np.isnan(s)
         cnt = sv.sum(axis=-1)
         # the line's vertices
-        vv = sv & lok[..., None] & (inside(s, 0) | inside(s, 1))
-        nv, pv_, cv = np.nonzero(vv)
-        n_out.append(nv)
-        k_out.append(m + pair_id[pv_] * m + cv)
-        p_out.append(p0[nv, pv_] + s[nv, pv_, cv][:, None] * d[nv, pv_])
+        vv = sv & (inside(s, 0) | inside(s, 1))
+        rv, cv = np.nonzero(vv)
+        n_out.append(rn[rv])
+        k_out.append(m + rp[rv] * m + cv)
+        p_out.append(p0[rv] + s[rv, cv][:, None] * d[rv])
         # points on the line: before the first vertex, between vertices, after the last
-        mids = 0.5 * (s[..., 1:] + s[..., :-1])
-        first = np.where(cnt > 0, s[..., 0] - L, 0.0)
+        mids = 0.5 * (s[:, 1:] + s[:, :-1])
+        first = np.where(cnt > 0, s[:, 0] - L, 0.0)
         last = np.where(cnt > 0, np.nanmax(np.where(sv, s, -np.inf), axis=-1) + L, np.nan)
-        params = np.concatenate([first[..., None], mids, last[..., None]], axis=-1)
+        params = np.concatenate([first[:, None], mids, last[:, None]], axis=-1)
         pin = [inside(params, 0), inside(params, 1)]
-        pv = ~np.isnan(params) & lok[..., None] & (pin[0] | pin[1])
-        nl, pl, cl = np.nonzero(pv)
-        lp = p0[nl, pl] + params[nl, pl, cl][:, None] * d[nl, pl]  # (M,3)
+        pv = ~np.isnan(params) & (pin[0] | pin[1])
+        rl, cl = np.nonzero(pv)
+        nl = rn[rl]
+        lp = p0[rl] + params[rl, cl][:, None] * d[rl]  # (M,3)
         base = m + Pfull * m
         C = m + 1
         n_out.append(nl)
-        k_out.append(base + pair_id[pl] * C + cl)
+        k_out.append(base + rp[rl] * C + cl)
         p_out.append(lp)
         # beside them, on each of the two planes, half the way to the nearest other plane
         if len(nl):
-            Gl = np.einsum("Mi,Mmi->Mm", lp, U[nl]) - c[nl]  # (M,m)
+            UL = U[nl]  # (M,m,3)
+            Gl = np.einsum("Mi,Mmi->Mm", lp, UL) - c[nl]  # (M,m)
             rows = np.arange(len(nl))
             block = 1
-            for which, idx in enumerate((k, l)):
-                w = np.cross(U[nl, idx[pl]], d[nl, pl])
+            for which, idx in enumerate((kr, lr)):
+                w = np.cross(U[nl, idx[rl]], d[rl])
                 w /= np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), _TINY)
-                uw = np.einsum("Mi,Mmi->Mm", w, U[nl])
+                uw = np.einsum("Mi,Mmi->Mm", w, UL)
                 with np.errstate(divide="ignore", invalid="ignore"):
                     dist = np.abs(Gl) / np.abs(uw)
                 dist = np.where(np.abs(uw) < TOL.degenerate, np.inf, dist)
-                dist[rows, k[pl]] = np.inf
-                dist[rows, l[pl]] = np.inf
+                dist[rows, kr[rl]] = np.inf
+                dist[rows, lr[rl]] = np.inf
                 eps = np.minimum(0.5 * dist.min(axis=-1), L)  # (M,)
-                ok = (eps > 100 * ctx.tol) & pin[which][nl, pl, cl]
+                ok = (eps > 100 * ctx.tol) & pin[which][rl, cl]
                 for sgn in (1.0, -1.0):
                     n_out.append(nl[ok])
-                    k_out.append(base + block * Pfull * C + pair_id[pl[ok]] * C + cl[ok])
+                    k_out.append(base + block * Pfull * C + rp[rl[ok]] * C + cl[ok])
                     p_out.append((lp + sgn * eps[:, None] * w)[ok])
                     block += 1
     n_idx = np.concatenate(n_out)
