@@ -257,3 +257,36 @@ def test_an_alignment_is_realised_where_its_contact_can_happen():
             assert g == truth, (C.kind[ci], ci, Rk.tolist())
     assert checked["face"] > 300 and checked["edge"] > 300, checked
     assert ties < 0.02 * sum(checked.values()), (ties, checked)
+
+
+def test_the_enumeration_is_the_same_with_two_workers(monkeypatch):
+    """Forked workers analyse the chunks and the witnesses are taken in chunk order here: the
+    CFs, every witness (bit for bit) and their order are those of one process -- also when the
+    workers' cut candidate lists run out and the chunk is redone here (a cap of one candidate per
+    formation and chunk forces that)."""
+    import gclosure.ecf as ecf
+    from gclosure.scene import Scene
+
+    sc = load_scenario("corner-small")
+    ctx = Scene(sc.obj, sc.env)
+    st = EnumerationSettings()
+    Rs = ecf._orientations(ctx, st)[::3]  # 7 chunks
+    one, cells1 = ecf._analyse(ctx, Rs, st, workers=1)
+
+    def same(a, b):
+        return list(a) == list(b) and all(
+            len(a[k]) == len(b[k]) and all(
+                np.array_equal(p.rotation, q.rotation)
+                and np.array_equal(p.translation, q.translation) for p, q in zip(a[k], b[k]))
+            for k in a)
+
+    two, cells2 = ecf._analyse(ctx, Rs, st, workers=2)
+    assert cells1 == cells2 and same(one, two)
+    monkeypatch.setattr(ecf, "_CAP", 1 / st.witnesses)
+    redone = []
+    real = ecf._chunk_candidates
+    monkeypatch.setattr(ecf, "_chunk_candidates",
+                        lambda *a, **k: redone.append(k.get("cap")) or real(*a, **k))
+    cut, cells3 = ecf._analyse(ctx, Rs, st, workers=2)
+    assert None in redone  # some chunk was redone in full here
+    assert cells1 == cells3 and same(one, cut)

@@ -603,8 +603,12 @@ def _co_planes(ctx: Scene, R: FloatArray) -> list[_Plane]:
 
 
 def enumerate_ecfs(obj: ConvexObject, env: Environment,
-                   settings: EnumerationSettings | None = None) -> ECFEnumeration:
+                   settings: EnumerationSettings | None = None, workers: int = 1
+                   ) -> ECFEnumeration:
     """Every geometrically valid non-empty primitive CF of ``obj`` in ``env``, with witnesses.
+
+    ``workers`` > 1 analyses the orientations in that many forked processes of this machine;
+    the result (CFs, witnesses, their order) is the same for any number.
 
     Examples
     --------
@@ -622,11 +626,17 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
         return hit
     ctx = Scene(obj, env)
     Rs = _orientations(ctx, st)
-    found, cells = _analyse(ctx, Rs, st)
+    found, cells = _analyse(ctx, Rs, st, workers)
+    # every witness re-checked by the pose check, and with a tighter contact tolerance: a
+    # contact that exists only thanks to the tolerance's slack is not witnessed
+    flat = [p for poses in found.values() for p in poses]
+    checks = [pose_cf_many(c, flat) for c in (ctx, ctx.with_tolerance(TOL.witness_tighter))]
     witnesses: dict[CF, list[Pose]] = {}
+    at = 0
     for pairs, poses in found.items():
         cf = CF(PC(a, b) for a, b in pairs)
-        good = [p for p in poses if pose_cf(ctx, p) == cf]
+        good = [p for i, p in enumerate(poses, at) if all(ch[i] == cf for ch in checks)]
+        at += len(poses)
         if good:
             witnesses[cf] = good
     out = ECFEnumeration(obj, env, witnesses, orientations=len(Rs), cells=cells, settings=st)
@@ -739,31 +749,110 @@ def _columns(ctx: Scene, Rs: FloatArray) -> _Columns:
     return _Columns(U, c, np.array(solid), F, objh, feats)
 
 
-def _analyse(ctx: Scene, Rs: FloatArray, st: EnumerationSettings
+def _analyse(ctx: Scene, Rs: FloatArray, st: EnumerationSettings, workers: int = 1
              ) -> tuple[dict[frozenset[tuple[str, str]], list[Pose]], int]:
-    """Contact formations of all orientations ``Rs``: orientations are grouped by signature (the
-    principal contact of every candidate plane), and each group's arrangements are analysed in
-    one batch."""
+    """Contact formations of all orientations ``Rs``, in chunks of ``_CHUNK`` orientations:
+    orientations are grouped by signature (the principal contact of every candidate plane), and
+    the groups' arrangements are analysed in batches.  With ``workers`` > 1 the chunks are
+    analysed in that many forked processes and their witness candidates taken here in chunk
+    order, so the result is the same for any number of workers."""
+    from .parallel import map_chunks
     from .progress import stage
 
     found: dict[frozenset[tuple[str, str]], list[Pose]] = {}
     cells = 0
-    chunk = 2048
+    n_chunks = -(-len(Rs) // _CHUNK)
     with stage("ECFs", total=len(Rs), unit="orientation") as tick:
-        for lo in range(0, len(Rs), chunk):
-            cells += _analyse_chunk(ctx, Rs[lo:lo + chunk], found, st)
-            tick(len(Rs[lo:lo + chunk]))
+        if workers <= 1 or n_chunks <= 1:
+            for i in range(n_chunks):
+                R = Rs[i * _CHUNK:(i + 1) * _CHUNK]
+                got, cands = _chunk_candidates(ctx, R, st)
+                cells += got
+                _take_witnesses(found, cands, R, st)
+                tick(len(R))
+            return found, cells
+        pending: dict[int, tuple[int, _Candidates]] = {}
+        nxt = 0
+        for done in map_chunks(_chunk_job, (ctx, Rs, st), [[i] for i in range(n_chunks)],
+                               workers=workers):
+            for i, got, cands in done:
+                pending[i] = (got, cands)
+            while nxt in pending:
+                got, cands = pending.pop(nxt)
+                R = Rs[nxt * _CHUNK:(nxt + 1) * _CHUNK]
+                cells += got
+                short = _take_witnesses(found, cands, R, st)
+                if short:  # a truncated list ran out: the chunk's full lists, here
+                    _, full = _chunk_candidates(ctx, R, st)
+                    rest = {cf: (ns, ps) for cf, ns, ps, _ in full}
+                    for j in short:
+                        cf, ns, _, _ = cands[j]
+                        fns, fps = rest[cf]
+                        _add_witnesses(found[cf], fns[len(ns):], fps[len(ns):], R, st)
+                tick(len(R))
+                nxt += 1
     return found, cells
+
+
+_CHUNK = 2048  # orientations analysed together
+_CAP = 2  # a worker sends each formation's first _CAP x witnesses candidates of a chunk
+
+# a chunk's witness candidates: per formation, in order of first hit, its candidate
+# orientations (chunk indices) and points in the fixed order, and whether the list was cut
+_Candidates = list[tuple[frozenset[tuple[str, str]], NDArray[np.int64], FloatArray, bool]]
+
+
+def _chunk_job(shared: tuple[Scene, FloatArray, EnumerationSettings], ids: list[int]
+               ) -> list[tuple[int, int, _Candidates]]:
+    """One worker's share: the candidates of the chunks ``ids``."""
+    ctx, Rs, st = shared
+    out = []
+    for i in ids:
+        got, cands = _chunk_candidates(ctx, Rs[i * _CHUNK:(i + 1) * _CHUNK], st,
+                                       cap=max(1, int(_CAP * st.witnesses)))
+        out.append((i, got, cands))
+    return out
+
+
+def _take_witnesses(found: dict[frozenset[tuple[str, str]], list[Pose]], cands: _Candidates,
+                    R: FloatArray, st: EnumerationSettings) -> list[int]:
+    """Add a chunk's candidates to ``found``, formation by formation in order of first hit;
+    returns the positions in ``cands`` of the cut lists that ran out before their formation
+    had ``st.witnesses`` witnesses."""
+    short = []
+    for i, (cf, ns, ps, cut) in enumerate(cands):
+        lst = found.setdefault(cf, [])
+        if len(lst) >= st.witnesses:
+            continue
+        _add_witnesses(lst, ns, ps, R, st)
+        if cut and len(lst) < st.witnesses:
+            short.append(i)
+    return short
+
+
+def _add_witnesses(lst: list[Pose], ns: NDArray[np.int64], ps: FloatArray, R: FloatArray,
+                   st: EnumerationSettings) -> None:
+    have = np.array([p.rotation for p in lst]).reshape(-1, 3, 3)
+    for n, p in zip(ns.tolist(), ps):
+        if len(lst) >= st.witnesses:
+            break
+        # a new orientation only (np.allclose's rule, against every witness so far)
+        near_w = np.abs(have - R[n]) <= TOL.witness_atol + TOL.witness_rtol * np.abs(R[n])
+        if near_w.all(axis=(1, 2)).any():
+            continue
+        lst.append(Pose.of(R[n], p))
+        have = np.concatenate([have, R[n][None]])
 
 
 # the formation cells of a slice: orientation, formation row, order keys, point (see _analyse_slice)
 _Hits = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], FloatArray]
 
 
-def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, str]], list[Pose]],
-                   st: EnumerationSettings) -> int:
-    """Contact formations of the orientations ``R``, added to ``found``; returns the number of
-    arrangement cells that are contact formations.
+def _chunk_candidates(ctx: Scene, R: FloatArray, st: EnumerationSettings,
+                      cap: int | None = None) -> tuple[int, _Candidates]:
+    """Contact formations of the orientations ``R``: the number of arrangement cells that are
+    contact formations, and every formation's witness candidates (the first hit at each of its
+    orientations, in order; at most ``cap`` of them).
 
     Orientations are grouped by signature (the principal contact of every candidate plane); a
     group's planes and their principal contacts are those of its first orientation.  Groups with
@@ -840,7 +929,7 @@ def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, s
                                        pos))
             lo = hi
     if not hits:
-        return 0
+        return 0, []
     n_h, cfrow, rank_keys, pts = _merge_hits(hits)
     cells = len(n_h)
     # every hit in the fixed order, then the first hit of every (formation, orientation)
@@ -860,23 +949,15 @@ def _analyse_chunk(ctx: Scene, R: FloatArray, found: dict[frozenset[tuple[str, s
     by_cf = np.argsort(cand_cf, kind="stable")
     cf_starts = np.searchsorted(cand_cf[by_cf], np.arange(len(ucf) + 1))
     pts_o = pts[order]
+    out: _Candidates = []
     for u in np.argsort(by_cf[cf_starts[:-1]], kind="stable"):  # formations by first hit
         cf = frozenset(pcs[int(p)] for p in ucf[u] if p >= 0)
-        lst = found.setdefault(cf, [])
-        if len(lst) >= st.witnesses:
-            continue
-        have = np.array([p.rotation for p in lst]).reshape(-1, 3, 3)
-        for h in firsts[by_cf[cf_starts[u]:cf_starts[u + 1]]]:
-            if len(lst) >= st.witnesses:
-                break
-            n = int(n_o[h])
-            # a new orientation only (np.allclose's rule, against every witness so far)
-            near_w = np.abs(have - R[n]) <= TOL.witness_atol + TOL.witness_rtol * np.abs(R[n])
-            if near_w.all(axis=(1, 2)).any():
-                continue
-            lst.append(Pose.of(R[n], pts_o[h]))
-            have = np.concatenate([have, R[n][None]])
-    return cells
+        idx = firsts[by_cf[cf_starts[u]:cf_starts[u + 1]]]
+        cut = cap is not None and len(idx) > cap
+        if cut:
+            idx = idx[:cap]
+        out.append((cf, n_o[idx], pts_o[idx], cut))
+    return cells, out
 
 
 def _per_batch(m: int) -> int:

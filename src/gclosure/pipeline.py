@@ -208,7 +208,7 @@ def _count(sc: Scenario, settings: EnumerationSettings | None, timer: Timer | No
     t1 = tier1 or Tier1Settings(seed=st.seed)
     costs = costs or scenario_costs(sc)
     with timer.stage("ecfs"):
-        res = enumerate_ecfs(sc.obj, sc.env, st)
+        res = enumerate_ecfs(sc.obj, sc.env, st, workers=workers if scheduler is None else 1)
     _check_task(sc, res)
     n_ecfs = res.count_ecfs()
     check_mode_space(sc, n_ecfs)  # memory first: its message is the more specific

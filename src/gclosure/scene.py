@@ -128,6 +128,15 @@ class Scene:
         self._vmask: dict[str, NDArray[np.bool_]] = {}
         self._face_exposes: dict[str, bool] = {}
 
+    def with_tolerance(self, factor: float) -> "Scene":
+        """This scene with its contact tolerance multiplied by ``factor`` (the caches, which do
+        not depend on it, are shared)."""
+        import copy
+
+        other = copy.copy(self)
+        other.tol = self.tol * factor
+        return other
+
     def vertex_mask(self, label: str) -> NDArray[np.bool_]:
         """Which object vertices the primitive ``label`` has (a read-only mask, cached)."""
         m = self._vmask.get(label)

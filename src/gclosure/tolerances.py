@@ -97,6 +97,13 @@ class Tolerances:
     # steps 1e-3 rad off its constructed orientations): a near miss counts as realised.
     realised_length: float = 1e-3
     realised_angle: float = 1e-3
+    # An enumerated witness must give its CF with the contact tolerance multiplied by
+    # `witness_tighter` as well.  Constructed poses are exact to round-off (~1e-15), so a real
+    # contact is unaffected; a pose whose contact needs the tolerance's slack (a face passing
+    # within a tolerance of a solid's corner beside a vertex on the floor, tests/test_obstacles.py)
+    # is an artefact of it.  (Loosening it instead is not a test: the pose check's tight-axis rule
+    # then also sees axes that are clear by just over one tolerance, on the step for instance.)
+    witness_tighter: float = 0.5
     # Singular values below `pinv_rcond` times the largest are dropped in Gauss–Newton steps.
     pinv_rcond: float = 1e-10
     # Rodrigues' formula switches to its series below this angle (radians).
