@@ -974,7 +974,7 @@ def _merge_hits(hits: list[_Hits]
     words = max(h[2].shape[1] for h in hits)
     keys = np.concatenate([np.pad(h[2], ((0, 0), (0, words - h[2].shape[1])))
                            if h[2].shape[1] < words else h[2] for h in hits])
-    pts = np.concatenate([h[3] for h in hits]).astype(float)
+    pts = np.concatenate([h[3] for h in hits])
     return n, cfrow, keys.T, pts
 
 
@@ -1038,7 +1038,7 @@ def _analyse_slice(ctx: Scene, col: _Columns, rows: NDArray[np.int64], kept: NDA
 
 def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
                               solid: NDArray[np.int64],
-                              batch: NDArray[np.int64] | None = None
+                              batch: NDArray[np.int64]
                               ) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]:
     """One point in every cell (of dimension 0, 1 and 2) of the arrangement of the planes
     ``U·t = c`` that lies on at least one plane and may touch an obstacle, for N orientations at
@@ -1047,7 +1047,7 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
     line's two planes, a point at a safe distance (half the way to the nearest other plane).
 
     ``solid[j]`` is the obstacle of plane j.  A line of two planes of one obstacle is analysed
-    where they meet on it at one orientation of the same ``batch`` (default: of all N).  Returns
+    where they meet on it at one orientation of the same ``batch``.  Returns
     the orientation index of every point, its index in the fixed layout (foot points; per line,
     its vertices, its line points, the points beside them) and the points (M,3), in no
     particular order.
@@ -1093,14 +1093,11 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
         up_lim = np.where(own[None] & (ud > TOL.degenerate), s, np.inf).min(axis=-1)
         lo_lim = np.where(own[None] & (ud < -TOL.degenerate), s, -np.inf).max(axis=-1)
         edge = (lo_lim < up_lim) & lok
-        if batch is None:
-            keep_np = (~same | edge.any(axis=0))[None]
-        else:
-            _, b_of = np.unique(batch, return_inverse=True)
-            b_of = b_of.reshape(-1)
-            met = np.zeros((int(b_of.max()) + 1, Pn), dtype=np.int64)
-            np.add.at(met, b_of, edge)
-            keep_np = ~same[None] | (met[b_of] > 0)  # (N,P)
+        _, b_of = np.unique(batch, return_inverse=True)
+        b_of = b_of.reshape(-1)
+        met = np.zeros((int(b_of.max()) + 1, Pn), dtype=np.int64)
+        np.add.at(met, b_of, edge)
+        keep_np = ~same[None] | (met[b_of] > 0)  # (N,P)
         # from here on, one row per line that is analysed: (orientation, pair)
         rn, rp = np.nonzero(keep_np & lok)
         kr, lr = k[rp], l[rp]
