@@ -68,7 +68,7 @@ class EnumerationSettings:
     # the step's edge), so they are sampled densely.
     per_surface: int = 400
     per_curve: int = 24         # projections onto each pair of surfaces (1-D cells)
-    trace_starts: int = 4       # walks along each curve of two world directions ...
+    trace_starts: int = 4       # walk every closed piece of every curve (0: no walks) ...
     trace_step: float = 0.03    # ... in steps of this many radians
     witnesses: int = 8          # witness poses kept per primitive CF
     # step sizes (radians) off each constraint solution into the neighbouring cells: the
@@ -393,12 +393,22 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     # Curves of two different world directions carry contacts with two solids, whose metric
     # conditions (a vertex on the riser below the step's height) cut short arcs out of them:
     # walk them evenly from a few starts.
+    # Curves of two different world directions carry contacts with two solids, whose metric
+    # conditions (a vertex on the riser below the step's height) cut short arcs out of them, and
+    # a face flat on a facet turns about the facet's normal.  Every closed piece of every such
+    # curve is walked from a constructed start until it is back there, and a step that changes
+    # the sign of two or more event functions (alignments, metric levels) is split until every
+    # arc between consecutive events holds an orientation.
     cross = [p for p in pairs if C.group[p[0]] != C.group[p[1]]]
-    if cross and st.trace_starts:
-        Rt, subt = run(cross, st.trace_starts)
-        Rw, subw = _trace(Rt, np.array(subt), Wc, Dc, st.trace_step, 2 * np.pi)
+    cs, csub = _curve_starts(C, cross)
+    fs, fsub = _flat_starts(ctx, C, pairs)
+    starts, ssub = np.concatenate([cs, fs]), np.concatenate([csub, fsub])
+    if st.trace_starts and len(starts):
+        Rw, subw, Rx, subx = _trace(starts, ssub, Wc, Dc, st.trace_step, _LOOP_CAP,
+                                    _Events(ctx, C))
         # a walk's orientation where neither alignment is realised is a generic one
         out.append(Rw[_realised(ctx, C, Rw, subw).sum(axis=1) >= _TRACE_REALISED])
+        out.append(Rx[_realised(ctx, C, Rx, subx).sum(axis=1) >= _TRACE_REALISED])
     # 0-D cells: every solution of every triple, and every cell around each
     R0, sub0 = _point_solutions(C)
     if len(R0):
@@ -425,11 +435,76 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     return _dedupe_rotations(Rs, TOL.rotation_same)
 
 
+def _curve_starts(C: _Circles, pairs: list[tuple[int, int]], grid: int = 720
+                  ) -> tuple[FloatArray, NDArray[np.int64]]:
+    """An orientation on every connected piece of every curve of two alignments of different
+    world directions (random projections land on the larger pieces only).  With q1 = R^T w1 on
+    the great circle perpendicular to d1 (angle phi), q2 = R^T w2 has two closed-form branches
+    where they exist; each run of grid angles where a branch exists is a piece, started at its
+    middle."""
+    Rs: list[FloatArray] = []
+    subs: list[tuple[int, int]] = []
+    ph = np.linspace(0, 2 * np.pi, grid, endpoint=False)
+    for i, j in pairs:
+        if C.group[i] == C.group[j]:
+            continue
+        w1, w2, d1, d2 = C.W[i], C.W[j], C.D[i], C.D[j]
+        a1 = np.cross(d1, [1.0, 0, 0] if abs(d1[0]) < 0.9 else [0, 1.0, 0])
+        a1 /= np.linalg.norm(a1)
+        b1 = np.cross(d1, a1)
+        q1 = np.cos(ph)[:, None] * a1 + np.sin(ph)[:, None] * b1
+        xa, xb, ok = _sphere_line(q1, np.full(grid, float(w1 @ w2)), np.broadcast_to(d2, q1.shape))
+        if not ok.any():
+            continue
+        if ok.all():
+            mids = [0]
+        else:
+            k0 = int(np.flatnonzero(~ok)[0])  # roll so that no run wraps around
+            okr = np.roll(ok, -k0)
+            edges = np.diff(np.concatenate([[0], okr.astype(np.int64), [0]]))
+            starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+            mids = [int((k0 + (a + b - 1) // 2) % grid) for a, b in zip(starts, ends)]
+        for x in (xa, xb):
+            for m in mids:
+                Rs.append(_rotation_from(w1, w2, q1[m], x[m]))
+                subs.append((i, j))
+    if not Rs:
+        return np.zeros((0, 3, 3)), np.zeros((0, 2), dtype=np.int64)
+    idx = np.array(subs, dtype=np.int64)
+    R, res = project_rotations(np.array(Rs), C.W[idx], C.D[idx])
+    ok = res < TOL.align_accept
+    return R[ok], idx[ok]
+
+
+_LOOP_CAP = 8 * np.pi  # the longest closed piece walked (the irregular step's: 6.2 to 12.2 rad)
+
+
+def _flat_starts(ctx: Scene, C: _Circles, pairs: list[tuple[int, int]]
+                 ) -> tuple[FloatArray, NDArray[np.int64]]:
+    """One orientation per (object face, environment facet direction) with the face lying flat
+    on the facet (outward normal onto the facet's negated normal), and the circle pair it is on."""
+    Rs, subs = [], []
+    for i, j in pairs:
+        if C.group[i] != C.group[j] or C.kind[i] != "face":
+            continue
+        w = C.W[i]
+        for f in sorted(C.dfaces[i] & C.dfaces[j]):
+            for sgn in (1.0, -1.0):  # the facet direction is unsigned: either face of it
+                R, _ = Rotation.align_vectors(-sgn * w[None], ctx.FN[f][None])
+                Rs.append(R.as_matrix())
+                subs.append((i, j))
+    if not Rs:
+        return np.zeros((0, 3, 3)), np.zeros((0, 2), dtype=np.int64)
+    R, res = project_rotations(np.array(Rs), C.W[np.array(subs)], C.D[np.array(subs)])
+    ok = res < TOL.align_accept
+    return R[ok], np.array(subs, dtype=np.int64)[ok]
+
+
 _TRACE_REALISED = 1  # a walk's orientation is kept where at least this many alignments hold
 
 
-def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64]
-              ) -> NDArray[np.bool_]:
+def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64],
+              margin: float | None = None) -> NDArray[np.bool_]:
     """(N, k): whether alignment ``subs[n, i]`` is *realised* at orientation ``R[n]``, i.e.
     makes a contact degenerate there (within the loose ``TOL.realised_*`` margins).
 
@@ -439,7 +514,8 @@ def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64]
     to environment edges along w) is realised when such a face's outward normal, negated, lies in
     one such edge's normal cone: then the face can rest on the edge.  Elsewhere the alignment
     changes no contact: the configuration obstacles' planes that become parallel there expose
-    other features, and nothing is tight along them."""
+    other features, and nothing is tight along them.  ``margin`` (radians) widens both margins
+    to what an orientation that far away could still realise."""
     subs = np.asarray(subs, dtype=np.int64).reshape(len(R), -1)
     out = np.zeros(subs.shape, dtype=bool)
     if subs.size == 0:
@@ -447,7 +523,8 @@ def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64]
     A = np.concatenate([S.A for S in ctx.env.solids])
     edges = [f for f in ctx.env.features.values() if f.kind == "edge"]
     ev = np.asarray(ctx.obj.edge_vertices, dtype=np.int64).reshape(-1, 2)
-    slack = TOL.realised_length * ctx.scale
+    angle = TOL.realised_angle if margin is None else max(TOL.realised_angle, margin)
+    slack = (TOL.realised_length if margin is None else max(TOL.realised_length, margin)) * ctx.scale
     for ci in np.unique(subs):
         rows, pos = np.nonzero(subs == ci)
         w, d = C.W[ci], C.D[ci]
@@ -472,24 +549,142 @@ def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64]
                 M = ctx.env.solids[f.solid].A[planes].T  # (3,2): the edge's facet normals
                 ab = mn @ np.linalg.pinv(M).T  # (n,nf,2)
                 res = np.linalg.norm(ab @ M.T - mn, axis=-1)
-                hit |= ((ab.min(axis=-1) > -TOL.realised_angle)
-                        & (res < TOL.realised_angle)).any(axis=1)
+                hit |= ((ab.min(axis=-1) > -angle) & (res < angle)).any(axis=1)
         out[rows, pos] = hit
     return out
 
 
+def _levels(ctx: Scene) -> tuple[FloatArray, FloatArray]:
+    """Metric levels (w, c) of contacts with two solids.  When the object rests on a facet of
+    solid S (outward normal w, plane w·x = b), a feature of another solid on which w·x is
+    constant (a vertex, an edge perpendicular to w, a facet parallel to S's) lies at the height
+    c = w·x - b above that plane.  The object can touch both exactly where one of its vertices
+    rises by at least c above its lowest point in direction w, so the orientations where a
+    vertex rises by exactly c bound the metric regions (a vertex on the riser of a step lower
+    than the object).  Only heights the object can span count."""
+    env = ctx.env
+    reach = float(np.linalg.norm(np.ptp(ctx.V, axis=0)))
+    slack = TOL.realised_length * ctx.scale
+    rows: list[tuple[float, float, float, float]] = []
+    for s1, S1 in enumerate(env.solids):
+        for k in range(len(S1.b)):
+            w, b = S1.A[k], float(S1.b[k])
+            for f in env.features.values():
+                if f.solid == s1:
+                    continue
+                if f.kind == "edge" and abs(float(w @ np.asarray(f.direction))) > TOL.same_axis:
+                    continue
+                if f.kind == "face":
+                    n = env.solids[f.solid].A[min(f.planes)]
+                    if abs(abs(float(w @ n)) - 1) > TOL.same_axis:
+                        continue
+                c = float(w @ np.asarray(f.point)) - b
+                if slack < c < reach - slack:
+                    rows.append((float(w[0]), float(w[1]), float(w[2]), c))
+    if not rows:
+        return np.zeros((0, 3)), np.zeros(0)
+    key = np.round(np.array(rows) / TOL.rotation_group).astype(np.int64)
+    _, first = np.unique(key, axis=0, return_index=True)
+    L = np.array(rows)[np.sort(first)]
+    return L[:, :3], L[:, 3]
+
+
+class _Events:
+    """The event functions along an orientation curve: every alignment ``w·(R d)`` and every
+    metric level (a vertex's height above the object's lowest point in direction w, minus c).
+    A contact formation can appear or disappear along a curve only where one of them changes
+    sign (the level events cover contacts with two solids one of which offers only levels)."""
+
+    def __init__(self, ctx: Scene, C: _Circles) -> None:
+        self.ctx, self.C = ctx, C
+        self.W, self.D = C.W, C.D
+        self.LW, self.Lc = _levels(ctx)
+        self.V = ctx.V
+
+    def relevant(self, R0: FloatArray, R1: FloatArray, step: float) -> NDArray[np.bool_]:
+        """(N, functions): the events that can change a contact between ``R0[n]`` and ``R1[n]``
+        (``step`` radians apart): an alignment that an orientation within a step of either end
+        can realise, and every level."""
+        nc = len(self.W)
+        allc = np.broadcast_to(np.arange(nc), (len(R0), nc))
+        real = (_realised(self.ctx, self.C, R0, allc, 2 * step)
+                | _realised(self.ctx, self.C, R1, allc, 2 * step))
+        lv = np.ones((len(R0), len(self.Lc) * len(self.V)), dtype=bool)
+        return np.concatenate([real, lv], axis=1)
+
+    def __call__(self, R: FloatArray) -> FloatArray:
+        G = np.einsum("ci,nij,cj->nc", self.W, R, self.D)
+        if not len(self.Lc):
+            return G
+        H = np.einsum("li,nij,vj->nlv", self.LW, R, self.V)
+        H = H - H.min(axis=2, keepdims=True) - self.Lc[None, :, None]
+        return np.concatenate([G, H.reshape(len(R), -1)], axis=1)
+
+
+def _sign(f: FloatArray) -> NDArray[np.int64]:
+    return np.where(np.abs(f) <= TOL.align_accept, 0, np.sign(f)).astype(np.int64)
+
+
+def _changes(a: FloatArray, b: FloatArray, mask: NDArray[np.bool_] | None = None
+             ) -> NDArray[np.int64]:
+    """Per row, how many event functions (those of ``mask``) change sign between ``a`` and
+    ``b``."""
+    ch = _sign(a) * _sign(b) < 0
+    return (ch if mask is None else ch & mask).sum(axis=1)
+
+
+def _split_steps(R: FloatArray, tan: FloatArray, step: float, W: FloatArray, D: FloatArray,
+                 f0: FloatArray, f1: FloatArray, events: _Events, mask: NDArray[np.bool_]
+                 ) -> tuple[FloatArray, NDArray[np.int64]]:
+    """Split walk steps ``R[n] -> proj(R[n] exp(step tan[n]))`` that change the sign of two or
+    more event functions, by bisection, until every piece changes at most one or is shorter than
+    ``TOL.event_resolution``.  Returns the split points (every arc between two consecutive events
+    of the step contains one) and the step each belongs to."""
+    lo = np.zeros(len(R))
+    hi = np.full(len(R), float(step))
+    base = np.arange(len(R))
+    flo, fhi = f0, f1
+    out: list[FloatArray] = []
+    owner: list[NDArray[np.int64]] = []
+    while len(base):
+        mid = 0.5 * (lo + hi)
+        Rm, res = project_rotations(R[base] @ Rotation.from_rotvec(mid[:, None] * tan[base])
+                                    .as_matrix(), W[base], D[base])
+        ok = res < TOL.align_accept
+        out.append(Rm[ok])
+        owner.append(base[ok])
+        fm = events(Rm)
+        wide = (hi - lo) > 2 * TOL.event_resolution
+        left = ok & wide & (_changes(flo, fm, mask[base]) >= 2)
+        right = ok & wide & (_changes(fm, fhi, mask[base]) >= 2)
+        base = np.concatenate([base[left], base[right]])
+        lo, hi = np.concatenate([lo[left], mid[right]]), np.concatenate([mid[left], hi[right]])
+        flo = np.concatenate([flo[left], fm[right]])
+        fhi = np.concatenate([fm[left], fhi[right]])
+    if not out:
+        return np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
+    return np.concatenate(out), np.concatenate(owner)
+
+
 def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray,
-           step: float, length: float) -> tuple[FloatArray, NDArray[np.int64]]:
+           step: float, length: float, events: _Events
+           ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, NDArray[np.int64]]:
     """Walk along the curves ``w_i·(R d_i) = 0`` (two constraints) from every start at once, in
     steps of ``step`` radians over an arc of ``length``: even coverage of a 1-D cell, where
-    random projections cluster.  Walkers that reach a singular point of their curve stop.
-    Returns the orientations and the constraint pair of each."""
+    random projections cluster.  Walkers that reach a singular point of their curve stop, and
+    so do walkers back at their start (their piece of curve is closed).  Returns the
+    orientations and the constraint pair of each, and the points that split the steps changing
+    the sign of two or more event functions (so that every arc of a walked curve between two
+    consecutive events holds an orientation) with their pairs."""
     W, D = Wc[idx], Dc[idx]  # (N,2,3)
     Rc = R.copy()
     alive = np.ones(len(R), bool)
     prev = np.zeros((len(R), 3))
     out, subs = [], []
-    for _ in range(int(np.ceil(length / step))):
+    extra: list[FloatArray] = []
+    extra_subs: list[NDArray[np.int64]] = []
+    fc = events(Rc)
+    for it in range(int(np.ceil(length / step))):
         RtW = np.einsum("nji,nkj->nki", Rc, W)
         J = np.cross(D, RtW)
         tan = np.cross(J[:, 0], J[:, 1])
@@ -502,12 +697,28 @@ def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray
         Rn = Rc @ Rotation.from_rotvec(step * tan).as_matrix()
         Rn, res = project_rotations(Rn, W, D)
         alive &= res < TOL.align_accept
+        # a walker back at its start has gone round its closed piece
+        back = np.einsum("nij,nij->n", Rc, R) > 1 + 2 * np.cos(0.75 * step)
+        alive &= ~back | (it < 2)
+        fn = events(Rn)
+        many = np.flatnonzero(alive & (_changes(fc, fn) >= 2))
+        if len(many):
+            mask = events.relevant(Rc[many], Rn[many], step)
+            sel = _changes(fc[many], fn[many], mask) >= 2
+            many, mask = many[sel], mask[sel]
+        if len(many):
+            Rx, own = _split_steps(Rc[many], tan[many], step, W[many], D[many], fc[many],
+                                   fn[many], events, mask)
+            extra.append(Rx)
+            extra_subs.append(idx[many][own])
+        fc = np.where(alive[:, None], fn, fc)
         Rc = np.where(alive[:, None, None], Rn, Rc)
         out.append(Rc[alive])
         subs.append(idx[alive])
-    if not out:
-        return np.zeros((0, 3, 3)), np.zeros((0, idx.shape[1]), dtype=np.int64)
-    return np.concatenate(out), np.concatenate(subs)
+    k = idx.shape[1]
+    cat = (lambda a, shape: np.concatenate(a) if a else np.zeros(shape))
+    return (cat(out, (0, 3, 3)), cat(subs, (0, k)).astype(np.int64),
+            cat(extra, (0, 3, 3)), cat(extra_subs, (0, k)).astype(np.int64))
 
 
 def _offsets(R: FloatArray, subsets: list[tuple[int, ...]], Wc: FloatArray, Dc: FloatArray,

@@ -104,6 +104,11 @@ class Tolerances:
     # is an artefact of it.  (Loosening it instead is not a test: the pose check's tight-axis rule
     # then also sees axes that are clear by just over one tolerance, on the step for instance.)
     witness_tighter: float = 0.5
+    # A walk step along an orientation curve that changes the sign of two or more event functions
+    # (alignments, metric levels) is split until each piece holds at most one sign change or is
+    # shorter than `event_resolution` radians (an arc that short is within `align_off` of its
+    # ends' alignments, where orientations are dropped as ambiguous anyway).
+    event_resolution: float = 1e-6
     # Singular values below `pinv_rcond` times the largest are dropped in Gauss–Newton steps.
     pinv_rcond: float = 1e-10
     # Rodrigues' formula switches to its series below this angle (radians).
