@@ -290,3 +290,72 @@ def test_the_enumeration_is_the_same_with_two_workers(monkeypatch):
     cut, cells3 = ecf._analyse(ctx, Rs, st, workers=2)
     assert None in redone  # some chunk was redone in full here
     assert cells1 == cells3 and same(one, cut)
+
+
+def _oracle_scene(name):
+    """A scene of tests/oracle_obstacles.py as the package builds it (tests/test_obstacles.py)."""
+    from oracle_obstacles import SCENES
+
+    from gclosure.geometry import Solid
+
+    make_v, make_solids, _ = SCENES[name]
+    solids = [Solid(f"s{i}", np.array([n for n, _ in p], float),
+                    np.array([o for _, o in p], float), [0.5] * len(p), [None] * len(p))
+              for i, p in enumerate(make_solids())]
+    return ConvexObject.from_points(make_v()), Environment(solids)
+
+
+def _cfs_at(ctx, Rs):
+    import gclosure.ecf as ecf
+
+    found, _ = ecf._analyse(ctx, Rs, EnumerationSettings())
+    return {frozenset(pairs) for pairs in found}
+
+
+def test_a_short_arc_between_two_events_is_reached_by_splitting_the_walk():
+    """The irregular polyhedron of tests/test_obstacles.py with face f6 flat on the floor of the
+    step scene touches the step's edge with its edge e6 only for 0.7 mrad of its turn about the
+    vertical (measured: -0.49 to +0.21 mrad about the oracle's witness), much less than the walk's
+    step and the 1 mrad step off a 0-D cell.  The walk of f6's circle alone never lands in that
+    window; its steps that change the sign of two event functions are split, and a split point
+    does.  The oracle sampler's witness checks the CF from first principles."""
+    import gclosure.ecf as ecf
+    from gclosure.scene import Scene
+
+    obj, env = _oracle_scene("irregular_step")
+    ctx = Scene(obj, env)
+    C = ecf._alignment_circles(ctx)
+    fs, fsub = ecf._flat_starts(ctx, C, C.pairs())
+    n6 = obj.face_normals[next(iter(obj.primitive("f6").faces))]
+    mine = np.flatnonzero(np.abs(np.einsum("nij,j->ni", fs, n6) - [0, 0, -1.0]).max(axis=1)
+                          < 1e-9)
+    assert len(mine)
+    walk, _, split, _ = ecf._trace(fs[mine], fsub[mine], C.W, C.D, 0.03, ecf._LOOP_CAP,
+                                   ecf._Events(ctx, C))
+    want = frozenset({("f6", "F1"), ("e6", "E1")})
+    assert want not in _cfs_at(ctx, walk)
+    assert len(split) and want in _cfs_at(ctx, split)
+
+
+def test_a_metric_cell_of_an_edge_flat_on_the_floor_is_reached_by_its_tilt_slab():
+    """Edge e15 of the irregular polyhedron flat on the floor while edge e24 crosses the step's
+    edge: a 2-D region cut out of e15's alignment surface by the level 0.15 m (e24's end rising
+    to the step's height) that the surface's 400 projections missed.  The tilt slabs between
+    levels reach it; the brute-force sampler of tests/test_obstacles.py found it independently
+    (its witness tilts e15's surface there)."""
+    import gclosure.ecf as ecf
+    from gclosure.scene import Scene
+
+    obj, env = _oracle_scene("irregular_step")
+    ctx = Scene(obj, env)
+    C = ecf._alignment_circles(ctx)
+    ev = ecf._Events(ctx, C)
+    assert ev.Lc.tolist() == [0.15]  # the step's top above the floor: the only level
+    Rs = ecf._tilt_slabs(ctx, C, ev, 0.03)
+    G = np.abs(np.einsum("ci,nij,cj->nc", C.W, Rs, C.D))
+    Rs = Rs[((G < 1e-12) | (G > 1e-6)).all(axis=1)]
+    assert frozenset({("e15", "F1"), ("e24", "E1")}) in _cfs_at(ctx, Rs)
+    # without levels (a floor alone) there are no slabs
+    alone = Scene(obj, Environment([env.solids[0]]))
+    Ca = ecf._alignment_circles(alone)
+    assert len(ecf._tilt_slabs(alone, Ca, ecf._Events(alone, Ca), 0.03)) == 0

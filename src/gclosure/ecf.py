@@ -400,12 +400,12 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     # the sign of two or more event functions (alignments, metric levels) is split until every
     # arc between consecutive events holds an orientation.
     cross = [p for p in pairs if C.group[p[0]] != C.group[p[1]]]
+    events = _Events(ctx, C)
     cs, csub = _curve_starts(C, cross)
     fs, fsub = _flat_starts(ctx, C, pairs)
     starts, ssub = np.concatenate([cs, fs]), np.concatenate([csub, fsub])
     if st.trace_starts and len(starts):
-        Rw, subw, Rx, subx = _trace(starts, ssub, Wc, Dc, st.trace_step, _LOOP_CAP,
-                                    _Events(ctx, C))
+        Rw, subw, Rx, subx = _trace(starts, ssub, Wc, Dc, st.trace_step, _LOOP_CAP, events)
         # a walk's orientation where neither alignment is realised is a generic one
         out.append(Rw[_realised(ctx, C, Rw, subw).sum(axis=1) >= _TRACE_REALISED])
         out.append(Rx[_realised(ctx, C, Rx, subx).sum(axis=1) >= _TRACE_REALISED])
@@ -425,6 +425,9 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
         R0 = R0[real]
         sub0 = [sub0[i] for i in np.flatnonzero(real)]
         out.extend(_offsets(R0, sub0, Wc, Dc, e) for e in radii)
+    # 2-D cells cut by metric levels: an edge flat on a facet, tilted between two levels
+    if st.trace_starts:
+        out.append(_tilt_slabs(ctx, C, events, st.trace_step))
     Rs = np.concatenate([r for r in out if len(r)])
     # No near misses: every alignment must hold exactly or clearly fail.  An orientation a hair's
     # breadth from an alignment would be classified inconsistently by the contact tolerance.
@@ -479,6 +482,86 @@ def _curve_starts(C: _Circles, pairs: list[tuple[int, int]], grid: int = 720
 _LOOP_CAP = 8 * np.pi  # the longest closed piece walked (the irregular step's: 6.2 to 12.2 rad)
 
 
+def _tilt_slabs(ctx: Scene, C: _Circles, events: _Events, step: float) -> FloatArray:
+    """Orientations on every metric cell of the surfaces of an edge flat on a facet.
+
+    With edge e lying on a facet of outward normal w, the object's tilt about e is the angle phi
+    of q = R^T(-w) on e's normal cone (the arc between its two faces' normals), and the turn
+    theta about w is free.  A vertex's height above e depends on phi only, so the levels cut
+    that arc at closed-form angles; between consecutive ones (a slab) the heights are fixed and
+    the cells differ in theta.  Each slab's middle tilt is turned through a full circle in steps
+    of ``step``, split at events as the walks are."""
+    if not len(events.Lc):
+        return np.zeros((0, 3, 3))
+    out: list[FloatArray] = []
+    ev = np.asarray(ctx.obj.edge_vertices, dtype=np.int64).reshape(-1, 2)
+    th = np.arange(0.0, 2 * np.pi, step)
+    for ws in np.unique(np.round(events.LW, 12), axis=0):
+        cs = events.Lc[np.all(np.abs(events.LW - ws) < TOL.same_axis, axis=1)]
+        for e in range(len(ev)):
+            f1, f2 = sorted(ctx.obj.edge_faces[e])
+            n1, n2 = ctx.FN[f1], ctx.FN[f2]
+            alpha = float(np.arccos(np.clip(n1 @ n2, -1.0, 1.0)))
+            if alpha < TOL.realised_angle:
+                continue
+            # q(phi) = (sin(alpha - phi) n1 + sin(phi) n2) / sin(alpha) = A cos(phi) + B sin(phi)
+            A = n1
+            B = (n2 - np.cos(alpha) * n1) / np.sin(alpha)
+            rel = ctx.V - ctx.V[ev[e, 0]]
+            roots = []
+            for c in cs:  # q·(v - v_a) = -c: a cos(phi) + b sin(phi) = -c
+                a, b = rel @ A, rel @ B
+                r = np.hypot(a, b)
+                ok = r > abs(c)
+                base = np.arctan2(b, a)
+                off = np.arccos(np.clip(-c / np.maximum(r, _TINY), -1.0, 1.0))
+                for phi in np.concatenate([base[ok] + off[ok], base[ok] - off[ok]]):
+                    phi = float(np.mod(phi, 2 * np.pi))
+                    if TOL.realised_angle < phi < alpha - TOL.realised_angle:
+                        roots.append(phi)
+            if not roots:
+                continue
+            cuts = np.unique(np.concatenate([[0.0, alpha], roots]))
+            for phi in 0.5 * (cuts[:-1] + cuts[1:]):
+                q = A * np.cos(phi) + B * np.sin(phi)
+                R0 = Rotation.align_vectors(-ws[None], q[None])[0].as_matrix()
+                Rs = Rotation.from_rotvec(th[:, None] * ws).as_matrix() @ R0
+                out.append(Rs)
+                out.append(_split_circle(R0, ws, th, step, events))
+    return np.concatenate(out) if out else np.zeros((0, 3, 3))
+
+
+def _split_circle(R0: FloatArray, w: FloatArray, th: FloatArray, step: float, events: _Events
+                  ) -> FloatArray:
+    """The points that split the steps of the circle ``Rot(w, theta) R0`` (angles ``th``, one
+    step apart) changing the sign of two or more relevant event functions, by bisection in
+    theta, until each piece holds at most one change."""
+    rot = (lambda t: Rotation.from_rotvec(np.asarray(t)[:, None] * w).as_matrix() @ R0)
+    Rs = rot(th)
+    f = events(Rs)
+    nxt = np.roll(np.arange(len(th)), -1)
+    many = np.flatnonzero(_changes(f, f[nxt]) >= 2)
+    if not len(many):
+        return np.zeros((0, 3, 3))
+    mask = events.relevant(Rs[many], Rs[nxt[many]], step)
+    sel = _changes(f[many], f[nxt[many]], mask) >= 2
+    many, mask = many[sel], mask[sel]
+    lo, hi = th[many], th[many] + step
+    flo, fhi, out = f[many], f[nxt[many]], []
+    while len(lo):
+        mid = 0.5 * (lo + hi)
+        Rm = rot(mid)
+        out.append(Rm)
+        fm = events(Rm)
+        wide = (hi - lo) > 2 * TOL.event_resolution
+        left = wide & (_changes(flo, fm, mask) >= 2)
+        right = wide & (_changes(fm, fhi, mask) >= 2)
+        lo, hi = np.concatenate([lo[left], mid[right]]), np.concatenate([mid[left], hi[right]])
+        flo, fhi = np.concatenate([flo[left], fm[right]]), np.concatenate([fm[left], fhi[right]])
+        mask = np.concatenate([mask[left], mask[right]])
+    return np.concatenate(out) if out else np.zeros((0, 3, 3))
+
+
 def _flat_starts(ctx: Scene, C: _Circles, pairs: list[tuple[int, int]]
                  ) -> tuple[FloatArray, NDArray[np.int64]]:
     """One orientation per (object face, environment facet direction) with the face lying flat
@@ -516,10 +599,11 @@ def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64],
     changes no contact: the configuration obstacles' planes that become parallel there expose
     other features, and nothing is tight along them.  ``margin`` (radians) widens both margins
     to what an orientation that far away could still realise."""
-    subs = np.asarray(subs, dtype=np.int64).reshape(len(R), -1)
-    out = np.zeros(subs.shape, dtype=bool)
+    subs = np.asarray(subs, dtype=np.int64)
     if subs.size == 0:
-        return out
+        return np.zeros((len(R), subs.shape[-1] if subs.ndim == 2 else 0), dtype=bool)
+    subs = subs.reshape(len(R), -1)
+    out = np.zeros(subs.shape, dtype=bool)
     A = np.concatenate([S.A for S in ctx.env.solids])
     edges = [f for f in ctx.env.features.values() if f.kind == "edge"]
     ev = np.asarray(ctx.obj.edge_vertices, dtype=np.int64).reshape(-1, 2)
