@@ -68,7 +68,7 @@ class EnumerationSettings:
     # the step's edge), so they are sampled densely.
     per_surface: int = 400
     per_curve: int = 24         # projections onto each pair of surfaces (1-D cells)
-    trace_starts: int = 4       # walk every closed piece of every curve (0: no walks) ...
+    walk: bool = True           # walk every closed piece of every curve, and the tilt slabs ...
     trace_step: float = 0.03    # ... in steps of this many radians
     witnesses: int = 8          # witness poses kept per primitive CF
     # step sizes (radians) off each constraint solution into the neighbouring cells: the
@@ -404,7 +404,7 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     cs, csub = _curve_starts(C, cross)
     fs, fsub = _flat_starts(ctx, C, pairs)
     starts, ssub = np.concatenate([cs, fs]), np.concatenate([csub, fsub])
-    if st.trace_starts and len(starts):
+    if st.walk and len(starts):
         Rw, subw, Rx, subx = _trace(starts, ssub, Wc, Dc, st.trace_step, _LOOP_CAP, events)
         # a walk's orientation where neither alignment is realised is a generic one
         out.append(Rw[_realised(ctx, C, Rw, subw).sum(axis=1) >= _TRACE_REALISED])
@@ -426,7 +426,7 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
         sub0 = [sub0[i] for i in np.flatnonzero(real)]
         out.extend(_offsets(R0, sub0, Wc, Dc, e) for e in radii)
     # 2-D cells cut by metric levels: an edge flat on a facet, tilted between two levels
-    if st.trace_starts:
+    if st.walk:
         out.append(_tilt_slabs(ctx, C, events, st.trace_step))
     Rs = np.concatenate([r for r in out if len(r)])
     # No near misses: every alignment must hold exactly or clearly fail.  An orientation a hair's
