@@ -359,3 +359,33 @@ def test_a_metric_cell_of_an_edge_flat_on_the_floor_is_reached_by_its_tilt_slab(
     alone = Scene(obj, Environment([env.solids[0]]))
     Ca = ecf._alignment_circles(alone)
     assert len(ecf._tilt_slabs(alone, Ca, ecf._Events(alone, Ca), 0.03)) == 0
+
+
+def test_every_piece_of_a_curve_is_walked():
+    """The curve of e17 flat on the floor with f11 parallel to the step's edge (irregular
+    polyhedron of tests/test_obstacles.py) has several closed pieces; the oracle sampler's
+    witness of {(e17,F1), (f11,E1)} lies on one that random starts reach about one time in three
+    (measured: 20 of 64; the older walk, 4 random starts over 2 pi, missed it for 2 of 10
+    seeds).  The walks from the constructed starts (one per run of each branch) pass within a
+    step of it, and every walker goes round its piece and back."""
+    import gclosure.ecf as ecf
+    from gclosure.scene import Scene
+
+    obj, env = _oracle_scene("irregular_step")
+    ctx = Scene(obj, env)
+    C = ecf._alignment_circles(ctx)
+    Rw = np.array([[0.25798042591178416, -0.913854069481821, 0.3135551618740946],
+                   [-0.8894828376352686, -0.0979530728402318, 0.4463468125499124],
+                   [-0.37718215943849304, -0.3940506759449494, -0.8381274863579189]])
+    on = tuple(np.flatnonzero(np.abs(np.einsum("ci,ij,cj->c", C.W, Rw, C.D)) < 1e-9).tolist())
+    assert len(on) == 2 and C.group[on[0]] != C.group[on[1]]
+    starts, subs = ecf._curve_starts(C, [on])
+    assert len(starts) >= 2
+    walk, wsub, _, _ = ecf._trace(starts, subs, C.W, C.D, 0.03, ecf._LOOP_CAP,
+                                  ecf._Events(ctx, C))
+    angle = np.arccos(np.clip((np.einsum("nij,ij->n", walk, Rw) - 1) / 2, -1, 1))
+    assert angle.min() < 0.03
+    # every walker closed its piece before the cap: a longer cap adds nothing
+    longer, _, _, _ = ecf._trace(starts, subs, C.W, C.D, 0.03, 2 * ecf._LOOP_CAP,
+                                 ecf._Events(ctx, C))
+    assert len(longer) == len(walk)
