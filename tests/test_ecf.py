@@ -293,16 +293,11 @@ def test_the_enumeration_is_the_same_with_two_workers(monkeypatch):
 
 
 def _oracle_scene(name):
-    """A scene of tests/oracle_obstacles.py as the package builds it (tests/test_obstacles.py)."""
-    from oracle_obstacles import SCENES
+    """A scene of tests/oracle_obstacles.py as tests/test_obstacles.py builds it."""
+    from test_obstacles import _scene
 
-    from gclosure.geometry import Solid
-
-    make_v, make_solids, _ = SCENES[name]
-    solids = [Solid(f"s{i}", np.array([n for n, _ in p], float),
-                    np.array([o for _, o in p], float), [0.5] * len(p), [None] * len(p))
-              for i, p in enumerate(make_solids())]
-    return ConvexObject.from_points(make_v()), Environment(solids)
+    obj, env, _, _ = _scene(name)
+    return obj, env
 
 
 def _cfs_at(ctx, Rs):

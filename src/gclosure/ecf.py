@@ -508,12 +508,12 @@ def _tilt_slabs(ctx: Scene, C: _Circles, events: _Events, step: float) -> FloatA
             A = n1
             B = (n2 - np.cos(alpha) * n1) / np.sin(alpha)
             rel = ctx.V - ctx.V[ev[e, 0]]
+            a, b = rel @ A, rel @ B
+            r = np.hypot(a, b)
+            base = np.arctan2(b, a)
             roots = []
             for c in cs:  # q·(v - v_a) = -c: a cos(phi) + b sin(phi) = -c
-                a, b = rel @ A, rel @ B
-                r = np.hypot(a, b)
                 ok = r > abs(c)
-                base = np.arctan2(b, a)
                 off = np.arccos(np.clip(-c / np.maximum(r, _TINY), -1.0, 1.0))
                 for phi in np.concatenate([base[ok] + off[ok], base[ok] - off[ok]]):
                     phi = float(np.mod(phi, 2 * np.pi))
