@@ -391,9 +391,6 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     out.append(R1)
     out.extend(_offsets(R1, sub1, Wc, Dc, e) for e in radii)
     # Curves of two different world directions carry contacts with two solids, whose metric
-    # conditions (a vertex on the riser below the step's height) cut short arcs out of them:
-    # walk them evenly from a few starts.
-    # Curves of two different world directions carry contacts with two solids, whose metric
     # conditions (a vertex on the riser below the step's height) cut short arcs out of them, and
     # a face flat on a facet turns about the facet's normal.  Every closed piece of every such
     # curve is walked from a constructed start until it is back there, and a step that changes
@@ -609,29 +606,45 @@ def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64],
     ev = np.asarray(ctx.obj.edge_vertices, dtype=np.int64).reshape(-1, 2)
     angle = TOL.realised_angle if margin is None else max(TOL.realised_angle, margin)
     slack = (TOL.realised_length if margin is None else max(TOL.realised_length, margin)) * ctx.scale
-    for ci in np.unique(subs):
-        rows, pos = np.nonzero(subs == ci)
+    # computed once per call for every orientation, shared by the alignments that need them:
+    # the object's lowest vertices towards each environment face, and each edge's inverse
+    lows: dict[int, NDArray[np.bool_]] = {}
+    inverse: dict[int, tuple[FloatArray, FloatArray]] = {}
+
+    def low_towards(k: int) -> NDArray[np.bool_]:
+        if k not in lows:
+            h = np.einsum("vj,nij,i->nv", ctx.V, R, A[k])  # n·(R v): heights above the face
+            lows[k] = h <= h.min(axis=1, keepdims=True) + slack
+        return lows[k]
+
+    # the (row, column) entries of each alignment, grouped by one sort (row-major within one)
+    flat = subs.ravel()
+    order = np.argsort(flat, kind="stable")
+    ids, first = np.unique(flat[order], return_index=True)
+    for ci, grp in zip(ids, np.split(order, first[1:])):
+        rows, pos = np.divmod(grp, subs.shape[1])
         w, d = C.W[ci], C.D[ci]
-        Rr = R[rows]
         hit = np.zeros(len(rows), dtype=bool)
         if C.kind[ci] == "face":
             par = ev[np.abs(ctx.E @ d) > 1 - TOL.same_axis]
-            for n in A[np.abs(A @ w) > 1 - TOL.same_axis]:
-                h = np.einsum("vj,nij,i->nv", ctx.V, Rr, n)  # n·(R v): heights above the face
-                low = h <= h.min(axis=1, keepdims=True) + slack
+            for k in np.flatnonzero(np.abs(A @ w) > 1 - TOL.same_axis):
+                low = low_towards(int(k))[rows]
                 hit |= (low[:, par[:, 0]] & low[:, par[:, 1]]).any(axis=1)
         else:
             fn = ctx.FN[np.abs(ctx.FN @ d) > 1 - TOL.same_axis]
-            mn = -np.einsum("nij,fj->nfi", Rr, fn)  # the faces' outward normals, negated
-            for f in edges:
+            mn = -np.einsum("nij,fj->nfi", R[rows], fn)  # the faces' outward normals, negated
+            for q, f in enumerate(edges):
                 if abs(abs(float(np.dot(np.asarray(f.direction), w))) - 1) > TOL.same_axis:
                     continue
                 planes = sorted(f.planes)
                 if len(planes) != 2:  # not a two-facet edge: count it as realised
                     hit[:] = True
                     continue
-                M = ctx.env.solids[f.solid].A[planes].T  # (3,2): the edge's facet normals
-                ab = mn @ np.linalg.pinv(M).T  # (n,nf,2)
+                if q not in inverse:
+                    M = ctx.env.solids[f.solid].A[planes].T  # (3,2): the edge's facet normals
+                    inverse[q] = (M, np.linalg.pinv(M))
+                M, Mp = inverse[q]
+                ab = mn @ Mp.T  # (n,nf,2)
                 res = np.linalg.norm(ab @ M.T - mn, axis=-1)
                 hit |= ((ab.min(axis=-1) > -angle) & (res < angle)).any(axis=1)
         out[rows, pos] = hit
