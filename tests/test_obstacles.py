@@ -117,11 +117,16 @@ def _truth(name):
     _, ours, pwit = _package(name)
     confirmed, rejected = set(), {}
     for key, poses in pwit.items():
-        seen = [cf_at_pose(obj.vertices, planes, R, t) for R, t in poses]
-        if key in seen:
-            confirmed.add(key)
+        # the witnesses in order until one confirms (a CF can have thousands of witnesses)
+        first = None
+        for R, t in poses:
+            seen = cf_at_pose(obj.vertices, planes, R, t)
+            first = seen if first is None else first
+            if seen == key:
+                confirmed.add(key)
+                break
         else:
-            rejected[key] = (poses[0], seen[0])
+            rejected[key] = (poses[0], first)
     return frozenset(theirs) | frozenset(confirmed), frozenset(ours), rejected
 
 

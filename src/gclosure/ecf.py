@@ -642,7 +642,7 @@ def _realised(ctx: Scene, C: _Circles, R: FloatArray, subs: NDArray[np.int64],
                     continue
                 if q not in inverse:
                     M = ctx.env.solids[f.solid].A[planes].T  # (3,2): the edge's facet normals
-                    inverse[q] = (M, np.linalg.pinv(M))
+                    inverse[q] = (M, np.asarray(np.linalg.pinv(M), dtype=float))
                 M, Mp = inverse[q]
                 ab = mn @ Mp.T  # (n,nf,2)
                 res = np.linalg.norm(ab @ M.T - mn, axis=-1)
