@@ -744,3 +744,34 @@ def test_the_cheap_step_certifies_with_known_wrenches_only(tmp_path, face, split
         assert again.status == Status.UNDETERMINED
     else:
         assert again.status == Status.NOT_CLOSED and again.reused == again.cells == 1
+
+
+def test_branch_and_bound_is_skipped_above_an_undetermined_sub_class(corner_small_no_gcr):
+    """The box with edge e2 on the frictionless wall F2 and vertex v5 on the frictionless floor:
+    four of its classes stay undetermined, three of them super-classes of another.  A cover of a
+    super-class would project onto one of its sub-class (a wrench separating more generators
+    separates fewer), so the run spends branch and bound on the smallest undetermined class
+    only and keeps the others undetermined.  Run on its own, branch and bound prunes none of the
+    skipped classes either: the skip lost no prune here."""
+    mg = corner_small_no_gcr
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    e = mg.ms.ecf_id(parse_cf("(e2,F2)dn, (v5,F1)dn"))
+    bb: list = []
+    orig = t2.certify
+
+    def recording(e_, c, pool=None, analytic=True, budget=None, inner=None, solve=True):
+        if solve:
+            bb.append(int(c))
+        return orig(e_, c, pool, analytic, budget, inner, solve)
+
+    t2.certify = recording  # type: ignore[method-assign]
+    rec = t2._one(e)
+    undet = set(rec[2])
+    CV = t2.CV
+    above = {c for c in undet if any(u != c and (CV[u] <= CV[c]).all() for u in undet)}
+    assert len(above) >= 2, (undet, above)
+    assert bb and not above & set(bb), (bb, above)  # branch and bound below them only
+    assert not above & set(rec[1])  # kept undetermined, not closed, never pruned
+    t2.certify = orig  # type: ignore[method-assign]
+    for c in sorted(above):
+        assert orig(e, c).status != "not-closed", c

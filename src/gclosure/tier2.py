@@ -1365,6 +1365,7 @@ class Tier2:
             if not self._skip_sample(e, s):
                 envs.append((s, env))
         closed_here: list[int] = []
+        undet_here: list[int] = []
         # (a pruned class would prune its sub-classes, but those are smaller: decided before)
         for c in todo:
             if closed_here:
@@ -1409,7 +1410,13 @@ class Tier2:
             # climbs that stalled at an optimum of zero (every balance they met leaves some
             # generator idle, however the configuration moves) are not worth a longer search
             stalled = abs(self.climbed) < MARGIN_TOL
-            v = self.certify(e, c, pool)
+            if undet_here and (CV[undet_here] <= CV[c]).all(axis=1).any():
+                # a cover of this class would be one of its undetermined sub-class (separating
+                # more generators separates fewer): branch and bound would not prune it
+                v = ModeVerdict(Status.UNDETERMINED, 0.0, "an undetermined sub-class", None, None,
+                                0, 0, 0, [], 1.0, 0.0)
+            else:
+                v = self.certify(e, c, pool)
             out["solves"] += v.solves
             out["cells"] += v.cells
             out["reused"] += v.reused
@@ -1430,6 +1437,7 @@ class Tier2:
                 how[c] = ("cover", v.certified)
             else:
                 undet[e, c] = True
+                undet_here.append(c)
                 out["unresolved"] += v.unresolved
         return out
 
