@@ -1344,7 +1344,8 @@ class Tier2:
         """The certified verdict of every class of ECF ``e``, one class at a time, smallest
         first: a class with a closed sub-class is closed (more generators at the same
         configuration); otherwise its structured samples, the counting certificate, the random
-        search, branch and bound and the longer search, in that order, until one decides.  Taking
+        search, branch and bound (not for a class above an undetermined sub-class) and the
+        longer search, in that order, until one decides.  Taking
         the classes one by one (not sample by sample, as the sampled filter does) lets a class
         the search closes close its super-classes before their samples are solved.  ``how`` (if
         given) records what decided each class: ("sample", s, verdict), ("by", class),
@@ -1411,8 +1412,9 @@ class Tier2:
             # generator idle, however the configuration moves) are not worth a longer search
             stalled = abs(self.climbed) < MARGIN_TOL
             if undet_here and (CV[undet_here] <= CV[c]).all(axis=1).any():
-                # a cover of this class would be one of its undetermined sub-class (separating
-                # more generators separates fewer): branch and bound would not prune it
+                # a cover of this class would give one of its undetermined sub-class (separating
+                # more generators separates fewer), whose own branch and bound found none: only
+                # the longer search below is tried, and the cover counts as wholly unresolved
                 v = ModeVerdict(Status.UNDETERMINED, 0.0, "an undetermined sub-class", None, None,
                                 0, 0, 0, [], 1.0, 0.0)
             else:
