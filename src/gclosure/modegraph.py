@@ -292,10 +292,6 @@ class ModeGraph:
 
     # ------------------------------------------------------------------ labelled modes
     def _class_index(self, rcf: CF) -> int:
-        cache = self.__dict__.setdefault("_class_of", {})  # per RCF: searches ask it ~10^6 times
-        got = cache.get(rcf)
-        if got is not None:
-            return int(got)
         counts: dict[Slot, int] = {}
         for pc in rcf:
             s = self._slot_of[(pc.other, pc.obj, pc.state)]
@@ -303,7 +299,6 @@ class ModeGraph:
         c = self.ms.robots.index.get(RCFClass(tuple(sorted(counts.items()))))
         if c is None:
             raise LabelError(f"{rcf} is not a robot contact formation of this scenario")
-        cache[rcf] = c
         return c
 
     @property
