@@ -292,6 +292,49 @@ def test_the_enumeration_is_the_same_with_two_workers(monkeypatch):
     assert cells1 == cells3 and same(one, cut)
 
 
+def test_walks_in_parts_merge_into_the_walk_of_all_starts():
+    """The walks of any split of the starts, merged by their keys, are the one walk of all of
+    them bit for bit and in the same order -- the split points of the steps too (the step has
+    walks that change two event functions in one step) -- and so are the orientations that
+    two workers construct."""
+    import gclosure.ecf as ecf
+    from gclosure.scene import Scene
+
+    sc = load_scenario("step")
+    ctx = Scene(sc.obj, sc.env)
+    C = ecf._alignment_circles(ctx)
+    pairs = C.pairs()
+    cs, csub = ecf._curve_starts(C, [p for p in pairs if C.group[p[0]] != C.group[p[1]]])
+    fs, fsub = ecf._flat_starts(ctx, C, pairs)
+    starts, ssub = np.concatenate([cs, fs]), np.concatenate([csub, fsub])
+    events = ecf._Events(ctx, C)
+    whole = ecf._trace(starts, ssub, C.W, C.D, 0.03, ecf._LOOP_CAP, events)
+    assert len(whole[2]) > 100  # split points, from more than one round of bisection
+    n = len(starts)
+    parts = [(0, 1), (1, n // 3), (n // 3, n // 3 + 7), (n // 3 + 7, n)]
+    got = [ecf._trace_keyed(starts[lo:hi], ssub[lo:hi], C.W, C.D, 0.03, ecf._LOOP_CAP, events)
+           for lo, hi in parts]
+    for a, b in zip(whole, ecf._merge_walks(parts, got)):
+        assert a.shape == b.shape and a.tobytes() == b.tobytes()
+    st = EnumerationSettings()
+    assert ecf._orientations(ctx, st, workers=2).tobytes() == ecf._orientations(ctx, st).tobytes()
+
+
+def test_row_ranks_are_numpys_unique_inverse():
+    """The signature ranks that group orientations: numpy.unique(axis=0)'s inverse, on rows
+    with negative entries, duplicates and constant columns."""
+    import gclosure.ecf as ecf
+
+    rng = np.random.default_rng(3)
+    for shape in [(0, 4), (1, 3), (50, 1), (300, 6), (2000, 40)]:
+        A = rng.integers(-2, 3, size=shape).astype(np.int64)
+        if shape[1] > 2:
+            A[:, 1] = 7  # a constant column
+            A[: shape[0] // 2] = A[shape[0] // 2: 2 * (shape[0] // 2)]  # duplicated rows
+        want = np.unique(A, axis=0, return_inverse=True)[1].reshape(-1) if len(A) else []
+        assert np.array_equal(ecf._row_ranks(A), want)
+
+
 def _oracle_scene(name):
     """A scene of tests/oracle_obstacles.py as tests/test_obstacles.py builds it."""
     from test_obstacles import _scene

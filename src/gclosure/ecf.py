@@ -360,7 +360,12 @@ def _point_solutions(C: _Circles, grid: int = 720) -> tuple[FloatArray, list[tup
     return R[ok], [subs[i] for i in np.flatnonzero(ok)]
 
 
-def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
+def _orientations(ctx: Scene, st: EnumerationSettings, workers: int = 1) -> FloatArray:
+    """The orientations the enumerator analyses (docs/ecf.md): random ones on every alignment
+    surface and curve and beside them, walks of the curves of two world directions, every point
+    solution of three alignments and the cells around it, and the tilt slabs.  With ``workers``
+    > 1 the walks (in parts of the starts) and the point solutions run in that many forked
+    processes; the orientations, and their order, are the same for any number."""
     rng = np.random.default_rng(st.seed)
     C = _alignment_circles(ctx)
     Wc, Dc = C.W, C.D
@@ -401,13 +406,29 @@ def _orientations(ctx: Scene, st: EnumerationSettings) -> FloatArray:
     cs, csub = _curve_starts(C, cross)
     fs, fsub = _flat_starts(ctx, C, pairs)
     starts, ssub = np.concatenate([cs, fs]), np.concatenate([csub, fsub])
-    if st.walk and len(starts):
+    walk = bool(st.walk and len(starts))
+    points = None
+    if walk and workers > 1:  # the walks in parts, beside the point solutions
+        from .parallel import map_chunks
+
+        n = 2 * workers
+        parts = [(i * len(starts) // n, (i + 1) * len(starts) // n) for i in range(n)]
+        parts = [(lo, hi) for lo, hi in parts if hi > lo]
+        n = len(parts)
+        done: dict[int, Any] = {}
+        for got in map_chunks(_trace_job, (C, events, starts, ssub, st.trace_step, parts),
+                              [[n]] + [[i] for i in range(n)], workers=workers):
+            done.update(got)
+        points = done[n]
+        Rw, subw, Rx, subx = _merge_walks(parts, [done[i] for i in range(n)])
+    elif walk:
         Rw, subw, Rx, subx = _trace(starts, ssub, Wc, Dc, st.trace_step, _LOOP_CAP, events)
+    if walk:
         # a walk's orientation where neither alignment is realised is a generic one
         out.append(Rw[_realised(ctx, C, Rw, subw).sum(axis=1) >= _TRACE_REALISED])
         out.append(Rx[_realised(ctx, C, Rx, subx).sum(axis=1) >= _TRACE_REALISED])
     # 0-D cells: every solution of every triple, and every cell around each
-    R0, sub0 = _point_solutions(C)
+    R0, sub0 = points if points is not None else _point_solutions(C)
     if len(R0):
         key = np.round(R0.reshape(len(R0), 9) / TOL.rotation_group).astype(np.int64)
         _, first = np.unique(np.column_stack([key, np.array(sub0)]), axis=0, return_index=True)
@@ -732,17 +753,23 @@ def _changes(a: FloatArray, b: FloatArray, mask: NDArray[np.bool_] | None = None
 
 def _split_steps(R: FloatArray, tan: FloatArray, step: float, W: FloatArray, D: FloatArray,
                  f0: FloatArray, f1: FloatArray, events: _Events, mask: NDArray[np.bool_]
-                 ) -> tuple[FloatArray, NDArray[np.int64]]:
+                 ) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]]:
     """Split walk steps ``R[n] -> proj(R[n] exp(step tan[n]))`` that change the sign of two or
     more event functions, by bisection, until every piece changes at most one or is shorter than
     ``TOL.event_resolution``.  Returns the split points (every arc between two consecutive events
-    of the step contains one) and the step each belongs to."""
+    of the step contains one), the step each belongs to, and each point's place in the order:
+    its round of bisection and its path (bit r set where round r took the right half).  The
+    points come in order of (round, path, step): the order does not depend on which other steps
+    were split in the same call."""
     lo = np.zeros(len(R))
     hi = np.full(len(R), float(step))
     base = np.arange(len(R))
+    path = np.zeros(len(R), dtype=np.int64)
     flo, fhi = f0, f1
     out: list[FloatArray] = []
     owner: list[NDArray[np.int64]] = []
+    order: list[NDArray[np.int64]] = []
+    rnd = 0
     while len(base):
         mid = 0.5 * (lo + hi)
         Rm, res = project_rotations(R[base] @ Rotation.from_rotvec(mid[:, None] * tan[base])
@@ -750,17 +777,21 @@ def _split_steps(R: FloatArray, tan: FloatArray, step: float, W: FloatArray, D: 
         ok = res < TOL.align_accept
         out.append(Rm[ok])
         owner.append(base[ok])
+        order.append(np.column_stack([np.full(int(ok.sum()), rnd), path[ok]]))
         fm = events(Rm)
         wide = (hi - lo) > 2 * TOL.event_resolution
         left = ok & wide & (_changes(flo, fm, mask[base]) >= 2)
         right = ok & wide & (_changes(fm, fhi, mask[base]) >= 2)
         base = np.concatenate([base[left], base[right]])
+        # halvings stop at TOL.event_resolution: far fewer than 62 rounds
+        path = np.concatenate([path[left], path[right] + (1 << rnd)])
+        rnd += 1
         lo, hi = np.concatenate([lo[left], mid[right]]), np.concatenate([mid[left], hi[right]])
         flo = np.concatenate([flo[left], fm[right]])
         fhi = np.concatenate([fm[left], fhi[right]])
     if not out:
-        return np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
-    return np.concatenate(out), np.concatenate(owner)
+        return np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 2), np.int64)
+    return np.concatenate(out), np.concatenate(owner), np.concatenate(order)
 
 
 def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray,
@@ -773,14 +804,26 @@ def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray
     orientations and the constraint pair of each, and the points that split the steps changing
     the sign of two or more event functions (so that every arc of a walked curve between two
     consecutive events holds an orientation) with their pairs."""
+    Rw, subw, _, Rx, subx, _ = _trace_keyed(R, idx, Wc, Dc, step, length, events)
+    return Rw, subw, Rx, subx
+
+
+def _trace_keyed(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray,
+                 step: float, length: float, events: _Events):
+    """:func:`_trace`, with every output row's key in the order: (step, walker) for the walk's
+    orientations, (step, round, path, walker) for the split points.  A walker's orientations
+    do not depend on the other walkers (every operation acts row by row), so walks of parts of
+    the starts, merged by these keys, are the walk of all of them (:func:`_merge_walks`)."""
     W, D = Wc[idx], Dc[idx]  # (N,2,3)
     Rc = R.copy()
     alive = np.ones(len(R), bool)
     prev = np.zeros((len(R), 3))
-    out, subs = [], []
+    out, subs, keys = [], [], []
     extra: list[FloatArray] = []
     extra_subs: list[NDArray[np.int64]] = []
+    extra_keys: list[NDArray[np.int64]] = []
     fc = events(Rc)
+    walker = np.arange(len(R))
     for it in range(int(np.ceil(length / step))):
         RtW = np.einsum("nji,nkj->nki", Rc, W)
         J = np.cross(D, RtW)
@@ -804,18 +847,53 @@ def _trace(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: FloatArray
             sel = _changes(fc[many], fn[many], mask) >= 2
             many, mask = many[sel], mask[sel]
         if len(many):
-            Rx, own = _split_steps(Rc[many], tan[many], step, W[many], D[many], fc[many],
-                                   fn[many], events, mask)
+            Rx, own, at = _split_steps(Rc[many], tan[many], step, W[many], D[many], fc[many],
+                                       fn[many], events, mask)
             extra.append(Rx)
             extra_subs.append(idx[many][own])
+            extra_keys.append(np.column_stack([np.full(len(own), it), at, many[own]]))
         fc = np.where(alive[:, None], fn, fc)
         Rc = np.where(alive[:, None, None], Rn, Rc)
         out.append(Rc[alive])
         subs.append(idx[alive])
+        keys.append(np.column_stack([np.full(int(alive.sum()), it), walker[alive]]))
     k = idx.shape[1]
     cat = (lambda a, shape: np.concatenate(a) if a else np.zeros(shape))
     return (cat(out, (0, 3, 3)), cat(subs, (0, k)).astype(np.int64),
-            cat(extra, (0, 3, 3)), cat(extra_subs, (0, k)).astype(np.int64))
+            cat(keys, (0, 2)).astype(np.int64),
+            cat(extra, (0, 3, 3)), cat(extra_subs, (0, k)).astype(np.int64),
+            cat(extra_keys, (0, 4)).astype(np.int64))
+
+
+def _trace_job(shared: tuple, ids: list[int]) -> list[tuple[int, tuple]]:
+    """One worker's share of :func:`_orientations`' walks: part ``i`` of the starts (``i`` below
+    the number of parts) or, for ``i`` equal to it, the point solutions."""
+    C, events, starts, ssub, step, parts = shared
+    out = []
+    for i in ids:
+        if i == len(parts):
+            out.append((i, _point_solutions(C)))
+            continue
+        lo, hi = parts[i]
+        out.append((i, _trace_keyed(starts[lo:hi], ssub[lo:hi], C.W, C.D, step, _LOOP_CAP,
+                                    events)))
+    return out
+
+
+def _merge_walks(parts: list[tuple[int, int]], got: list[tuple]
+                 ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, NDArray[np.int64]]:
+    """The walks of the parts, merged into the order of one walk of all the starts."""
+    def merged(j: int, width: int) -> tuple[FloatArray, NDArray[np.int64]]:
+        R = np.concatenate([g[j] for g in got])
+        sub = np.concatenate([g[j + 1] for g in got])
+        key = np.concatenate([g[j + 2] + np.eye(width, dtype=np.int64)[-1] * lo
+                              for g, (lo, _) in zip(got, parts)])
+        order = np.lexsort(key.T[::-1])
+        return R[order], sub[order]
+
+    Rw, subw = merged(0, 2)
+    Rx, subx = merged(3, 4)
+    return Rw, subw, Rx, subx
 
 
 def _offsets(R: FloatArray, subsets: list[tuple[int, ...]], Wc: FloatArray, Dc: FloatArray,
@@ -933,7 +1011,7 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
     if hit is not None:
         return hit
     ctx = Scene(obj, env)
-    Rs = _orientations(ctx, st)
+    Rs = _orientations(ctx, st, workers)
     found, cells = _analyse(ctx, Rs, st, workers)
     # every witness re-checked by the pose check, and with a tighter contact tolerance: a
     # contact that exists only thanks to the tolerance's slack is not witnessed
@@ -987,6 +1065,23 @@ def _cache_key(obj: ConvexObject, env: Environment, st: EnumerationSettings) -> 
                          for f in env.features.values())).encode())
     h.update(repr(st).encode())
     return h.hexdigest()
+
+
+def _row_ranks(A: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The rank of every row of ``A`` among its distinct rows in lexicographic order (first
+    column most significant): ``numpy.unique(A, axis=0, return_inverse=True)[1]``, without its
+    sort of the rows as structured records (ten times slower on the enumerator's signatures).
+    Columns equal in every row do not change the order and are left out."""
+    if len(A) == 0:
+        return np.zeros(0, dtype=np.int64)
+    S = A[:, (A != A[:1]).any(axis=0)]
+    if S.shape[1] == 0:
+        return np.zeros(len(A), dtype=np.int64)
+    order = np.lexsort(S.T[::-1])
+    Ss = S[order]
+    ranks = np.empty(len(A), dtype=np.int64)
+    ranks[order] = np.cumsum(np.r_[True, (Ss[1:] != Ss[:-1]).any(axis=1)]) - 1
+    return ranks
 
 
 @dataclass
@@ -1170,9 +1265,7 @@ def _chunk_candidates(ctx: Scene, R: FloatArray, st: EnumerationSettings,
     how the groups were batched."""
     N = len(R)
     col = _columns(ctx, R)
-    sig = np.concatenate([col.feat, col.obj], axis=1)
-    _, inv = np.unique(sig, axis=0, return_inverse=True)
-    grank = inv.reshape(-1)
+    grank = _row_ranks(np.concatenate([col.feat, col.obj], axis=1))
     by_group = np.argsort(grank, kind="stable")
     sorted_rank = grank[by_group]
     starts = np.r_[0, np.flatnonzero(np.diff(sorted_rank)) + 1]
@@ -1421,14 +1514,26 @@ def _arrangement_points_batch(ctx: Scene, U: FloatArray, c: FloatArray,
         slack = 2.0 * ctx.tol
         with np.errstate(divide="ignore", invalid="ignore"):
             bound = (cr + slack - up) / ud  # (K,m)
-        jj = np.arange(m)[None, :]
-        not_pair = (jj != kr[:, None]) & (jj != lr[:, None])
+        # per obstacle, the bounds of its planes (other than the line's own two) on the line;
+        # each side of the line takes its plane's obstacle's
+        kk = np.arange(len(kr))
+        b_hi = np.where(ud > 0, bound, np.inf)
+        b_lo = np.where(ud < 0, bound, -np.inf)
+        away = (ud == 0) & (up - cr > slack)
+        for own in (kr, lr):
+            b_hi[kk, own], b_lo[kk, own], away[kk, own] = np.inf, -np.inf, False
+        nS = int(solid.max()) + 1
+        by_solid = [np.flatnonzero(solid == si) for si in range(nS)]
+        his = np.stack([b_hi[:, cs].min(axis=-1) if len(cs) else np.full(len(kr), np.inf)
+                        for cs in by_solid])
+        los = np.stack([b_lo[:, cs].max(axis=-1) if len(cs) else np.full(len(kr), -np.inf)
+                        for cs in by_solid])
+        deads = np.stack([away[:, cs].any(axis=-1) if len(cs) else np.zeros(len(kr), bool)
+                          for cs in by_solid])
         stretch = []
         for side in (kr, lr):
-            own_s = (solid[None, :] == solid[side][:, None]) & not_pair  # (K,m)
-            hi = np.where(own_s & (ud > 0), bound, np.inf).min(axis=-1)
-            lo = np.where(own_s & (ud < 0), bound, -np.inf).max(axis=-1)
-            dead = (own_s & (ud == 0) & (up - cr > slack)).any(axis=-1)
+            sd = solid[side]
+            hi, lo, dead = his[sd, kk], los[sd, kk], deads[sd, kk]
             stretch.append((lo[:, None], np.where(dead, -np.inf, hi)[:, None]))
 
         def inside(sig: FloatArray, which: int) -> NDArray[np.bool_]:
