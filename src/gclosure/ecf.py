@@ -411,7 +411,7 @@ def _orientations(ctx: Scene, st: EnumerationSettings, workers: int = 1) -> Floa
     if walk and workers > 1:  # the walks in parts, beside the point solutions
         from .parallel import map_chunks
 
-        n = 2 * workers
+        n = workers
         parts = [(i * len(starts) // n, (i + 1) * len(starts) // n) for i in range(n)]
         parts = [(lo, hi) for lo, hi in parts if hi > lo]
         n = len(parts)
