@@ -292,7 +292,7 @@ def test_the_enumeration_is_the_same_with_two_workers(monkeypatch):
     assert cells1 == cells3 and same(one, cut)
 
 
-def test_walks_in_parts_merge_into_the_walk_of_all_starts():
+def test_walks_in_parts_merge_into_the_walk_of_all_starts(monkeypatch):
     """The walks of any split of the starts, merged by their keys, are the one walk of all of
     them bit for bit and in the same order -- the split points of the steps too (the step has
     walks that change two event functions in one step) -- and so are the orientations that
@@ -317,6 +317,7 @@ def test_walks_in_parts_merge_into_the_walk_of_all_starts():
     for a, b in zip(whole, ecf._merge_walks(parts, got)):
         assert a.shape == b.shape and a.tobytes() == b.tobytes()
     st = EnumerationSettings()
+    monkeypatch.setattr(ecf, "_PARALLEL_WALKERS", 0)  # the step's 114 starts, in the workers
     assert ecf._orientations(ctx, st, workers=2).tobytes() == ecf._orientations(ctx, st).tobytes()
 
 

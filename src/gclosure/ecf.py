@@ -408,7 +408,8 @@ def _orientations(ctx: Scene, st: EnumerationSettings, workers: int = 1) -> Floa
     starts, ssub = np.concatenate([cs, fs]), np.concatenate([csub, fsub])
     walk = bool(st.walk and len(starts))
     points = None
-    if walk and workers > 1:  # the walks in parts, beside the point solutions
+    if walk and workers > 1 and len(starts) >= _PARALLEL_WALKERS:
+        # the walks in parts, beside the point solutions
         from .parallel import map_chunks
 
         n = workers
@@ -865,6 +866,11 @@ def _trace_keyed(R: FloatArray, idx: NDArray[np.int64], Wc: FloatArray, Dc: Floa
             cat(extra_keys, (0, 4)).astype(np.int64))
 
 
+#: walk starts below which the workers are not used to construct orientations: forking them
+#: costs more than the walks (floor-box's 12 starts: 0.2 s in one process, 1.1 s with two)
+_PARALLEL_WALKERS = 256
+
+
 def _trace_job(shared: tuple, ids: list[int]) -> list[tuple[int, tuple]]:
     """One worker's share of :func:`_orientations`' walks: part ``i`` of the starts (``i`` below
     the number of parts) or, for ``i`` equal to it, the point solutions."""
@@ -883,16 +889,18 @@ def _trace_job(shared: tuple, ids: list[int]) -> list[tuple[int, tuple]]:
 def _merge_walks(parts: list[tuple[int, int]], got: list[tuple]
                  ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, NDArray[np.int64]]:
     """The walks of the parts, merged into the order of one walk of all the starts."""
-    def merged(j: int, width: int) -> tuple[FloatArray, NDArray[np.int64]]:
+    def merged(j: int) -> tuple[FloatArray, NDArray[np.int64]]:
         R = np.concatenate([g[j] for g in got])
         sub = np.concatenate([g[j + 1] for g in got])
-        key = np.concatenate([g[j + 2] + np.eye(width, dtype=np.int64)[-1] * lo
-                              for g, (lo, _) in zip(got, parts)])
+        key = np.concatenate([g[j + 2] for g in got])
+        # the walker (last key column) as an index into all the starts
+        key[:, -1] += np.concatenate([np.full(len(g[j + 2]), lo)
+                                      for g, (lo, _) in zip(got, parts)])
         order = np.lexsort(key.T[::-1])
         return R[order], sub[order]
 
-    Rw, subw = merged(0, 2)
-    Rx, subx = merged(3, 4)
+    Rw, subw = merged(0)
+    Rx, subx = merged(3)
     return Rw, subw, Rx, subx
 
 
