@@ -321,6 +321,37 @@ def test_walks_in_parts_merge_into_the_walk_of_all_starts(monkeypatch):
     assert ecf._orientations(ctx, st, workers=2).tobytes() == ecf._orientations(ctx, st).tobytes()
 
 
+def test_witness_rechecks_in_the_workers_are_those_of_one_process(monkeypatch):
+    """The witnesses' re-check (the pose check at the contact tolerance, then at the tighter
+    one where the first holds) in parts in the workers: the verdict of every pose as two full
+    checks in one process give it -- on witnesses of the step, some lifted by 2 tolerances
+    (the first check fails) and some by 0.75 (only the tighter one fails)."""
+    import gclosure.ecf as ecf
+    from gclosure.contacts import CF, PC
+    from gclosure.scene import Pose, Scene, pose_cf_many
+    from gclosure.tolerances import TOL
+
+    sc = load_scenario("step")
+    ctx = Scene(sc.obj, sc.env)
+    st = EnumerationSettings()
+    found, _ = ecf._analyse(ctx, ecf._orientations(ctx, st)[::40], st)
+    poses, want = [], []
+    for pairs, ps in found.items():
+        poses.extend(ps)
+        want.extend([CF(PC(a, b) for a, b in pairs)] * len(ps))
+    rng = np.random.default_rng(5)
+    for i, lift in zip(rng.choice(len(poses), 60, replace=False), [2.0, 0.75] * 30):
+        t = np.asarray(poses[i].translation) + [0.0, 0.0, lift * ctx.tol]
+        poses[i] = Pose.of(poses[i].rotation, t)
+    checks = [pose_cf_many(c, poses) for c in (ctx, ctx.with_tolerance(TOL.witness_tighter))]
+    first = np.array([got == cf for got, cf in zip(checks[0], want)])
+    both = first & np.array([got == cf for got, cf in zip(checks[1], want)])
+    assert not first.all() and (first & ~both).any() and both.sum() > len(poses) // 2
+    monkeypatch.setattr(ecf, "_PARALLEL_CHECKS", 0)
+    assert np.array_equal(ecf._witnesses_hold(ctx, poses, want, workers=2), both)
+    assert np.array_equal(ecf._witnesses_hold(ctx, poses, want), both)
+
+
 def test_row_ranks_are_numpys_unique_inverse():
     """The signature ranks that group orientations: numpy.unique(axis=0)'s inverse, on rows
     with negative entries, duplicates and constant columns."""

@@ -1023,13 +1023,14 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
     found, cells = _analyse(ctx, Rs, st, workers)
     # every witness re-checked by the pose check, and with a tighter contact tolerance: a
     # contact that exists only thanks to the tolerance's slack is not witnessed
+    cfs = [CF(PC(a, b) for a, b in pairs) for pairs in found]
     flat = [p for poses in found.values() for p in poses]
-    checks = [pose_cf_many(c, flat) for c in (ctx, ctx.with_tolerance(TOL.witness_tighter))]
+    want = [cf for cf, poses in zip(cfs, found.values()) for _ in poses]
+    ok = _witnesses_hold(ctx, flat, want, workers)
     witnesses: dict[CF, list[Pose]] = {}
     at = 0
-    for pairs, poses in found.items():
-        cf = CF(PC(a, b) for a, b in pairs)
-        good = [p for i, p in enumerate(poses, at) if all(ch[i] == cf for ch in checks)]
+    for cf, poses in zip(cfs, found.values()):
+        good = [p for i, p in enumerate(poses, at) if ok[i]]
         at += len(poses)
         if good:
             witnesses[cf] = good
@@ -1039,6 +1040,50 @@ def enumerate_ecfs(obj: ConvexObject, env: Environment,
     if _CACHE_CAPACITY[0] > 0:
         _CACHE[key] = out
     return out
+
+
+def _witnesses_hold(ctx: Scene, poses: list[Pose], want: list[CF], workers: int = 1
+                    ) -> NDArray[np.bool_]:
+    """Whether the pose check gives each pose its formation, at the contact tolerance and at
+    the tighter one.  A pose is checked on its own (a batch decides the half-spaces of all its
+    poses at once, pose by pose the same), so the poses go to the workers in parts when a closed
+    solid makes the check pose by pose and there are enough of them to pay for the forks."""
+    n = len(poses)
+    per_pose = any(len(S.b) > 1 or S.vertices for S in ctx.env.solids)
+    if workers <= 1 or not per_pose or n < _PARALLEL_CHECKS:
+        return _hold_job((ctx, poses, want), [0, n])
+    from .parallel import map_chunks
+
+    k = 2 * workers  # a few parts per worker: poses near each other cost alike
+    cuts = [i * n // k for i in range(k + 1)]
+    got: dict[int, NDArray[np.bool_]] = {}
+    for lo, part in map_chunks(_hold_part, (ctx, poses, want),
+                               [[cuts[i], cuts[i + 1]] for i in range(k)], workers=workers):
+        got[lo] = part
+    return np.concatenate([got[lo] for lo in cuts[:-1]])
+
+
+#: witness poses from which a scene with a closed solid re-checks them in the workers (forking
+#: costs about 0.5 s; the pose-by-pose check about 0.6 ms a pose, twice)
+_PARALLEL_CHECKS = 4096
+
+
+def _hold_job(shared: tuple[Scene, list[Pose], list[CF]], span: list[int]) -> NDArray[np.bool_]:
+    """:func:`_witnesses_hold` of the poses ``span[0]:span[1]``; the tighter check only where
+    the first holds."""
+    ctx, poses, want = shared
+    lo, hi = span
+    first = pose_cf_many(ctx, poses[lo:hi])
+    ok = np.array([got == cf for got, cf in zip(first, want[lo:hi])], dtype=bool)
+    again = np.flatnonzero(ok)
+    tight = pose_cf_many(ctx.with_tolerance(TOL.witness_tighter), [poses[lo + i] for i in again])
+    ok[again] = [got == want[lo + i] for got, i in zip(tight, again)]
+    return ok
+
+
+def _hold_part(shared: tuple[Scene, list[Pose], list[CF]], span: list[int]
+               ) -> tuple[int, NDArray[np.bool_]]:
+    return span[0], _hold_job(shared, span)
 
 
 # Enumerations are pure functions of the geometry and the settings; repeated calls in one process
