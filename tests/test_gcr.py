@@ -215,12 +215,82 @@ def test_step_refutations_hold_against_a_longer_search():
     rng = np.random.default_rng(7)
     for a, b, rule in refuted[::4]:
         assert not _long_search(ctx, res, a, b, rng, turns=256), (a, b, rule)
-        if rule == "touch":
+        if rule in ("touch", "reach"):  # both claim B's PC apart at every pose of A
             by = Refuter(ctx, a)
-            bad = [pc for pc in b if by.refute(CF([pc])) == "touch"]
+            bad = [pc for pc in b if by.refute(CF([pc])) == rule]
             assert bad
             for p in [*res.witnesses[a], *res.sample_poses(a, 8, rng, 0.5)]:
                 assert min(_touch_gap(ctx, p, pc.obj, pc.other) for pc in bad) > 1e-6
+
+
+def _step_of_height(tmp_path, h, lift=0.0):
+    """The shipped step with its top at height ``h`` above the floor, all of it ``lift`` up."""
+    from importlib import resources
+
+    text = (resources.files("gclosure") / "scenarios" / "step.toml").read_text()
+    text = text.replace("point = [0, 0, 0.15]", f"point = [0, 0, {h + lift}]")
+    text = text.replace("point = [0, 0, 0]", f"point = [0, 0, {lift}]")
+    path = tmp_path / f"step-{h}-{lift}.toml"
+    path.write_text(text)
+    return load_scenario(path)
+
+
+@pytest.mark.parametrize("lift", [0.0, 1.3])
+@pytest.mark.parametrize("h,refuted", [(0.15, True), (0.45, True), (0.55, False), (0.9, False)])
+def test_reach_rule_a_vertex_too_high_for_the_riser(tmp_path, h, refuted, lift):
+    """The step's 0.8 x 0.6 x 0.5 box leaning with its 0.8 x 0.5 face f1 flat on the riser and
+    standing on its bottom edge e5 (perpendicular to f1), rolled about the riser's normal: the
+    vertex v4 of f1 diagonal to e5 is 0.5 cos φ + 0.8 sin φ high, φ in (0, π/2), so never lower
+    than 0.5.  It can touch the riser alone only where the riser is: refuted by the reach rule
+    exactly when the step is lower than 0.5 (the touch program, linear in the pose, refutes
+    none of these).  Lifting the box off the riser is never refuted.  The same with the whole
+    scene 1.3 up."""
+    sc = _step_of_height(tmp_path, h, lift)
+    ctx = Scene(sc.obj, sc.env)
+    a = parse_cf("(f1,F2), (e5,F1)")
+    assert sorted(sc.obj.primitive("e5").vertices) == [0, 4]  # the labels this test reads
+    for b in (parse_cf("(v4,F2)"), parse_cf("(v1,F1), (v4,F2)")):
+        assert refute(ctx, a, b) == ("reach" if refuted else None), (h, b)
+    assert refute(ctx, a, parse_cf("(e5,F1)")) is None
+
+
+def test_reach_refutations_on_the_step_hold_against_a_longer_search():
+    """The shipped step's pairs the reach rule refutes from a box leaning on the riser (f1 flat
+    on it, standing on e5): the longer, independent witness search finds no pose of B, and at
+    every pose of A it tries the refuted PC's two closures are apart (distance program)."""
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a = parse_cf("(f1,F2), (e5,F1)")
+    rng = np.random.default_rng(8)
+    poses = [*res.witnesses[a], *res.sample_poses(a, 8, rng, 0.5)]
+    for b in (parse_cf("(v4,F2)"), parse_cf("(v1,F1), (v4,F2)")):
+        assert relaxes(res, a, b) and refute(ctx, a, b) == "reach"
+        assert not _long_search(ctx, res, a, b, rng, turns=256), b
+    assert min(_touch_gap(ctx, p, "v4", "F2") for p in poses) > 0.3  # 0.5 - 0.15, and more
+
+
+def test_reach_rule_extremes_match_dense_sampling():
+    """The range of u·d over an object edge's or vertex's normal cone (unit u), as the reach
+    rule computes it, against dense sampling of the cone on an irregular polyhedron: no sample
+    beyond the range, and the range's ends reached by samples within 1 % of |d|."""
+    from gclosure.refutations import _extremes
+
+    rng = np.random.default_rng(11)
+    obj = ConvexObject.from_points(rng.normal(size=(14, 3)) * [1.0, 0.7, 0.5])
+    ctx = Scene(obj, Environment([Solid("floor", np.array([[0, 0, 1.0]]), np.array([0.0]),
+                                        [0.5], ["F1"])]))
+    labels = [lab for lab in obj.primitives if obj.primitive(lab).kind in ("edge", "vertex")]
+    for lab in labels[::3]:
+        N = ctx.FN[sorted(obj.primitive(lab).faces)]
+        W = rng.dirichlet(np.full(len(N), 0.3), size=20000) @ N
+        U = W / np.linalg.norm(W, axis=1, keepdims=True)
+        D = rng.normal(size=(3, 3))
+        lo, hi = _extremes(ctx, lab, D, [])
+        vals = U @ D.T
+        assert vals.min() >= lo - 1e-12 and vals.max() <= hi + 1e-12, lab
+        scale = np.linalg.norm(D, axis=1).max()
+        assert vals.min() <= lo + 0.01 * scale and vals.max() >= hi - 0.01 * scale, lab
 
 
 def test_parallel_faces_turn_rule():

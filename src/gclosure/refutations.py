@@ -20,6 +20,19 @@ plane n·y = h) means that the object lies in n·y >= h and its points on that p
     pose of A); for every other PC (a, F) of A, z is on or above F, on it when a' lies in cl a.
     The PC is refuted when that linear program is infeasible by more than ``TOL.refute_gap`` of
     the scene scale.
+``reach``
+    For every PC (a, F) of A on an environment face F (plane n·y = h), the object's height above
+    F is fixed by the direction u = -Rᵀn, which lies in cl N(a), and for every face–face PC
+    (f, G) of A satisfies u·n_f = n·n_G (a turn keeps dot products): the height of an object
+    point x is u·(x_a - x) for any x_a in cl a.  An edge's cl N(a) ∩ S² is a great-circle arc,
+    cut by those equations to the whole arc or a few points; a vertex's is a spherical polygon
+    (the equations are not used there, which only widens the range); a face's is its normal.
+    At a limit pose B's PC (a', b') touches at some z = R x + t, x in cl a', z in cl b', so the
+    range of the heights of a''s vertices over those u must meet the range of n·z - h over cl b'
+    (a linear program each way).  Refuted when the two ranges are apart by more than
+    ``TOL.refute_gap`` of the scene scale: a box leaning on one bottom edge with a face flat on
+    the riser cannot touch the riser with its top vertex, 0.5 m up at every roll, when the riser
+    is 0.15 m high (the touch program, linear in the pose, cannot see the roll's bound).
 ``collinear``
     B's PC (a', b') puts an object edge a' on an environment edge b', A touches that solid with
     (a', F) where b' is an edge of the face F, and a face–face PC (f, G) of A keeps a' parallel
@@ -65,7 +78,7 @@ __all__ = ["RULES", "Refuter", "refute", "tangent_generators"]
 FloatArray = NDArray[np.float64]
 
 #: the refutation rules, in the order they are tried
-RULES = ("touch", "collinear", "turn")
+RULES = ("touch", "reach", "collinear", "turn")
 
 
 class Refuter:
@@ -80,6 +93,7 @@ class Refuter:
         # the touch program reads only A's PCs on faces: shared by the CFs that have the same
         self._faces = frozenset(pc for pc in a if env.feature(pc.other).kind == "face")
         self._touch = _TOUCH.setdefault(ctx, {})
+        self._reach = _REACH.setdefault(ctx, {})
         self._turn = _TURN.setdefault(ctx, {})
 
     def refute(self, b: CF) -> str | None:
@@ -96,6 +110,15 @@ class Refuter:
                 self._touch[key] = not _touch_feasible(self.ctx, self.a, pc)
             if self._touch[key]:
                 return "touch"
+        for pc in pcs:
+            f = env.feature(pc.other)
+            if pc.other == self._big(pc).other and len(env.solids[f.solid].b) == 1:
+                continue
+            key = (pc, self._faces)
+            if key not in self._reach:
+                self._reach[key] = _reach_refuted(self.ctx, self.a, pc)
+            if self._reach[key]:
+                return "reach"
         for pc in pcs:
             if _collinear_refuted(self.ctx, self.a, self._big(pc), pc):
                 return "collinear"
@@ -119,6 +142,9 @@ class Refuter:
 
 #: the touch programs' answers per scene, keyed by (B's PC, A's PCs on faces)
 _TOUCH: weakref.WeakKeyDictionary[Scene, dict[tuple[PC, frozenset[PC]], bool]] = \
+    weakref.WeakKeyDictionary()
+#: the reach rule's answers per scene, keyed like the touch programs'
+_REACH: weakref.WeakKeyDictionary[Scene, dict[tuple[PC, frozenset[PC]], bool]] = \
     weakref.WeakKeyDictionary()
 #: the turn rule's answers per scene, keyed by the two PCs of A and the two of B they relax to
 _TURN: weakref.WeakKeyDictionary[Scene, dict[tuple[PC, PC, PC, PC], bool]] = \
@@ -228,6 +254,159 @@ def _touch_feasible(ctx: Scene, a: CF, pc: PC) -> bool:
     if out.status != 0:  # not solved: no refutation
         return True
     return float(out.fun) <= TOL.refute_gap * ctx.scale
+
+
+# ---------------------------------------------------------------------------- reach
+
+
+def _reach_refuted(ctx: Scene, a: CF, pc: PC) -> bool:
+    """Whether the heights of ``pc.obj`` above some face A touches, over every pose of A, miss
+    the heights of ``pc.other`` above that face (the ``reach`` rule)."""
+    obj, env = ctx.obj, ctx.env
+    feat = env.feature(pc.other)
+    S = env.solids[feat.solid]
+    V = ctx.V[sorted(obj.primitive(pc.obj).vertices)]
+    gap = TOL.refute_gap * ctx.scale
+    on_faces = []
+    for q in a:
+        g = env.feature(q.other)
+        if g.kind == "face":
+            k = next(iter(g.planes))
+            on_faces.append((q, env.solids[g.solid].A[k], float(env.solids[g.solid].b[k])))
+    pins = [(ctx.FN[next(iter(obj.primitive(q.obj).faces))], nG) for q, nG, _ in on_faces
+            if obj.primitive(q.obj).kind == "face"]
+    for q, nF, _ in on_faces:
+        span = _height_span(S, feat, nF)
+        if span is None:
+            continue
+        lo, hi = span  # of n·z over cl b'; the face's own offset cancels below
+        h = next(h for qq, _, h in on_faces if qq == q)
+        x_a = ctx.V[min(obj.primitive(q.obj).vertices)]
+        got = _extremes(ctx, q.obj, x_a - V, [(nf, float(nF @ nG)) for nf, nG in pins])
+        if got is None:
+            continue
+        hmin, hmax = got
+        if hmin > hi - h + gap or hmax < lo - h - gap:
+            return True
+    return False
+
+
+def _height_span(S, feat, n: FloatArray) -> tuple[float, float] | None:
+    """min and max of n·z over the closure of the solid's feature (±inf when unbounded; None
+    when a program is not solved)."""
+    A_eq = S.A[sorted(feat.planes)]
+    b_eq = S.b[sorted(feat.planes)]
+    rest = [k for k in range(len(S.b)) if k not in feat.planes]
+    A_ub = S.A[rest] if rest else None
+    b_ub = S.b[rest] if rest else None
+    out = []
+    for sgn in (1.0, -1.0):
+        r = linprog(sgn * n, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq,
+                    bounds=[(None, None)] * 3, method="highs")
+        if r.status == 3:
+            out.append(-np.inf)
+        elif r.status == 0:
+            out.append(float(r.fun))
+        else:
+            return None
+    return out[0], -out[1]
+
+
+def _extremes(ctx: Scene, label: str, D: FloatArray, pins: list[tuple[FloatArray, float]]
+              ) -> tuple[float, float] | None:
+    """min and max of u·d over the rows d of ``D`` and the unit u in cl N(label) (object frame)
+    with u·n_f = c for every pin (n_f, c) (pins are used for edges only); None when the pins
+    leave no direction (round-off: no bound is claimed)."""
+    obj = ctx.obj
+    prim = obj.primitive(label)
+    faces = sorted(prim.faces)
+    if prim.kind == "face":
+        vals = D @ ctx.FN[faces[0]]
+        return float(vals.min()), float(vals.max())
+    if prim.kind == "edge":
+        p, q = ctx.FN[faces[0]], ctx.FN[faces[1]]
+        phi, w = _arc(p, q)
+        pts = None  # None: the whole arc
+        for nf, c in pins:
+            al, be = float(p @ nf), float(w @ nf)
+            r = float(np.hypot(al, be))
+            if r <= TOL.refute_cosine:
+                if abs(c) <= TOL.refute_cosine:
+                    continue
+                return None
+            if pts is None:
+                if abs(c) > r + TOL.refute_cosine:
+                    return None
+                psi, off = np.arctan2(be, al), np.arccos(np.clip(c / r, -1.0, 1.0))
+                cand = [(psi + s * off) % (2 * np.pi) for s in (1.0, -1.0)]
+                cand = [x - 2 * np.pi if x > np.pi else x for x in cand]
+                pts = [min(max(x, 0.0), phi) for x in cand
+                       if -TOL.refute_cosine <= x <= phi + TOL.refute_cosine]
+            else:
+                pts = [x for x in pts
+                       if abs(np.cos(x) * al + np.sin(x) * be - c) <= np.sqrt(TOL.refute_cosine)]
+            if not pts:
+                return None
+        if pts is not None:
+            U = np.array([np.cos(x) * p + np.sin(x) * w for x in pts])
+            vals = D @ U.T
+            return float(vals.min()), float(vals.max())
+        lo, hi = _arc_range(p, w, phi, D)
+        return float(lo.min()), float(hi.max())
+    # a vertex: the spherical polygon of its faces' normals, bounded by the arcs of its edges
+    N = ctx.FN[faces]
+    lo_all, hi_all = [], []
+    for e in range(obj.n_edges):
+        pe = obj.primitive(f"e{e + 1}")
+        if not prim.vertices <= pe.vertices:
+            continue
+        f1, f2 = sorted(pe.faces)
+        p, q = ctx.FN[f1], ctx.FN[f2]
+        phi, w = _arc(p, q)
+        lo, hi = _arc_range(p, w, phi, D)
+        lo_all.append(lo)
+        hi_all.append(hi)
+    lo = np.min(lo_all, axis=0)
+    hi = np.max(hi_all, axis=0)
+    # inside the polygon: u = ±d/|d| when that direction is in the cone of the normals
+    for i, d in enumerate(D):
+        nd = float(np.linalg.norm(d))
+        if nd == 0.0:
+            lo[i], hi[i] = min(lo[i], 0.0), max(hi[i], 0.0)
+            continue
+        if _in_cone(N, d / nd):
+            hi[i] = nd
+        if _in_cone(N, -d / nd):
+            lo[i] = -nd
+    return float(lo.min()), float(hi.max())
+
+
+def _arc(p: FloatArray, q: FloatArray) -> tuple[float, FloatArray]:
+    """The great-circle arc from unit p to unit q: its angle and the unit w ⟂ p towards q."""
+    w = q - (p @ q) * p
+    return float(np.arccos(np.clip(p @ q, -1.0, 1.0))), w / np.linalg.norm(w)
+
+
+def _arc_range(p: FloatArray, w: FloatArray, phi: float, D: FloatArray
+               ) -> tuple[FloatArray, FloatArray]:
+    """Per row d of ``D``, min and max of u·d over u = cos x p + sin x w, x in [0, phi]."""
+    A, B = D @ p, D @ w
+    cands = [np.zeros(len(D)), np.full(len(D), phi)]
+    base = np.arctan2(B, A)
+    for k in (0.0, np.pi, -np.pi, 2 * np.pi):
+        x = base + k
+        cands.append(np.where((x >= 0.0) & (x <= phi), x, 0.0))
+    X = np.stack(cands, axis=1)
+    vals = np.cos(X) * A[:, None] + np.sin(X) * B[:, None]
+    return vals.min(axis=1), vals.max(axis=1)
+
+
+def _in_cone(N: FloatArray, u: FloatArray) -> bool:
+    """Whether unit u is (within round-off) a non-negative combination of the rows of N."""
+    from scipy.optimize import nnls
+
+    _, res = nnls(N.T, u)
+    return bool(res <= np.sqrt(TOL.refute_cosine))
 
 
 # ---------------------------------------------------------------------------- turn
