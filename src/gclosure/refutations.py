@@ -100,25 +100,17 @@ class Refuter:
         """The first rule of :data:`RULES` that refutes ``a`` → ``b``, or None."""
         pcs = list(b)
         env = self.ctx.env
-        for pc in pcs:
-            f = env.feature(pc.other)
-            if pc.other == self._big(pc).other and len(env.solids[f.solid].b) == 1:
-                # a half-space's face, kept: A holds its primitive, which holds a', on the plane
-                continue
-            key = (pc, self._faces)
-            if key not in self._touch:
-                self._touch[key] = not _touch_feasible(self.ctx, self.a, pc)
-            if self._touch[key]:
-                return "touch"
-        for pc in pcs:
-            f = env.feature(pc.other)
-            if pc.other == self._big(pc).other and len(env.solids[f.solid].b) == 1:
-                continue
-            key = (pc, self._faces)
-            if key not in self._reach:
-                self._reach[key] = _reach_refuted(self.ctx, self.a, pc)
-            if self._reach[key]:
-                return "reach"
+        # a half-space's face, kept: A holds its primitive, which holds a', on the plane
+        placed = [pc for pc in pcs if pc.other != self._big(pc).other
+                  or len(env.solids[env.feature(pc.other).solid].b) > 1]
+        for rule, memo, test in (("touch", self._touch, _touch_refuted),
+                                 ("reach", self._reach, _reach_refuted)):
+            for pc in placed:
+                key = (pc, self._faces)
+                if key not in memo:
+                    memo[key] = test(self.ctx, self.a, pc)
+                if memo[key]:
+                    return rule
         for pc in pcs:
             if _collinear_refuted(self.ctx, self.a, self._big(pc), pc):
                 return "collinear"
@@ -188,6 +180,10 @@ def _collinear_refuted(ctx: Scene, a: CF, big: PC, pc: PC) -> bool:
 
 
 # ---------------------------------------------------------------------------- touch
+
+
+def _touch_refuted(ctx: Scene, a: CF, pc: PC) -> bool:
+    return not _touch_feasible(ctx, a, pc)
 
 
 def _touch_feasible(ctx: Scene, a: CF, pc: PC) -> bool:
