@@ -270,6 +270,33 @@ def test_reach_refutations_on_the_step_hold_against_a_longer_search():
     assert min(_touch_gap(ctx, p, "v4", "F2") for p in poses) > 0.3  # 0.5 - 0.15, and more
 
 
+def test_a_vertex_that_reaches_the_riser_only_at_some_turns_of_a(monkeypatch):
+    """Step: A = the box with edge e1 on the riser and vertex v3 on the floor; B = v2 (an end of
+    e1) alone on the riser.  Only at few turns of A is v2 below the step's edge (at A's
+    witnesses and most drawn poses it is above, off the riser), so the second stage's rounds 1-5
+    miss the edge and round (6), the drawn poses of A nearest to touching B first, confirms it:
+    the witness is a pose of B within a step of a pose of A."""
+    import gclosure.gcr as gcr
+    from gclosure.gcr import gcr_into
+
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(e1,F2), (v3,F1)"), parse_cf("(v2,F2)")
+    assert sorted(sc.obj.primitive("v2").vertices) == [1]
+    assert relaxes(res, a, b) and refute(ctx, a, b) is None
+    G = gcr_into(res, b)
+    assert G.has_edge(a, b)
+    w = G.edges[a, b]["witness"]
+    assert pose_cf(ctx, w) == b
+    drawn = gcr._drawn_poses(res, a)
+    assert any(gcr._near(ctx, p, w, 1e-4) for p in drawn)
+    heights = [(p.rotation @ sc.obj.vertices[1] + p.translation)[2] for p in drawn]
+    assert min(heights) < 0.15 < np.median(heights)  # v2 above the riser at most turns
+    monkeypatch.setattr(gcr, "NEAR_STARTS", 0)  # rounds 1-5 only
+    assert (a, b) in gcr_into(res, b).graph["undecided"]
+
+
 def test_reach_rule_extremes_match_dense_sampling():
     """The range of u·d over an object edge's or vertex's normal cone (unit u), as the reach
     rule computes it, against dense sampling of the cone on an irregular polyhedron: no sample

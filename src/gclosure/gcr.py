@@ -124,7 +124,9 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
     (:func:`_shifted_poses`: a vertex that hangs over a step's edge at every witness), aimed
     then random turns; (3) from further poses of ``a`` drawn in its stratum, aimed then larger
     random batches; (4) when ``a`` holds an edge flat on a face, shifted poses turned about
-    that face's normal; (5) a first-order motion (:func:`_first_order_witness`).
+    that face's normal; (5) a first-order motion (:func:`_first_order_witness`); (6) from the
+    poses of ``a`` drawn across its stratum that are nearest to touching B's features
+    (:func:`_drawn_poses`, :func:`_nearest_poses`).
     ``first``: round (1) starts at that witness (:func:`_deep_walks` has tried the ones before
     with this stream)."""
     W, D = alignments(ctx, b)
@@ -162,7 +164,57 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
             found = _first_order_witness(ctx, a, w, b)
             if found is not None:
                 break
+    if found is None:
+        # (6) poses of A drawn across its stratum, nearest to touching B's features first: a
+        # vertex that reaches the riser below the step's edge only at some turns of A
+        found = walk(_nearest_poses(ctx, b, _drawn_poses(res, a))[:NEAR_STARTS],
+                     DEEP_BATCHES[:1])
     return found
+
+
+#: round (6) of the second stage: poses of A drawn (spread in radians and fractions of the
+#: scale) and how many of the nearest the walk starts from
+NEAR_DRAWS = 48
+NEAR_SPREAD = 1.0
+NEAR_STARTS = 4
+
+
+def _drawn_poses(res: ECFEnumeration, a: CF) -> list[Pose]:
+    """Round (6)'s poses of ``a``: drawn once per CF (many relaxations share it) from a stream of
+    the CF's own, so they depend on neither the seed nor the order of work."""
+    import zlib
+
+    key = zlib.crc32("|".join(sorted(str(pc) for pc in a)).encode())
+    return res.memo(("gcr-near", a), lambda: res.sample_poses(
+        a, NEAR_DRAWS, np.random.default_rng([NEAR_SEED, key]), NEAR_SPREAD))
+
+
+#: the stream of round (6)'s drawn poses
+NEAR_SEED = 2026_12_24
+
+
+def _nearest_poses(ctx: Scene, b: CF, poses: list[Pose]) -> list[Pose]:
+    """``poses`` ordered by how far B's primitives are from touching B's features (stable):
+    per PC of B, the least over the object primitive's vertices of the largest violation of
+    the feature's planes (its own planes as equations, the solid's others as inequalities);
+    summed over the PCs."""
+    if not poses:
+        return []
+    Rs = np.array([p.rotation for p in poses])
+    ts = np.array([p.translation for p in poses])
+    score = np.zeros(len(poses))
+    for pc in b:
+        f = ctx.env.feature(pc.other)
+        S = ctx.env.solids[f.solid]
+        V = ctx.V[sorted(ctx.obj.primitive(pc.obj).vertices)]
+        Z = np.einsum("nij,vj->nvi", Rs, V) + ts[:, None, :]  # (n, v, 3)
+        G = Z @ S.A.T - S.b  # (n, v, k)
+        own = np.zeros(len(S.b), dtype=bool)
+        own[sorted(f.planes)] = True
+        viol = np.where(own, np.abs(G), np.maximum(G, 0.0)).max(axis=-1)
+        score += viol.min(axis=1)
+    order = np.argsort(score, kind="stable")
+    return [poses[i] for i in order]
 
 
 #: (kind, point, normal, solid): a contact point of a pose and the first-order change of its
