@@ -70,6 +70,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 from .contacts import CF, PC
+from .geometry import EnvFeature, Solid
 from .scene import Scene
 from .tolerances import TOL
 
@@ -271,12 +272,11 @@ def _reach_refuted(ctx: Scene, a: CF, pc: PC) -> bool:
             on_faces.append((q, env.solids[g.solid].A[k], float(env.solids[g.solid].b[k])))
     pins = [(ctx.FN[next(iter(obj.primitive(q.obj).faces))], nG) for q, nG, _ in on_faces
             if obj.primitive(q.obj).kind == "face"]
-    for q, nF, _ in on_faces:
+    for q, nF, h in on_faces:
         span = _height_span(S, feat, nF)
         if span is None:
             continue
-        lo, hi = span  # of n·z over cl b'; the face's own offset cancels below
-        h = next(h for qq, _, h in on_faces if qq == q)
+        lo, hi = span  # of n·z over cl b'; heights above F subtract h
         x_a = ctx.V[min(obj.primitive(q.obj).vertices)]
         got = _extremes(ctx, q.obj, x_a - V, [(nf, float(nF @ nG)) for nf, nG in pins])
         if got is None:
@@ -287,7 +287,7 @@ def _reach_refuted(ctx: Scene, a: CF, pc: PC) -> bool:
     return False
 
 
-def _height_span(S, feat, n: FloatArray) -> tuple[float, float] | None:
+def _height_span(S: Solid, feat: EnvFeature, n: FloatArray) -> tuple[float, float] | None:
     """min and max of n·z over the closure of the solid's feature (±inf when unbounded; None
     when a program is not solved)."""
     A_eq = S.A[sorted(feat.planes)]
@@ -388,8 +388,8 @@ def _arc_range(p: FloatArray, w: FloatArray, phi: float, D: FloatArray
     """Per row d of ``D``, min and max of u·d over u = cos x p + sin x w, x in [0, phi]."""
     A, B = D @ p, D @ w
     cands = [np.zeros(len(D)), np.full(len(D), phi)]
-    base = np.arctan2(B, A)
-    for k in (0.0, np.pi, -np.pi, 2 * np.pi):
+    base = np.arctan2(B, A)  # the maximum; the minimum is half a turn away (phi < pi)
+    for k in (0.0, np.pi, -np.pi):
         x = base + k
         cands.append(np.where((x >= 0.0) & (x <= phi), x, 0.0))
     X = np.stack(cands, axis=1)
