@@ -177,3 +177,36 @@ def test_the_lazy_search_on_labelled_modes_is_exact_too(floor_box):
     for p in res.paths:
         for (x, _, _), (y, _, rule) in zip(p, p[1:]):
             assert v.check(x, y, rule).verified
+
+
+@pytest.mark.parametrize("ends", ["class", "labelled"])
+def test_checks_shared_out_to_workers_give_the_serial_answer(floor_box, monkeypatch, ends):
+    """The lazy search with its checks in two forked workers (every round's, however few): the
+    same result, the same verdict per pair of class states and the same linking configurations
+    as one process, with most transitions verified in the workers, not here."""
+    import gclosure.transitions as tr_mod
+
+    sc, r = floor_box
+    mg = r.searched_graph
+    start, end = (sc.initial, sc.goal) if ends == "class" else (
+        _mode("(f2,F1)st", "(f1,r1)ac"), _mode("(f3,F1)st", "(f1,r2)ac"))
+    one = TransitionVerifier(r.tier2)
+    serial = search(mg, start, end, k=50, tier=2, verifier=one)
+    monkeypatch.setattr(tr_mod, "PARALLEL_CHECKS", 1)
+    here = []
+    verify = TransitionVerifier._verify
+    monkeypatch.setattr(TransitionVerifier, "_verify",
+                        lambda self, a, b, rule: here.append((a, b)) or verify(self, a, b, rule))
+    two = TransitionVerifier(r.tier2, workers=2)
+    forked = search(mg, start, end, k=50, tier=2, verifier=two)
+    assert forked.to_json() == serial.to_json()
+    assert two._class == one._class and (two.checked, two.rejected) == (one.checked, one.rejected)
+    assert one.checked > 2 * len(here)  # the workers did the checks
+    for key, t in one._labelled.items():
+        u = two._labelled[key]
+        assert (u.a, u.b, u.verified, u.reason, u.margins) == (t.a, t.b, t.verified, t.reason,
+                                                               t.margins)
+        if t.verified:
+            for p, q in ((t.pose_a, u.pose_a), (t.pose_b, u.pose_b)):
+                assert np.array_equal(p.rotation, q.rotation)
+                assert np.array_equal(p.translation, q.translation)

@@ -64,8 +64,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--paths", type=int, default=None, metavar="K",
                    help="least-cost paths to list (default: [settings], else 3)")
     r.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local processes for the GCR graph and tier 2, or the size of "
-                   "--scheduler local (default: [settings], else 1)")
+                   help="local processes for the GCR graph, tier 2 and the verified search, "
+                   "or the size of --scheduler local (default: [settings], else 1)")
     r.add_argument("--scheduler", metavar="ADDR", default=None,
                    help="run the GCR graph and tier 2 on the Dask cluster at ADDR (e.g. tcp://host:8786), or "
                    "'local' for a Dask LocalCluster of --workers processes; needs "

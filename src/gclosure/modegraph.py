@@ -292,6 +292,14 @@ class ModeGraph:
 
     # ------------------------------------------------------------------ labelled modes
     def _class_index(self, rcf: CF) -> int:
+        # remembered per RCF: a search meets the same few RCFs hundreds of thousands of times
+        known = self._memo.setdefault("class index", {})
+        c = known.get(rcf)
+        if c is None:
+            c = known[rcf] = self._class_index_of(rcf)
+        return int(c)
+
+    def _class_index_of(self, rcf: CF) -> int:
         counts: dict[Slot, int] = {}
         for pc in rcf:
             s = self._slot_of[(pc.other, pc.obj, pc.state)]

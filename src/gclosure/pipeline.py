@@ -363,7 +363,8 @@ def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bo
             if transitions == "verified":
                 from .transitions import TransitionVerifier
 
-                verifier = TransitionVerifier(t2, seed)
+                # forked local workers only: on a Dask cluster the search's checks stay here
+                verifier = TransitionVerifier(t2, seed, workers if scheduler is None else 1)
             with timer.stage("search"), reporting(progress), stage("search, tier 2"):
                 found = search(mg2, sc.initial, sc.goal, k=paths, tier=2, verifier=verifier)
                 report["search"] = found.to_json()

@@ -200,10 +200,16 @@ def _verified_class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[i
         if res.least_cost is None:
             break
         todo = sorted({int(pair[i]) for i in dag} - set(verdict))
+        at: dict[int, int] = {}  # the first edge of the DAG of each pair
+        for j in dag:
+            at.setdefault(int(pair[j]), j)
+        items = []
         for key in todo:
-            i = next(j for j in dag if int(pair[j]) == key)
+            i = at[key]
             a, b = _representative(mg, states, int(ce.src[i]), int(ce.dst[i]), RULES[ce.rule[i]])
-            verdict[key] = bool(verifier.check(a, b, RULES[ce.rule[i]]).verified)
+            items.append((a, b, RULES[ce.rule[i]]))
+        for key, tr in zip(todo, verifier.check_many(items)):
+            verdict[key] = bool(tr.verified)
         bad = {int(pair[i]) for i in dag if not verdict[int(pair[i])]}
         if not bad:
             res = _class_search(mg, initial, goal, s0, sg, k, tier, banned, allowed)
@@ -233,6 +239,13 @@ def _verified_labelled_search(mg: ModeGraph, initial: Mode, goal: Mode, k: int, 
         if res.least_cost is None:
             break
         bad = False
+        fresh, keys = [], set()
+        for x, y, rule in dag:  # one labelled transition per pair of class states not known
+            key = frozenset((mg.locate(x), mg.locate(y)))
+            if verifier.class_verdict(x, y) is None and key not in keys:
+                keys.add(key)
+                fresh.append((x, y, rule))
+        verifier.check_many(fresh)
         for x, y, rule in dag:
             if verifier.class_verdict(x, y) is None:
                 verifier.check(x, y, rule)
@@ -286,9 +299,14 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
     if k <= 0:
         return []
 
+    seen: dict[Mode, int] = {}
+
     def dist(m: Mode) -> int:
-        loc = mg.find(m)
-        return -1 if loc is None else int(D[ids[loc]])
+        d = seen.get(m)
+        if d is None:
+            loc = mg.find(m)
+            d = seen[m] = -1 if loc is None else int(D[ids[loc]])
+        return d
 
     def wt(c: int) -> int:
         return c * B + 1

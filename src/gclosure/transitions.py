@@ -42,6 +42,9 @@ __all__ = ["EXTRA_PLACEMENTS", "Transition", "TransitionVerifier"]
 EXTRA_PLACEMENTS = 24
 #: ... tried at this many of the more constrained mode's configurations (a contact change)
 EXTRA_POSES = 3
+#: fresh transitions from which :meth:`TransitionVerifier.check_many` uses its workers (fewer
+#: are checked here: a fork costs more than they do)
+PARALLEL_CHECKS = 16
 
 Sources = dict[str, list[tuple[Any, Any, float, str]]]
 
@@ -67,10 +70,14 @@ class TransitionVerifier:
     """Verifies transitions of a tier-2 evaluator's mode graph (``t2.mg``), caching verdicts per
     pair of class states."""
 
-    def __init__(self, t2: Any, seed: int = 0) -> None:
+    def __init__(self, t2: Any, seed: int = 0, workers: int = 1) -> None:
         self.t2 = t2
         self.mg = t2.mg
         self.seed = seed
+        #: forked local processes :meth:`check_many` shares its checks out to
+        self.workers = workers
+        self._todo: list[tuple[Mode, Mode, str]] = []
+        self._todo_modes: list[Mode] = []
         self._cfg: dict[Any, Any] = {}
         self._labelled: dict[frozenset[Mode], Transition] = {}
         self._class: dict[tuple[tuple[int, int], tuple[int, int]], bool] = {}
@@ -99,13 +106,61 @@ class TransitionVerifier:
         got = self._labelled.get(key)
         if got is None:
             got = self._verify(a, b, rule)
-            self._labelled[key] = got
-            ck = self._class_key(a, b)
-            if ck not in self._class:
-                self._class[ck] = got.verified
-                self.checked += 1
-                self.rejected += not got.verified
+            self._store(key, a, b, got)
         return got if got.a == a else _reverse(got)
+
+    def check_many(self, items: list[tuple[Mode, Mode, str]]) -> list[Transition]:
+        """:meth:`check` of every (a, b, rule) of ``items``, in order.  With ``workers`` > 1 the
+        transitions not checked yet are verified first in forked local processes
+        (:func:`gclosure.parallel.map_chunks`) and taken in ``items``' order, as :meth:`check`
+        would have taken them: a transition's verdict and configuration depend on the pair
+        alone (tier 2's :meth:`~gclosure.tier2.Tier2.decide` forgets what it did before, and
+        the caches here only remember), so the answer is the same for every number of
+        workers."""
+        fresh: dict[frozenset[Mode], int] = {}
+        for i, (a, b, _) in enumerate(items):
+            key = frozenset((a, b))
+            if key not in self._labelled and key not in fresh:
+                fresh[key] = i
+        if self.workers > 1 and len(fresh) >= PARALLEL_CHECKS:
+            from .parallel import map_chunks, split
+
+            # first the modes' configurations (tier 2 decides each mode once, not once per
+            # worker and round), kept here for the checks, the later rounds and the plans
+            modes = sorted({m for i in fresh.values() for m in items[i][:2]} - set(self._cfg),
+                           key=lambda m: (m.ecf.sort_key(), m.rcf.sort_key()))
+            self._todo_modes = modes
+            try:
+                for part in map_chunks(_config_chunk, self, split(range(len(modes)),
+                                                                  4 * self.workers),
+                                       self.workers):
+                    for i, one, many in part:
+                        self._cfg[modes[i]] = one
+                        self._cfg[("samples", modes[i])] = [one] + many[1:]
+            finally:
+                self._todo_modes = []
+            self._todo = [items[i] for i in fresh.values()]
+            try:
+                chunks = split(range(len(self._todo)), 4 * self.workers)
+                done: dict[int, Transition] = {}
+                for part in map_chunks(_verify_chunk, self, chunks, self.workers):
+                    done.update(part)
+            finally:
+                self._todo = []
+            got = {key: done[n] for n, key in enumerate(fresh)}
+            for a, b, _ in items:  # what check() does with a fresh verdict, in items' order
+                key = frozenset((a, b))
+                if key in got and key not in self._labelled:
+                    self._store(key, a, b, got[key])
+        return [self.check(a, b, rule) for a, b, rule in items]
+
+    def _store(self, key: frozenset[Mode], a: Mode, b: Mode, got: Transition) -> None:
+        self._labelled[key] = got
+        ck = self._class_key(a, b)
+        if ck not in self._class:
+            self._class[ck] = got.verified
+            self.checked += 1
+            self.rejected += not got.verified
 
     def class_verdict(self, a: Mode, b: Mode) -> bool | None:
         """The verdict of the pair of class states of ``a`` and ``b`` if one of its labelled
@@ -305,6 +360,20 @@ class TransitionVerifier:
                     mine.add_ray(np.asarray(p, float), np.asarray(d, float), t2.L)
         v = closure(g.extend(mine), t2.st.method, t2.st.pyramid)
         return float(v.margin) if str(v.status) == "closed" else 0.0
+
+
+def _config_chunk(v: TransitionVerifier, chunk: list[int]) -> list[tuple[int, Any, list[Any]]]:
+    """A forked worker's share of the configurations :meth:`TransitionVerifier.check_many`
+    needs: per listed mode of ``v._todo_modes``, the one tier 2 decided it at and the
+    candidates (that one first)."""
+    return [(i, v._config(v._todo_modes[i]), v._candidates(v._todo_modes[i])) for i in chunk]
+
+
+def _verify_chunk(v: TransitionVerifier, chunk: list[int]) -> list[tuple[int, Transition]]:
+    """A forked worker's share of :meth:`TransitionVerifier.check_many`: the verdicts of the
+    listed transitions of ``v._todo``, each as :meth:`TransitionVerifier.check` finds it
+    (oriented as listed)."""
+    return [(i, v.check(*v._todo[i])) for i in chunk]
 
 
 def _sources(cfg: Any) -> Sources:
