@@ -932,7 +932,16 @@ class Tier2:
         g, _ = self.env_at(e, pose)
         for rs, fr in zip(robots, frames):
             mu = 0.95 * rs.mu if rs.model == "actuator-line" else rs.mu
-            g.add_cones(fr.to3(fr.poly), fr.n[None], mu, self.L)
+            # the robot's part of the relaxation is fixed in the object frame: built once
+            rkey = ("relaxation", rs.prim, mu)
+            part = self._robot_cache.get(rkey)
+            if part is None:
+                part = Generators()
+                part.add_cones(fr.to3(fr.poly), fr.n[None], mu, self.L)
+                self._robot_cache[rkey] = part
+            g.cone_w.extend(part.cone_w)
+            g.cone_mu.extend(part.cone_mu)
+            g.rays.extend(part.rays)
         key = self._pose_key(e, pose)
         Y = self._shut_cache.get(key)
         if Y and separates(g, np.array(Y)).any():
@@ -1296,11 +1305,12 @@ class Tier2:
             index[j] = (len(g.cone_w), (len(g.rays), len(g.rays)))
             if fr is not None:
                 n = fr.n
+                t1, t2 = fr.t1, fr.t2  # tangents(fr.n), as the frame computed them
             else:
                 prim = ms.sc.obj.primitive(rs.prim)
                 n = -ms.sc.obj.face_normals[sorted(prim.faces)].sum(axis=0)
                 n = n / np.linalg.norm(n)
-            t1, t2 = tangents(n)
+                t1, t2 = tangents(n)
             axis = None
             if rs.model == "actuator-line":
                 a, b = (0.0, 0.0) if ab is None else (float(ab[0]), float(ab[1]))
