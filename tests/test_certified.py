@@ -775,3 +775,45 @@ def test_branch_and_bound_is_skipped_above_an_undetermined_sub_class(corner_smal
     t2.certify = orig  # type: ignore[method-assign]
     for c in sorted(above):
         assert orig(e, c).status != "not-closed", c
+
+
+def test_a_cover_that_certifies_nothing_in_its_first_cells_stops_there(corner_small_no_gcr,
+                                                                       monkeypatch):
+    """The box on its edge e10 on the frictionless floor, the transporter under f2 and a pusher
+    on f6 (undetermined: the climbs stall at a zero optimum, the independent sampler finds no
+    closure, test above): no cell of its cover is certified, after BARREN_CELLS cells or after
+    the whole budget, so branch and bound stops at BARREN_CELLS with the same verdict; with a
+    certified cell it goes on to the budget (the frictionless floor and wall with a pusher on
+    f5, whose root is split before its cells certify: all certified however small the stop)."""
+    import gclosure.tier2 as tier2_mod
+
+    mg = corner_small_no_gcr
+    t2 = Tier2(mg, Tier2Settings(filter="certified"))
+    e, c = mg.locate(Mode(parse_cf("(e10,F3)dn"), parse_cf("(f2,r3)ps, (f6,r1)ac")))
+    early = t2.certify(e, c)
+    assert early.status == Status.UNDETERMINED and early.cells == tier2_mod.BARREN_CELLS
+    assert not early.certified and "no cell of the first" in early.reason
+    monkeypatch.setattr(tier2_mod, "BARREN_CELLS", 10**9)
+    late = t2.certify(e, c)
+    assert late.status == Status.UNDETERMINED and late.cells == t2.st.budget
+    assert not late.certified and early.unresolved == late.unresolved == 1.0
+
+
+def test_a_cover_with_a_certified_cell_is_not_stopped_early(tmp_path, monkeypatch):
+    """The frictionless floor and wall with a pusher on f5 (branch and bound alone): its root is
+    split before its cells certify.  Stopped where nothing is certified yet (after the root) it
+    is undetermined; stopped one cell before it ends, some cells are already certified, so it
+    goes on and certifies the whole cover as without the stop."""
+    import gclosure.tier2 as tier2_mod
+
+    sc = _frictionless(tmp_path, "f5")
+    t2, mg = _tier2(sc)
+    e, c = mg.locate(Mode(parse_cf("(f2,F1)dn, (f1,F2)dn"), parse_cf("(f5,r1)ac")))
+    full = t2.certify(e, c, analytic=False)
+    assert full.status == Status.NOT_CLOSED and full.cells > 2 and len(full.certified) >= 2
+    monkeypatch.setattr(tier2_mod, "BARREN_CELLS", 1)
+    assert t2.certify(e, c, analytic=False).status == Status.UNDETERMINED
+    monkeypatch.setattr(tier2_mod, "BARREN_CELLS", full.cells - 1)
+    again = t2.certify(e, c, analytic=False)
+    assert again.status == Status.NOT_CLOSED and again.cells == full.cells
+    assert len(again.certified) == len(full.certified)

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
+from .defaults import BUDGET
 from .errors import GClosureError
 
 if TYPE_CHECKING:  # the pipeline is imported when a command needs it: `gclosure list` is fast
@@ -83,9 +84,9 @@ def _parser() -> argparse.ArgumentParser:
                    "closed at a configuration it found, pruned only with a certificate for "
                    "every configuration) or K sampled configurations per class (sampled: "
                    "faster, its prunes are about the samples only)")
-    r.add_argument("--budget", type=int, default=60, metavar="CELLS",
+    r.add_argument("--budget", type=int, default=BUDGET, metavar="CELLS",
                    help="certified tier 2: cells examined per mode class before it is called "
-                   "undetermined (default 60)")
+                   f"undetermined (default {BUDGET})")
     r.add_argument("--transitions", choices=("verified", "unverified"), default="verified",
                    help="search over transitions verified to link the two modes at one "
                    "configuration (verified, default; lazily, on least-cost paths) or over every "
@@ -109,8 +110,9 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--seed", type=int, default=None, help="(default: [settings], else 0)")
     k.add_argument("--tier2", choices=("sampled", "certified"), default="certified",
                    dest="tier2_filter", help="tier-2 filter (see run --tier2)")
-    k.add_argument("--budget", type=int, default=60, metavar="CELLS",
-                   help="certified tier 2: cells examined before undetermined (default 60)")
+    k.add_argument("--budget", type=int, default=BUDGET, metavar="CELLS",
+                   help=f"certified tier 2: cells examined before undetermined "
+                   f"(default {BUDGET})")
     k.add_argument("--json", metavar="FILE", help="write the JSON report to FILE ('-': stdout)")
     v = sub.add_parser("verify", help="re-check the tier-2 certificates a certified run wrote "
                        "(exit 0: all hold, 1: one does not, 2: unreadable)")

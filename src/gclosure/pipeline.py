@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from .contacts import CF, Mode
+from .defaults import BUDGET
 from .ecf import ECFEnumeration, EnumerationSettings, enumerate_ecfs
 from .errors import GClosureError, ScenarioError
 from .gcr import gcr_graph, gcr_into
@@ -273,7 +274,7 @@ def gcr_summary(gcr: Any) -> dict[str, Any]:
 def run(sc: Scenario, seed: int = 0, samples: int = 6, paths: int = 3, tier2: bool = True,
         method: str = "socp", workers: int = 1, progress: bool | str = False,
         costs: Costs | None = None, scheduler: str | None = None,
-        checkpoint: str | None = None, tier2_filter: str = "certified", budget: int = 60,
+        checkpoint: str | None = None, tier2_filter: str = "certified", budget: int = BUDGET,
         certificates: bool = False,
         on_estimate: Callable[[WorkEstimate], None] | None = None,
         transitions: str = "verified") -> RunResult:
@@ -421,7 +422,7 @@ def _check_modes(sc: Scenario, ms: ModeSpace) -> None:
 
 
 def check(sc: Scenario, ecf: CF, rcf: CF, samples: int = 6, seed: int = 0, tier2: bool = True,
-          method: str = "socp", tier2_filter: str = "certified", budget: int = 60
+          method: str = "socp", tier2_filter: str = "certified", budget: int = BUDGET
           ) -> CheckResult:
     """One combination: accessibility, tier-1 dimensions and, for a tier-1 mode, tier 2's
     verdict and margin, with the reason.  The mode is located without the whole GCR graph:

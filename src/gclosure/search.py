@@ -180,6 +180,7 @@ def _verified_class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[i
     states = np.argwhere(mg.M)          # state id → (e, c), row-major like state_ids
     pair = np.minimum(ce.src, ce.dst) * A.shape[0] + np.maximum(ce.src, ce.dst)
     verdict: dict[int, bool] = {}
+    near: dict[Mode, list] = {}  # labelled neighbours met by _representative
     banned = np.zeros(len(ce.src), bool)
     first: SearchResult | None = None
     rounds = 0
@@ -206,7 +207,8 @@ def _verified_class_search(mg: ModeGraph, initial: Mode, goal: Mode, s0: tuple[i
         items = []
         for key in todo:
             i = at[key]
-            a, b = _representative(mg, states, int(ce.src[i]), int(ce.dst[i]), RULES[ce.rule[i]])
+            a, b = _representative(mg, states, int(ce.src[i]), int(ce.dst[i]), RULES[ce.rule[i]],
+                                   near)
             items.append((a, b, RULES[ce.rule[i]]))
         for key, tr in zip(todo, verifier.check_many(items)):
             verdict[key] = bool(tr.verified)
@@ -273,15 +275,20 @@ def _verified(res: SearchResult, first: SearchResult, verdict: dict[Any, bool], 
     return res
 
 
-def _representative(mg: ModeGraph, states: np.ndarray, src: int, dst: int, rule: str
-                    ) -> tuple[Mode, Mode]:
+def _representative(mg: ModeGraph, states: np.ndarray, src: int, dst: int, rule: str,
+                    near: dict | None = None) -> tuple[Mode, Mode]:
     """A labelled transition of class edge src → dst with ``rule``: the first labelled mode of
-    src's class and its first neighbour in dst."""
+    src's class and its first neighbour in dst.  ``near`` (if given) remembers neighbours
+    between calls."""
     e, c = (int(x) for x in states[src])
     ms = mg.ms
     x = Mode(ms.ecf_list[e], next(ms.robots.expand(ms.robots.classes[c])))
     want = tuple(int(v) for v in states[dst])
-    for ed in mg.neighbours(x):
+    if near is None:
+        near = {}
+    if x not in near:
+        near[x] = mg.neighbours(x)
+    for ed in near[x]:
         if ed.rule == rule and mg.find(ed.mode) == want:
             return x, ed.mode
     raise GClosureError(f"internal: class edge {src} → {dst} ({rule}) has no labelled "
@@ -308,6 +315,14 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
             d = seen[m] = -1 if loc is None else int(D[ids[loc]])
         return d
 
+    near: dict[Mode, list] = {}
+
+    def neighbours(m: Mode) -> list:  # the walk back and the listing meet the same modes
+        got = near.get(m)
+        if got is None:
+            got = near[m] = mg.neighbours(m)
+        return got
+
     def wt(c: int) -> int:
         return c * B + 1
 
@@ -320,7 +335,7 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
         while stack:
             x = stack.pop()
             dx = dist(x)
-            for ed in mg.neighbours(x):
+            for ed in neighbours(x):
                 if ed.mode not in good and dist(ed.mode) >= 0 and \
                         dist(ed.mode) + wt(ed.cost) == dx and ok(x, ed.mode):
                     good.add(ed.mode)
@@ -328,14 +343,14 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
 
         def nxt(x: Mode) -> Iterator:
             dx = dist(x)
-            for ed in mg.neighbours(x):
+            for ed in neighbours(x):
                 if ed.mode in good and dist(ed.mode) == dx + wt(ed.cost) and ok(x, ed.mode):
                     yield ed
     else:
 
         def nxt(x: Mode) -> Iterator:
             dx = dist(x)
-            for ed in mg.neighbours(x):
+            for ed in neighbours(x):
                 dn = dist(ed.mode)
                 if dn >= 0 and dn + wt(ed.cost) == dx and ok(x, ed.mode):
                     yield ed

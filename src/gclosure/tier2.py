@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .closure import MARGIN_TOL, Generators, Status, Verdict, closure, closure_cvxpy
+from .defaults import BUDGET
 from .wrenches import tangents
 
 if TYPE_CHECKING:
@@ -37,6 +38,11 @@ FloatArray = NDArray[np.float64]
 
 #: climbs of the margin from the best configurations of a random search that fails
 _CLIMBS_DEFAULT = 4
+#: a branch and bound whose first this many cells certify none stops there (undetermined)
+#: rather than spend the rest of its budget: on corner and corner-small every class it
+#: certified had a certified cell among its root cells (at most 12), and a cover with none
+#: after 24 never resolved (docs/tier2.md, "Measured")
+BARREN_CELLS = 24
 
 
 @dataclass(frozen=True)
@@ -55,7 +61,7 @@ class Tier2Settings:
     method: str = "socp"
     pyramid: int = 8
     filter: str = "certified"
-    budget: int = 60
+    budget: int = BUDGET
     pool: int = 32
     inner: int = 15
     strong: bool = False
@@ -642,11 +648,14 @@ class Tier2:
             heapq.heappush(heap, (0.0, order, cell, (i, k)))
             order += 1
         while heap:
-            if cells >= budget:
+            barren = cells >= BARREN_CELLS and not certified
+            if cells >= budget or barren:
                 share = min(1.0, sum(item[2].weight for item in heap) + stuck)
-                return ModeVerdict(Status.UNDETERMINED, 0.0, f"split budget of {budget} "
-                                   f"cells used up; {share:.1%} of the cover unresolved", None,
-                                   None, cells, solves, reused, certified, share, largest)
+                why = (f"split budget of {budget} cells used up" if cells >= budget else
+                       f"no cell of the first {BARREN_CELLS} certified")
+                return ModeVerdict(Status.UNDETERMINED, 0.0, f"{why}; {share:.1%} of the cover "
+                                   "unresolved", None, None, cells, solves, reused, certified,
+                                   share, largest)
             _, _, cell, path = heapq.heappop(heap)
             cells += 1
             g, parts = model.outer_generators(cell, robots, frames)
