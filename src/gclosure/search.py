@@ -20,6 +20,8 @@ refused above a size limit).
 
 from __future__ import annotations
 
+import functools
+
 import heapq
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -306,22 +308,13 @@ def _list_paths(mg: ModeGraph, initial: Mode, goal: Mode, ids: np.ndarray, D: np
     if k <= 0:
         return []
 
-    seen: dict[Mode, int] = {}
-
+    # both remembered: the walk back and the listing meet the same modes many times
+    @functools.cache
     def dist(m: Mode) -> int:
-        d = seen.get(m)
-        if d is None:
-            loc = mg.find(m)
-            d = seen[m] = -1 if loc is None else int(D[ids[loc]])
-        return d
+        loc = mg.find(m)
+        return -1 if loc is None else int(D[ids[loc]])
 
-    near: dict[Mode, list] = {}
-
-    def neighbours(m: Mode) -> list:  # the walk back and the listing meet the same modes
-        got = near.get(m)
-        if got is None:
-            got = near[m] = mg.neighbours(m)
-        return got
+    neighbours = functools.cache(mg.neighbours)
 
     def wt(c: int) -> int:
         return c * B + 1
