@@ -293,7 +293,8 @@ def test_a_vertex_that_reaches_the_riser_only_at_some_turns_of_a(monkeypatch):
     assert any(gcr._near(ctx, p, w, 1e-4) for p in drawn)
     heights = [(p.rotation @ sc.obj.vertices[1] + p.translation)[2] for p in drawn]
     assert min(heights) < 0.15 < np.median(heights)  # v2 above the riser at most turns
-    monkeypatch.setattr(gcr, "NEAR_STARTS", 0)  # rounds 1-5 only
+    monkeypatch.setattr(gcr, "NEAR_STARTS", 0)  # rounds 1-5 only (round 7 finds it too)
+    monkeypatch.setattr(gcr, "DENSE_STARTS", 0)
     assert (a, b) in gcr_into(res, b).graph["undecided"]
 
 
@@ -546,3 +547,128 @@ def test_collinear_rule_an_edge_kept_parallel_to_an_edge_of_its_face():
     rng = np.random.default_rng(11)
     assert not _long_search(ctx, None, a, refuted, rng, poses=poses, turns=1024)
     assert _long_search(ctx, None, a, kept, rng, poses=poses, turns=1024)
+
+
+def test_a_turn_about_the_contact_line_tilts_off_at_second_order():
+    """The box on its side against the riser, {(f1,F1), (f3,F2)}, tilting onto the vertical
+    edge e5 crossing the step's edge and the far floor vertex v2 on the same side,
+    {(e5,E2), (v2,F1)}: no first-order motion opens e5's lower corner from both the floor and
+    the riser (round 5 finds nothing from A's first four witnesses), but the turn about the line
+    through the crossing point and v2 opens it at second order (round 5b).  Checked without
+    pose_cf (whose tolerance cannot resolve a θ² opening at small θ): along the exact turn, at
+    θ from 0.4 down to 10⁻³, v2 stays on the floor and every other vertex is above it, every
+    vertex below the step's top is off the riser, and e5 meets the riser's plane at the step's
+    height — for both ends of the family."""
+    from scipy.spatial.transform import Rotation
+
+    from gclosure.gcr import _contact_gaps, _first_order_witness, _pivot_witness
+
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(f1,F1), (f3,F2)"), parse_cf("(e5,E2), (v2,F1)")
+    assert relaxes(res, a, b) and refute(ctx, a, b) is None
+    ws = res.witnesses[a][:4]
+    assert all(_first_order_witness(ctx, a, w, b) is None for w in ws)
+    found = [(w, _pivot_witness(ctx, a, w, b)) for w in ws]
+    w, p = next((w, p) for w, p in found if p is not None)
+    assert pose_cf(ctx, p) == b
+    # the same family checked by hand: the riser is the plane x = 0 (free side x < 0) below
+    # the step's top z = h, the floor z = 0
+    step = sc.env.solids[1]
+    h = float(step.b[list(step.A[:, 2]).index(1.0)])
+    e5 = sorted(sc.obj.primitive("e5").vertices)
+    (v2,) = sc.obj.primitive("v2").vertices
+    crossing, floor_point = [g[1] for g in _contact_gaps(ctx, w, b)]
+    u = (floor_point - crossing) / np.linalg.norm(floor_point - crossing)
+    turned = np.asarray(p.rotation) @ np.asarray(w.rotation).T
+    axis = Rotation.from_matrix(turned).as_rotvec()
+    sense = np.sign(axis @ u)
+    assert np.linalg.norm(np.cross(axis, u)) < 1e-9  # the witness is a turn about that line
+    for theta in (0.4, 0.1, 1e-2, 1e-3):
+        Q = Rotation.from_rotvec(sense * theta * u).as_matrix()
+        X = sc.obj.vertices @ (Q @ np.asarray(w.rotation)).T + Q @ (w.translation - crossing) \
+            + crossing
+        assert abs(X[v2, 2]) < 1e-12
+        assert np.delete(X[:, 2], v2).min() > 0
+        low = X[:, 2] < h
+        assert (X[low, 0] < 0).all()
+        lo, hi = X[e5[0]], X[e5[1]]
+        s = -lo[0] / (hi[0] - lo[0])  # where e5 meets the riser's plane
+        assert 0 < s < 1
+        meet = lo + s * (hi - lo)
+        assert abs(meet[2] - h) < 1e-9
+
+
+@pytest.mark.parametrize("a, b", [
+    ("(e1,F1), (e3,F2)", "(e3,E2)"),           # (i): A holds the edge itself on the riser
+    ("(e1,F1), (f1,E2)", "(e3,E2), (v1,F1)"),  # (ii): A holds e3's face on the step's edge
+])
+def test_collinear_rule_an_edge_kept_parallel_by_a_parallel_edge_on_the_floor(a, b):
+    """On the step, A holds an edge e1 on the floor and touches the step with e3 (parallel to
+    e1: every pose of A keeps it horizontal) on the riser, or with e3's face f1 on the step's
+    edge: e3 is parallel to the step's edge at every pose of A, so meeting it would put A's
+    contact with the step on the edge's line — refuted by the collinear rule from the two
+    floor-and-riser normals, or from the floor normal and f1's.  Checked independently: at A's
+    witnesses and 24 poses drawn in A's stratum, e3 is parallel to E2; the longer witness search
+    finds no pose of B; and a pair of the same kind whose edge crosses the step's edge is not
+    refuted."""
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf(a), parse_cf(b)
+    assert relaxes(res, a, b)
+    assert refute(ctx, a, b) == "collinear"
+    rng = np.random.default_rng(5)
+    poses = [*res.witnesses[a], *res.sample_poses(a, 24, rng, 0.5)]
+    assert all(pose_cf(ctx, q) == a for q in poses)
+    e3 = sorted(sc.obj.primitive("e3").vertices)
+    d = sc.obj.vertices[e3[1]] - sc.obj.vertices[e3[0]]
+    dE = np.asarray(sc.env.feature("E2").direction, float)
+    for q in poses:
+        Rd = np.asarray(q.rotation) @ d
+        assert np.linalg.norm(np.cross(Rd / np.linalg.norm(Rd), dE)) < 1e-9
+    assert not _long_search(ctx, res, a, b, rng, poses=poses, turns=512)
+    crossing = parse_cf("(e2,F1), (f2,F2)"), parse_cf("(e7,E2)")
+    assert relaxes(res, *crossing) and refute(ctx, *crossing) is None
+
+
+def test_a_vertex_below_the_step_edge_at_few_poses_of_a_is_reached_from_dense_draws():
+    """A box with edge e3 on the riser and v1 on the floor, relaxing onto e3's end v4 alone on
+    the riser, {(v1,F1), (v4,F2)}: at A's witnesses v4 is above the step's edge, so neither the
+    first-order motion nor the turn about B's contact line starts there.  Round 7 draws 4,096
+    perturbations of A's witnesses at once (`draw_poses`: every pose kept is a pose of A); a
+    few put v4 below the step's top, and the first-order motion from the nearest gives a pose
+    of B: checked by hand, v4 on the riser below the step's top and v1 on the floor, every
+    other vertex off both, within a step of a drawn pose of A."""
+    from gclosure import gcr
+
+    sc = load_scenario("step")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(e3,F2), (v1,F1)"), parse_cf("(v1,F1), (v4,F2)")
+    assert relaxes(res, a, b) and refute(ctx, a, b) is None
+    (v4,) = sc.obj.primitive("v4").vertices
+    (v1,) = sc.obj.primitive("v1").vertices
+
+    def height(p, v):
+        return float((np.asarray(p.rotation) @ sc.obj.vertices[v] + p.translation)[2])
+
+    assert all(height(w, v4) > 0.15 for w in res.witnesses[a])
+    assert all(gcr._first_order_witness(ctx, a, w, b) is None
+               and gcr._pivot_witness(ctx, a, w, b) is None for w in res.witnesses[a][:4])
+    drawn = gcr._dense_poses(res, a)
+    assert len(drawn) > 100 and all(pose_cf(ctx, p) == a for p in drawn[::25])
+    low = [p for p in drawn if height(p, v4) < 0.15]
+    assert 0 < len(low) < len(drawn) / 10
+    found = None
+    for w in gcr._nearest_poses(ctx, b, drawn)[:gcr.DENSE_STARTS]:
+        found = gcr._first_order_witness(ctx, a, w, b) or gcr._pivot_witness(ctx, a, w, b)
+        if found is not None:
+            break
+    assert found is not None and pose_cf(ctx, found) == b
+    X = sc.obj.vertices @ np.asarray(found.rotation).T + found.translation
+    assert abs(X[v1, 2]) < 1e-9 and abs(X[v4, 0]) < 1e-9 and 0 < X[v4, 2] < 0.15
+    others = [i for i in range(len(X)) if i not in (v1, v4)]
+    assert (X[others, 2] > 1e-9).all() and (X[others][X[others, 2] < 0.15, 0] < -1e-9).all()
+    assert any(gcr._near(ctx, w, found, 1e-2) for w in drawn)

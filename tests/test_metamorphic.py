@@ -155,10 +155,7 @@ def _moved_text(text: str, R: np.ndarray, t: np.ndarray) -> str:
                   text)
 
 
-_SHIPPED_MOVED = ["floor-box", "corner-small", "hex-drum", "corner",
-                  pytest.param("step", marks=pytest.mark.xfail(strict=True, reason=(
-                      "the GCR graph is found by a randomised witness search, not decided: the "
-                      "step turned by 0.7 rad has other tier-1 transitions (issue 13)")))]
+_SHIPPED_MOVED = ["floor-box", "corner-small", "hex-drum", "corner", "step"]
 
 
 @pytest.mark.slow

@@ -140,6 +140,25 @@ class ECFEnumeration:
                 out.append(p)
         return out
 
+    def draw_poses(self, cf: CF, n: int, rng: np.random.Generator,
+                   spread: float = 1.0) -> list[Pose]:
+        """The poses of primitive CF ``cf`` among ``n`` perturbations of its witnesses drawn at
+        once (as :meth:`sample_poses` draws one: a witness, a turn and a shift of ``spread``),
+        settled in one batch (:func:`settle_poses`, without the clearing program) and kept when
+        :func:`pose_cf` gives ``cf``: fewer than ``n``, and much cheaper per pose at a large
+        spread, where most perturbations leave the stratum."""
+        cf = cf.primitive()
+        base = self.witnesses.get(cf)
+        if not base or not cf:
+            return []
+        ctx = Scene(self.obj, self.env)
+        k = rng.integers(len(base), size=n)
+        Rs = np.array([base[i].rotation for i in k]) @ \
+            Rotation.from_rotvec(rng.normal(size=(n, 3)) * spread).as_matrix()
+        ts = np.array([base[i].translation for i in k]) + \
+            rng.normal(size=(n, 3)) * spread * ctx.scale
+        return [p for p in settle_poses(ctx, cf, Rs, ts, clear=False) if p is not None]
+
 
 def split_states(cf: CF, env: Environment) -> list[CF]:
     """All ECFs isogenous to primitive CF ``cf``: each PC on a face with friction becomes static or

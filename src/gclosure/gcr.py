@@ -126,7 +126,9 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
     random batches; (4) when ``a`` holds an edge flat on a face, shifted poses turned about
     that face's normal; (5) a first-order motion (:func:`_first_order_witness`); (6) from the
     poses of ``a`` drawn across its stratum that are nearest to touching B's features
-    (:func:`_drawn_poses`, :func:`_nearest_poses`).
+    (:func:`_drawn_poses`, :func:`_nearest_poses`); (7) the motions of (5) and (5b) from the
+    nearest of many more poses of ``a`` drawn at once (:func:`_dense_poses`).  Round (5b),
+    after (5): a turn about the line through B's contact points (:func:`_pivot_witness`).
     ``first``: round (1) starts at that witness (:func:`_deep_walks` has tried the ones before
     with this stream)."""
     W, D = alignments(ctx, b)
@@ -164,12 +166,44 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
             found = _first_order_witness(ctx, a, w, b)
             if found is not None:
                 break
+    if found is None:  # (5b) a turn about the line through B's contact points
+        for w in res.witnesses[a][:4]:
+            found = _pivot_witness(ctx, a, w, b)
+            if found is not None:
+                break
     if found is None:
         # (6) poses of A drawn across its stratum, nearest to touching B's features first: a
         # vertex that reaches the riser below the step's edge only at some turns of A
         found = walk(_nearest_poses(ctx, b, _drawn_poses(res, a))[:NEAR_STARTS],
                      DEEP_BATCHES[:1])
+    if found is None:
+        # (7) the motions of rounds 5 and 5b from many more poses of A, nearest first: a
+        # vertex that is below the step's edge at one drawn pose of A in a hundred
+        dense = _nearest_poses(ctx, b, _dense_poses(res, a), crossing=True)
+        for w in dense[:DENSE_STARTS]:
+            found = _first_order_witness(ctx, a, w, b) or _pivot_witness(ctx, a, w, b)
+            if found is not None:
+                break
     return found
+
+
+#: round (7) of the second stage: perturbations of A's witnesses drawn at once (spread in
+#: radians and fractions of the scale), and how many of the nearest poses it starts from
+DENSE_DRAWS = 4096
+DENSE_SPREAD = 1.0
+DENSE_STARTS = 8
+#: the stream of round (7)'s poses
+DENSE_SEED = 2026_12_25
+
+
+def _dense_poses(res: ECFEnumeration, a: CF) -> list[Pose]:
+    """Round (7)'s poses of ``a`` (:meth:`ECFEnumeration.draw_poses`): drawn once per CF from a
+    stream of the CF's own, so they depend on neither the seed nor the order of work."""
+    import zlib
+
+    key = zlib.crc32("|".join(sorted(str(pc) for pc in a)).encode())
+    return res.memo(("gcr-dense", a), lambda: res.draw_poses(
+        a, DENSE_DRAWS, np.random.default_rng([DENSE_SEED, key]), DENSE_SPREAD))
 
 
 #: round (6) of the second stage: poses of A drawn (spread in radians and fractions of the
@@ -193,11 +227,14 @@ def _drawn_poses(res: ECFEnumeration, a: CF) -> list[Pose]:
 NEAR_SEED = 2026_12_24
 
 
-def _nearest_poses(ctx: Scene, b: CF, poses: list[Pose]) -> list[Pose]:
+def _nearest_poses(ctx: Scene, b: CF, poses: list[Pose], crossing: bool = False
+                   ) -> list[Pose]:
     """``poses`` ordered by how far B's primitives are from touching B's features (stable):
     per PC of B, the least over the object primitive's vertices of the largest violation of
     the feature's planes (its own planes as equations, the solid's others as inequalities);
-    summed over the PCs."""
+    summed over the PCs.  ``crossing``: for an object edge on an environment edge, the
+    violation at the point of the object's segment nearest the environment edge's line
+    instead (an edge that straddles the step's edge touches it with neither end near it)."""
     if not poses:
         return []
     Rs = np.array([p.rotation for p in poses])
@@ -208,6 +245,15 @@ def _nearest_poses(ctx: Scene, b: CF, poses: list[Pose]) -> list[Pose]:
         S = ctx.env.solids[f.solid]
         V = ctx.V[sorted(ctx.obj.primitive(pc.obj).vertices)]
         Z = np.einsum("nij,vj->nvi", Rs, V) + ts[:, None, :]  # (n, v, 3)
+        if crossing and len(V) == 2 and f.kind == "edge":
+            d = np.asarray(f.direction, float)
+            e = Z[:, 1] - Z[:, 0]
+            w0 = Z[:, 0] - np.asarray(f.point, float)
+            a_, b_, dd, ee = _dots(e, e), e @ d, _dots(e, w0), w0 @ d
+            den = a_ - b_ * b_  # |d| = 1
+            sc = np.where(den > TOL.parallel * a_, (b_ * ee - dd) / np.where(den > 0, den, 1.0),
+                          0.5)
+            Z = (Z[:, 0] + np.clip(sc, 0.0, 1.0)[:, None] * e)[:, None, :]
         G = Z @ S.A.T - S.b  # (n, v, k)
         own = np.zeros(len(S.b), dtype=bool)
         own[sorted(f.planes)] = True
@@ -319,36 +365,134 @@ def _first_order_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
         found = _along(ctx, w, b, x[:3], x[3:6] * L)
         if found is not None:
             return found
+    if got.x[6] > TOL.refute_cosine:
+        # every point of A opens at first order, by a margin: the poses along the motion are
+        # poses of B for every small enough step, but an edge that starts in the plane of a
+        # face beside the edge it crosses (an edge of a face flat on the riser, crossing the
+        # step's edge) leaves that plane at an angle of order step, and pose_cf reads the
+        # crossing as a collinear overlap below ~TOL.contact_set / TOL.contact: checked at
+        # the coarser steps instead
+        return _along(ctx, w, b, got.x[:3], got.x[3:6] * L, COARSE_STEPS)
     return None
 
 
-def _along(ctx: Scene, w: Pose, b: CF, om: np.ndarray, tau: np.ndarray) -> Pose | None:
+#: the steps at which a motion that opens every point of A at first order by a margin is
+#: checked when WITNESS_STEPS' smallest is below what pose_cf resolves (:func:`_along`)
+COARSE_STEPS = (1e-1, 3e-2, 1e-2)
+
+
+def _along(ctx: Scene, w: Pose, b: CF, om: np.ndarray, tau: np.ndarray,
+           steps: tuple[float, ...] = WITNESS_STEPS) -> Pose | None:
     """The pose of ``b`` reached from ``w`` by the motion (ω, τ) (about the object's origin) at
-    every step size of WITNESS_STEPS, B's alignments and contact planes re-solved exactly and
-    each pose re-checked; None when some step fails."""
+    every step size of ``steps``, B's alignments and contact planes re-solved exactly and each
+    pose re-checked; None when some step fails."""
     W, D = alignments(ctx, b)
     best = None
-    for step in WITNESS_STEPS:
+    for step in steps:
         Q = Rotation.from_rotvec(step * om).as_matrix()
-        R = Q @ w.rotation
-        if W:
-            Rp, r = project_rotations(R[None], np.array(W)[None], np.array(D)[None])
-            if r[0] >= TOL.align_accept:
-                return None
-            R = Rp[0]
-        t0 = w.translation + step * tau  # the turn Q is about the object's origin
-        planes = contact_planes(ctx, R, b)
-        if planes is None:
+        # the turn Q is about the object's origin
+        best = _settled(ctx, w, b, W, D, Q @ w.rotation, w.translation + step * tau, step)
+        if best is None:
             return None
-        if planes:
-            M = np.array([u for u, _ in planes])
-            rhs = np.array([c for _, c in planes])
-            t0 = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
-        p = Pose.of(R, t0)
-        if not (_near(ctx, w, p, step) and pose_cf(ctx, p) == b):
-            return None
-        best = p
     return best
+
+
+def _settled(ctx: Scene, w: Pose, b: CF, W: list, D: list, R: np.ndarray, t0: np.ndarray,
+             step: float) -> Pose | None:
+    """The pose (R, t0) with B's alignments and contact planes re-solved exactly, when it is
+    within ``step`` of ``w`` and its CF is ``b``; else None."""
+    if W:
+        Rp, r = project_rotations(R[None], np.array(W)[None], np.array(D)[None])
+        if r[0] >= TOL.align_accept:
+            return None
+        R = Rp[0]
+    planes = contact_planes(ctx, R, b)
+    if planes is None:
+        return None
+    if planes:
+        M = np.array([u for u, _ in planes])
+        rhs = np.array([c for _, c in planes])
+        t0 = t0 + np.linalg.lstsq(M, rhs - M @ t0, rcond=None)[0]
+    p = Pose.of(R, t0)
+    if not (_near(ctx, w, p, step) and pose_cf(ctx, p) == b):
+        return None
+    return p
+
+
+#: the turns about B's contact line (:func:`_pivot_witness`) at which the pose is checked:
+#: large enough for pose_cf to resolve an opening of second order (an edge that leaves a face
+#: at an angle of order θ² lies within the contact tolerance of the face along ~tol/θ² of its
+#: length, which pose_cf reads as a collinear overlap once that exceeds TOL.contact_set)
+PIVOT_TURNS = (0.4, 0.3, 0.2)
+
+
+def _pivot_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
+    """A pose of ``b`` from the pose ``w`` of ``a`` by a turn about the line through B's
+    contact points at ``w``, when they are collinear (a vertex on the floor and the crossing of
+    an edge with the step's edge; an edge kept on a face).  A turn by θ about the line keeps
+    each of them where it is, exactly, and moves every other point r (from a point on the line,
+    u the line's unit direction) of A's contact sets on a circle: its gap to a fixed plane of
+    normal n changes by g(θ) = a·sin θ + c·(1 - cos θ), a = n·(u × r),
+    c = (n·u)(u·r) - n·r (an environment point against a moving face: the same with -θ).
+    g is linear in r, so the corners of the contact sets decide, and its sign is known on a
+    whole interval: positive on (0, π) when a > 0 and c ≥ 0, or when a = 0 and c > 0 (the
+    first-order motion slides the point in its plane: the cusp that
+    :func:`_first_order_witness` cannot open); on (0, 2·atan(a/|c|)) when a > 0 > c.  When
+    every corner off the line opens on (0, max PIVOT_TURNS] in one sense, the pose at each
+    turn of PIVOT_TURNS is re-solved and re-checked by pose_cf, and the pose at the smallest is
+    the witness.  None when B's points are not collinear, A has an edge–edge contact (its gap
+    is not of that form), some corner does not open, or a check fails."""
+    if any(ctx.obj.primitive(pc.obj).kind == "edge" and ctx.env.feature(pc.other).kind == "edge"
+           for pc in a):
+        return None
+    gaps_a, gaps_b = _contact_gaps(ctx, w, a), _contact_gaps(ctx, w, b)
+    if not gaps_a or not gaps_b:
+        return None
+    on = TOL.contact_set * ctx.scale
+    P = np.array([g[1] for g in gaps_b])
+    far = np.linalg.norm(P - P[0], axis=1)
+    if far.max() <= on:
+        return None  # one point: no line to turn about
+    c0 = P[0]
+    u = (P[int(np.argmax(far))] - c0) / far.max()
+
+    def off_line(x: np.ndarray) -> np.ndarray:
+        return x - c0 - np.outer((x - c0) @ u, u)
+
+    if np.linalg.norm(off_line(P), axis=1).max() > on:
+        return None  # the points span a plane: every turn moves one of them
+    first, second, size = [], [], []
+    for kind, x, n, _ in gaps_a:
+        r = x - c0
+        if np.linalg.norm(off_line(x[None])) <= on:
+            continue  # on the line: it stays (B's own points, or a point of A's edge on it)
+        first.append((1.0 if kind == "obj" else -1.0) * (n @ cross3(u, r)))
+        second.append((n @ u) * (u @ r) - n @ r)
+        size.append(np.linalg.norm(r))
+    a_, c_, r_ = np.array(first), np.array(second), np.array(size)
+    flat = np.abs(a_) <= TOL.refute_cosine * r_
+    if np.any(c_[flat] <= TOL.refute_cosine * r_[flat]):
+        return None  # a point that neither order opens
+    top = max(PIVOT_TURNS)
+    W, D = alignments(ctx, b)
+    for sense in (1.0, -1.0):
+        sa = sense * a_[~flat]
+        if np.any(sa <= 0):
+            continue
+        cs = c_[~flat]
+        late = cs < 0
+        if np.any(2 * np.arctan2(sa[late], -cs[late]) <= top):
+            continue  # some corner opens, then closes again within the turns
+        best = None
+        for turn in PIVOT_TURNS:
+            Q = Rotation.from_rotvec(sense * turn * u).as_matrix()
+            best = _settled(ctx, w, b, W, D, Q @ w.rotation, Q @ (w.translation - c0) + c0,
+                            turn)
+            if best is None:
+                break
+        if best is not None:
+            return best
+    return None
 
 
 def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator,

@@ -34,13 +34,18 @@ plane n·y = h) means that the object lies in n·y >= h and its points on that p
     the riser cannot touch the riser with its top vertex, 0.5 m up at every roll, when the riser
     is 0.15 m high (the touch program, linear in the pose, cannot see the roll's bound).
 ``collinear``
-    B's PC (a', b') puts an object edge a' on an environment edge b', A touches that solid with
-    (a', F) where b' is an edge of the face F, and a face–face PC (f, G) of A keeps a' parallel
-    to b' at every pose of A (a' ∥ n_f in the object and b' ∥ n_G: R d_a' = ∓n_G).  At a limit
-    pose a' lies on F's plane, parallel to b' and meeting it, so on the line of b', whose points
-    in the solid are cl b' (the line lies in a plane that exposes b').  A's contact set with the
-    solid lies in a', hence in cl b': its PC would be on b' or one of its vertices, not on F.
-    So no pose of A is a limit pose.
+    B's PC (a', b') puts an object edge a' on an environment edge b', and A keeps a' parallel to
+    b' at every pose of A: by a face–face PC (f, G) with a' ∥ n_f and b' ∥ n_G (R d_a' = ∓n_G),
+    or by two non-parallel world directions, each normal to b' and to R d_a' at every pose of A
+    (the normal of a face G that A holds an edge parallel to a' on, or a face parallel to a'
+    flat on), or by one such direction from an edge of a face f ⊃ a' that A holds on b' (R n_f
+    is then normal to both edges and never parallel to that direction).  At a limit pose a'
+    meets b' while parallel to it, so lies on the line of b'.  If A touches that solid with
+    (a', F), b' an edge of the face F, A's contact set lies in a' and in the line's points in
+    the solid, cl b'; if A touches it with (f, b'), f a face whose closure holds a', the
+    contact set lies in cl f ∩ cl b', and the line meets the convex face cl f in cl a' alone.
+    Either way A's PC on that solid would be on a' or b' or smaller, not the one A has: no pose
+    of A is a limit pose.
 ``turn``
     Two PCs (a'ᵢ, Fᵢ), (a'ⱼ, Fⱼ) of B on environment faces that A also touches (A's PCs
     (aᵢ, Fᵢ), (aⱼ, Fⱼ)) need a rotation R near A's with yᵢ = -Rᵀnᵢ in relint N(a'ᵢ) and yⱼ in
@@ -154,30 +159,71 @@ def refute(ctx: Scene, a: CF, b: CF) -> str | None:
 
 
 def _collinear_refuted(ctx: Scene, a: CF, big: PC, pc: PC) -> bool:
-    """B's PC ``pc`` = (a', b'), an object edge crossing an environment edge, where A's PC on
-    that solid ``big`` is (a', F) with b' an edge of the face F, and a face–face PC (f, G) of A
-    keeps a' parallel to b' at every pose of A (a' ∥ n_f and b' ∥ n_G: R d_a' = ∓n_G).  At a
-    limit pose a' would lie on F's plane, parallel to b' and meeting it, so on b''s line, whose
-    points in the solid are cl b'; A's contact set with the solid, inside a', would then lie in
-    cl b' — a PC on b' or its vertex, not (a', F).  So no pose of A is a limit: refuted."""
+    """B's PC ``pc`` = (a', b'), an object edge on an environment edge, when a' stays parallel
+    to b' at every pose of A (:func:`_kept_parallel`) and A touches b''s solid with ``big`` =
+    (a, F) such that a contact set of A in the line of b' would lie in cl a' ∩ cl b':
+    (i) a = a' and F a face whose closure holds b' (A's contact set lies in a' and, a' on the
+    line of b', in the line's points in the solid, cl b'); or (ii) F = b' and a a face whose
+    closure holds a' (the contact set lies in cl a ∩ cl b', and the line of b' meets the convex
+    face cl a in its edge cl a' alone).  At a limit pose a' meets b' while parallel to it, so
+    lies on its line, and A's PC on that solid would be on a' or b' or smaller, not ``big``:
+    no pose of A is a limit, refuted."""
     env, obj = ctx.env, ctx.obj
-    if big.obj != pc.obj or obj.primitive(pc.obj).kind != "edge":
+    if obj.primitive(pc.obj).kind != "edge":
         return False
     F, E = env.feature(big.other), env.feature(pc.other)
-    if F.kind != "face" or E.kind != "edge" or F.solid != E.solid or not F.planes <= E.planes:
+    if E.kind != "edge":
         return False
+    pa = obj.primitive(big.obj)
+    held = big.obj == pc.obj and F.kind == "face" and F.solid == E.solid and F.planes <= E.planes
+    over = (big.other == pc.other and pa.kind == "face"
+            and obj.primitive(pc.obj).vertices <= pa.vertices)
+    if not (held or over):
+        return False
+    return _kept_parallel(ctx, a, pc, big.obj if over else None)
+
+
+def _kept_parallel(ctx: Scene, a: CF, pc: PC, face: str | None) -> bool:
+    """Whether A's PCs keep the object edge a' = ``pc.obj`` parallel to the environment edge
+    b' = ``pc.other`` at every pose of A (R d_a' ∥ d_b'), by one of:
+
+    * a face–face PC (f, G) with a' ∥ n_f and b' ∥ n_G (R n_f = -n_G);
+    * two non-parallel world directions n, each normal to b' and to R d_a' at every pose of A:
+      n_G of a PC (c, G) on an environment face with c an edge parallel to a' (a' itself
+      included), or c a face parallel to a' (d_a'·n_c = 0, R n_c = -n_G);
+    * ``face``: A holds that face f (which holds a') on b', so R n_f is normal to d_b' and to
+      R d_a'; with one direction n_G of an edge c ∥ a' of f on G, R n_f is never parallel to
+      n_G (f's plane would be G's and its contact with G a face's, not c's), so the two
+      directions normal to both edges span a plane: R d_a' ∥ d_b'."""
+    env, obj = ctx.env, ctx.obj
     d = ctx.E[int(pc.obj[1:]) - 1]
-    dE = np.asarray(E.direction, float)
+    dE = np.asarray(env.feature(pc.other).direction, float)
+    normals, of_face = [], False
     for q in a:
         g = env.feature(q.other)
-        if g.kind != "face" or obj.primitive(q.obj).kind != "face":
+        if g.kind != "face":
             continue
-        nf = ctx.FN[next(iter(obj.primitive(q.obj).faces))]
         nG = env.solids[g.solid].A[next(iter(g.planes))]
-        if (np.linalg.norm(np.cross(d, nf)) < TOL.parallel
-                and np.linalg.norm(np.cross(dE, nG)) < TOL.parallel):
-            return True
-    return False
+        c = obj.primitive(q.obj)
+        if c.kind == "face":
+            nf = ctx.FN[next(iter(c.faces))]
+            if (np.linalg.norm(np.cross(d, nf)) < TOL.parallel
+                    and np.linalg.norm(np.cross(dE, nG)) < TOL.parallel):
+                return True
+            if abs(d @ nf) >= TOL.parallel:
+                continue
+        elif c.kind != "edge" or np.linalg.norm(np.cross(d, ctx.E[int(q.obj[1:]) - 1])) \
+                >= TOL.parallel:
+            continue
+        if abs(dE @ nG) >= TOL.parallel:
+            continue  # R d_a' is normal to n_G, d_b' is not: never parallel (no use here)
+        normals.append(nG)
+        if face is not None and c.kind == "edge" and c.vertices <= obj.primitive(face).vertices:
+            of_face = True
+    if of_face:
+        return True
+    return any(np.linalg.norm(np.cross(m, n)) >= TOL.parallel
+               for k, m in enumerate(normals) for n in normals[k + 1:])
 
 
 # ---------------------------------------------------------------------------- touch
