@@ -672,3 +672,43 @@ def test_a_vertex_below_the_step_edge_at_few_poses_of_a_is_reached_from_dense_dr
     others = [i for i in range(len(X)) if i not in (v1, v4)]
     assert (X[others, 2] > 1e-9).all() and (X[others][X[others, 2] < 0.15, 0] < -1e-9).all()
     assert any(gcr._near(ctx, w, found, 1e-2) for w in drawn)
+
+
+def test_a_wedge_on_its_end_face_tilts_about_a_floor_edge_only_square_to_the_wall():
+    """The tutorial's wedge standing on its triangular end face f1, its vertical edge e5 on the
+    wall, relaxing onto the floor edge e1 of that face with e5 still on the wall: the wedge can
+    tilt about e1 keeping e5 on the wall only when e1 is square to the wall (a turn about e1
+    moves e5 within the wall's plane then, and out of it at any other turn of A).  At A's
+    witnesses e1 is not square, and neither the first-order motion nor the turn about B's
+    contact points finds a pose; round 5c scans A's turns about the floor's normal for the
+    branch point of B's orientations and turns off it.  Checked by hand at the witness: e1 on
+    the floor and e5 on the wall at both ends, f1's third vertex lifted off the floor, and e1
+    square to the wall within 10⁻⁴ rad."""
+    from pathlib import Path
+
+    from gclosure import gcr
+
+    sc = load_scenario(Path(__file__).parent.parent / "docs" / "examples" / "wedge.toml")
+    res = enumerate_ecfs(sc.obj, sc.env)
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(e5,F2), (f1,F1)"), parse_cf("(e1,F1), (e5,F2)")
+    assert relaxes(res, a, b) and refute(ctx, a, b) is None
+    e1 = sorted(sc.obj.primitive("e1").vertices)
+    e5 = sorted(sc.obj.primitive("e5").vertices)
+    (third,) = set(sc.obj.primitive("f1").vertices) - set(e1)
+    wall = np.array([1.0, 0.0, 0.0])
+
+    def off_square(p):  # the angle between e1 and the wall's normal
+        d = np.asarray(p.rotation) @ (sc.obj.vertices[e1[1]] - sc.obj.vertices[e1[0]])
+        return np.arccos(min(1.0, abs(d @ wall) / np.linalg.norm(d)))
+
+    ws = res.witnesses[a][:4]
+    assert all(off_square(w) > 1e-2 for w in ws)
+    assert all(gcr._first_order_witness(ctx, a, w, b) is None
+               and gcr._pivot_witness(ctx, a, w, b) is None for w in ws)
+    p = next(p for p in (gcr._branch_witness(ctx, a, w, b) for w in ws[:2]) if p is not None)
+    assert pose_cf(ctx, p) == b
+    X = sc.obj.vertices @ np.asarray(p.rotation).T + p.translation
+    assert np.abs(X[e1, 2]).max() < 1e-9 and np.abs(X[e5, 0] + 0.5).max() < 1e-9
+    assert X[third, 2] > 1e-6
+    assert off_square(p) < 1e-4

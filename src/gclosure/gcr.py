@@ -128,7 +128,8 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
     poses of ``a`` drawn across its stratum that are nearest to touching B's features
     (:func:`_drawn_poses`, :func:`_nearest_poses`); (7) the motions of (5) and (5b) from the
     nearest of many more poses of ``a`` drawn at once (:func:`_dense_poses`).  Round (5b),
-    after (5): a turn about the line through B's contact points (:func:`_pivot_witness`).
+    after (5): a turn about the line through B's contact points (:func:`_pivot_witness`);
+    (5c) turns off a branch point of B's orientations inside A's (:func:`_branch_witness`).
     ``first``: round (1) starts at that witness (:func:`_deep_walks` has tried the ones before
     with this stream)."""
     W, D = alignments(ctx, b)
@@ -169,6 +170,11 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
     if found is None:  # (5b) a turn about the line through B's contact points
         for w in res.witnesses[a][:4]:
             found = _pivot_witness(ctx, a, w, b)
+            if found is not None:
+                break
+    if found is None:  # (5c) off a branch point of B's orientations inside A's
+        for w in res.witnesses[a][:2]:
+            found = _branch_witness(ctx, a, w, b)
             if found is not None:
                 break
     if found is None:
@@ -417,6 +423,92 @@ def _settled(ctx: Scene, w: Pose, b: CF, W: list, D: list, R: np.ndarray, t0: np
     if not (_near(ctx, w, p, step) and pose_cf(ctx, p) == b):
         return None
     return p
+
+
+#: round (5c), :func:`_branch_witness`: the turns of A about its flat face's normal scanned for
+#: a branch point, and the turns off it along B's other branch that are checked
+BRANCH_SCAN = 720
+BRANCH_STEPS = WITNESS_STEPS
+#: a turn of A is taken for a branch point when the least singular value of B's alignment
+#: gradients there is below BRANCH_GAP of the largest (the bounded search finds a V-shaped
+#: minimum to ~10⁻⁸ rad; a turn off a near-miss falls back onto A's branch and fails pose_cf)
+BRANCH_GAP = 1e-6
+
+
+def _branch_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
+    """A pose of ``b`` from a branch point of B's orientation set inside A's.  B's alignments
+    (w_i·(R d_i) = 0, :func:`gclosure.scene.alignments`) have gradients g_i = (R d_i) × w_i
+    with respect to a small turn; where they are independent, B's orientations near a pose of
+    A are a manifold, and when A's orientations lie in it (A pins more), every nearby
+    orientation of B may be one of A's.  Where they become dependent, a second branch can
+    cross: a wedge standing on its triangular end face with an edge of that face on the floor
+    and a vertical edge on the wall can tilt about the floor edge, keeping the other edge on
+    the wall, only at the turn of A that puts the floor edge square to the wall.  The turns of
+    A about the normal of its first face flat on a face (which keep it flat) are scanned for
+    the least singular value of the gradients; at each turn where it vanishes, the pose of A
+    is re-solved and re-checked, and B's tangent directions there that are not A's give the
+    turns (each step of BRANCH_STEPS, both senses; projected onto B's alignments, contact
+    planes re-solved, pose re-checked).  None when A holds no face flat, B has fewer than two
+    alignments, or no branch gives a pose of B."""
+    from scipy.optimize import minimize_scalar
+
+    flat = [pc for pc in a if ctx.env.feature(pc.other).kind == "face"
+            and ctx.obj.primitive(pc.obj).kind == "face"]
+    W, D = alignments(ctx, b)
+    if not flat or len(W) < 2:
+        return None
+    f = ctx.env.feature(flat[0].other)
+    n = ctx.env.solids[f.solid].A[next(iter(f.planes))]
+    Wb, Db = np.array(W), np.array(D)
+    k = min(len(W), 3)
+
+    def turned(phi: float | np.ndarray) -> np.ndarray:
+        return Rotation.from_rotvec(np.multiply.outer(np.atleast_1d(phi), n)).as_matrix() \
+            @ w.rotation
+
+    def least(Rs: np.ndarray) -> np.ndarray:
+        """The least singular value of B's alignment gradients, relative to the largest."""
+        G = np.cross(np.einsum("nij,kj->nki", Rs, Db), Wb[None])  # (n, k, 3)
+        sv = np.linalg.svd(G, compute_uv=False)
+        return sv[:, k - 1] / np.maximum(sv[:, 0], TOL.parallel)
+
+    phis = 2 * np.pi * np.arange(BRANCH_SCAN) / BRANCH_SCAN - np.pi
+    sig = least(turned(phis))
+    lows = [i for i in range(BRANCH_SCAN)
+            if sig[i] <= sig[i - 1] and sig[i] <= sig[(i + 1) % BRANCH_SCAN]]
+    Wa, Da = alignments(ctx, a)
+    for i in sorted(lows, key=lambda i: (abs(phis[i]), i)):
+        h = 2 * np.pi / BRANCH_SCAN
+        got = minimize_scalar(lambda x: float(least(turned(x))[0]),
+                              bounds=(phis[i] - h, phis[i] + h), method="bounded",
+                              options={"xatol": 1e-13})
+        R = turned(got.x)[0]
+        if float(least(R[None])[0]) > BRANCH_GAP:
+            continue  # no branch point here
+        start = _settled(ctx, Pose.of(R, w.translation), a, Wa, Da, R, w.translation, 10.0)
+        if start is None:
+            continue  # not a pose of A at that turn
+        R = start.rotation
+        G = np.cross((R @ Db.T).T, Wb)
+        Ga = np.cross((R @ np.array(Da).T).T, np.array(Wa)) if Wa else np.zeros((0, 3))
+        _, sa, Va = np.linalg.svd(np.vstack([Ga, np.zeros((1, 3))]))
+        ta = Va[int(np.sum(sa > TOL.refute_cosine * max(sa[0], TOL.parallel))):]  # A's turns
+        _, sv, Vt = np.linalg.svd(G)
+        for t in Vt[int(np.sum(sv > TOL.refute_cosine * sv[0])):]:  # B's turns
+            t = t - ta.T @ (ta @ t)
+            if np.linalg.norm(t) <= TOL.refute_cosine:
+                continue  # a turn A makes too
+            t = t / np.linalg.norm(t)
+            for sense in (1.0, -1.0):
+                best = None
+                for step in BRANCH_STEPS:
+                    Q = Rotation.from_rotvec(sense * step * t).as_matrix()
+                    best = _settled(ctx, start, b, W, D, Q @ R, start.translation, step)
+                    if best is None:
+                        break
+                if best is not None:
+                    return best
+    return None
 
 
 #: the turns about B's contact line (:func:`_pivot_witness`) at which the pose is checked:
