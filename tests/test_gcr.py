@@ -712,3 +712,39 @@ def test_a_wedge_on_its_end_face_tilts_about_a_floor_edge_only_square_to_the_wal
     assert np.abs(X[e1, 2]).max() < 1e-9 and np.abs(X[e5, 0] + 0.5).max() < 1e-9
     assert X[third, 2] > 1e-6
     assert off_square(p) < 1e-4
+
+
+def test_collinear_rule_a_face_edge_along_a_crate_edge_with_the_faces_apart():
+    """The shipped crate: the box flat on the floor and flat against the crate's side F2, its
+    left vertical edge e1 (the face f1 lies to its right) kept parallel to the crate's vertical
+    edges by its fixed orientation.  e1 can only meet the crate's right edge E2 (F2 lies to its
+    left) where the box has slid off the crate's side: the faces lie on the two sides of the
+    common line, so the contact is a line, not f1 on F2 — refuted by the collinear rule's third
+    case.  Checked independently: sliding A's witness along the side until e1 is on E2's line
+    gives no pose of A, while on the left edge E4 (F2 to its right, like f1) it does, and that
+    pair is not refuted."""
+    from scipy.spatial.transform import Rotation
+
+    sc = load_scenario("crate")
+    ctx = Scene(sc.obj, sc.env)
+    a = parse_cf("(f1,F2), (f6,F1)")
+    # a pose of A built by hand (no enumeration): f6 down, f1 against the crate's side y = -0.25
+    nf = [sc.obj.face_normals[int(f[1:]) - 1] for f in ("f6", "f1")]
+    R = Rotation.align_vectors([[0, 0, -1.0], [0, 1.0, 0]], nf)[0].as_matrix()
+    V = sc.obj.vertices @ R.T
+    w = Pose.of(R, np.array([0.75 - V[:, 0].mean(), -0.25 - V[:, 1].max(), -V[:, 2].min()]))
+    assert pose_cf(ctx, w) == a
+    e1 = sorted(sc.obj.primitive("e1").vertices)
+    X = sc.obj.vertices[e1] @ np.asarray(w.rotation).T + w.translation
+    for label, refuted in (("E2", True), ("E4", False)):
+        b = CF([PC("e1", label)])
+        assert sc.obj.primitive("e1").vertices <= sc.obj.primitive("f1").vertices
+        assert (refute(ctx, a, b) == "collinear") is refuted
+        E = sc.env.feature(label)
+        d = np.asarray(E.direction, float)
+        assert np.linalg.norm(np.cross(X[1] - X[0], d)) < 1e-12  # parallel
+        off = X[0] - np.asarray(E.point, float)
+        off = off - (off @ d) * d
+        assert abs(off[1]) < 1e-12 and abs(off[2]) < 1e-12  # the side's slide (x) closes it
+        aligned = Pose.of(w.rotation, w.translation - off)
+        assert (pose_cf(ctx, aligned) == a) is not refuted

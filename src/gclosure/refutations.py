@@ -45,7 +45,11 @@ plane n·y = h) means that the object lies in n·y >= h and its points on that p
     the solid, cl b'; if A touches it with (f, b'), f a face whose closure holds a', the
     contact set lies in cl f ∩ cl b', and the line meets the convex face cl f in cl a' alone.
     Either way A's PC on that solid would be on a' or b' or smaller, not the one A has: no pose
-    of A is a limit pose.
+    of A is a limit pose.  Third case: A holds a face f ⊃ a' flat on the face F of which b' is
+    an edge, and A's orientation is one rotation (two face–face PCs with non-parallel
+    normals), at which a' ∥ b'; if f and F lie on the two sides of the common line (their
+    inward directions from the edges, turned into the common plane, point apart), then with a'
+    on the line cl f ∩ cl F lies in the line, inside cl a': a PC on a' or smaller, not (f, F).
 ``turn``
     Two PCs (a'ᵢ, Fᵢ), (a'ⱼ, Fⱼ) of B on environment faces that A also touches (A's PCs
     (aᵢ, Fᵢ), (aⱼ, Fⱼ)) need a rotation R near A's with yᵢ = -Rᵀnᵢ in relint N(a'ᵢ) and yⱼ in
@@ -178,9 +182,54 @@ def _collinear_refuted(ctx: Scene, a: CF, big: PC, pc: PC) -> bool:
     held = big.obj == pc.obj and F.kind == "face" and F.solid == E.solid and F.planes <= E.planes
     over = (big.other == pc.other and pa.kind == "face"
             and obj.primitive(pc.obj).vertices <= pa.vertices)
-    if not (held or over):
+    if held or over:
+        return _kept_parallel(ctx, a, pc, big.obj if over else None)
+    return _apart_sides(ctx, a, big, pc)
+
+
+def _apart_sides(ctx: Scene, a: CF, big: PC, pc: PC) -> bool:
+    """(iii) of the collinear rule: A holds a face f ⊃ a' flat on the face F of which b' is an
+    edge, and A's orientation is one rotation R (two face–face PCs with non-parallel normals).
+    If R d_a' ∥ d_b' and, in the common plane, cl f lies on the other side of the line than
+    cl F (R m_f · m_F < 0, m the inward directions from the edges), then with a' on b''s line
+    cl f ∩ cl F lies in the line, so A's contact with the solid lies in cl a': not (f, F)."""
+    env, obj = ctx.env, ctx.obj
+    F, E = env.feature(big.other), env.feature(pc.other)
+    pa = obj.primitive(big.obj)
+    if not (pa.kind == "face" and F.kind == "face" and F.solid == E.solid
+            and F.planes <= E.planes and obj.primitive(pc.obj).vertices <= pa.vertices):
         return False
-    return _kept_parallel(ctx, a, pc, big.obj if over else None)
+    pairs = []
+    for q in a:
+        g = env.feature(q.other)
+        if g.kind == "face" and obj.primitive(q.obj).kind == "face":
+            pairs.append((ctx.FN[next(iter(obj.primitive(q.obj).faces))],
+                          -env.solids[g.solid].A[next(iter(g.planes))]))
+    two = next(((p, q) for k, p in enumerate(pairs) for q in pairs[k + 1:]
+                if np.linalg.norm(np.cross(p[1], q[1])) >= TOL.parallel), None)
+    if two is None:
+        return False
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.align_vectors([two[0][1], two[1][1]], [two[0][0], two[1][0]])[0].as_matrix()
+    if np.abs(R @ two[1][0] - two[1][1]).max() > TOL.parallel ** 0.5:
+        return False  # the two pairs admit no common rotation: not A's
+    vs = sorted(obj.primitive(pc.obj).vertices)
+    d = ctx.V[vs[1]] - ctx.V[vs[0]]
+    dE = np.asarray(E.direction, float)
+    Rd = R @ d / np.linalg.norm(d)
+    if np.linalg.norm(np.cross(Rd, dE)) >= TOL.parallel:
+        return False
+    S = env.solids[F.solid]
+    nF = S.A[next(iter(F.planes))]
+    (other,) = E.planes - F.planes
+    mF = np.cross(nF, dE)
+    mF = mF if mF @ S.A[other] < 0 else -mF  # into F, away from its other plane
+    nf = ctx.FN[next(iter(pa.faces))]
+    mf = np.cross(nf, d)
+    inside = ctx.V[sorted(pa.vertices)].mean(axis=0) - ctx.V[vs].mean(axis=0)
+    mf = mf if mf @ inside > 0 else -mf  # into f
+    return float((R @ mf) @ mF) < -TOL.refute_cosine
 
 
 def _kept_parallel(ctx: Scene, a: CF, pc: PC, face: str | None) -> bool:
