@@ -77,6 +77,7 @@ import weakref
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog
+from scipy.spatial.transform import Rotation
 
 from .contacts import CF, PC
 from .geometry import EnvFeature, Solid
@@ -209,8 +210,6 @@ def _apart_sides(ctx: Scene, a: CF, big: PC, pc: PC) -> bool:
                 if np.linalg.norm(np.cross(p[1], q[1])) >= TOL.parallel), None)
     if two is None:
         return False
-    from scipy.spatial.transform import Rotation
-
     R = Rotation.align_vectors([two[0][1], two[1][1]], [two[0][0], two[1][0]])[0].as_matrix()
     if np.abs(R @ two[1][0] - two[1][1]).max() > TOL.parallel ** 0.5:
         return False  # the two pairs admit no common rotation: not A's
@@ -222,7 +221,10 @@ def _apart_sides(ctx: Scene, a: CF, big: PC, pc: PC) -> bool:
         return False
     S = env.solids[F.solid]
     nF = S.A[next(iter(F.planes))]
-    (other,) = E.planes - F.planes
+    others = E.planes - F.planes
+    if len(others) != 1:
+        return False
+    (other,) = others
     mF = np.cross(nF, dE)
     mF = mF if mF @ S.A[other] < 0 else -mF  # into F, away from its other plane
     nf = ctx.FN[next(iter(pa.faces))]
