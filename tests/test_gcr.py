@@ -549,12 +549,13 @@ def test_collinear_rule_an_edge_kept_parallel_to_an_edge_of_its_face():
     assert _long_search(ctx, None, a, kept, rng, poses=poses, turns=1024)
 
 
-def test_a_turn_about_the_contact_line_tilts_off_at_second_order():
+def test_a_turn_about_the_contact_line_tilts_off_at_second_order(monkeypatch):
     """The box on its side against the riser, {(f1,F1), (f3,F2)}, tilting onto the vertical
     edge e5 crossing the step's edge and the far floor vertex v2 on the same side,
     {(e5,E2), (v2,F1)}: no first-order motion opens e5's lower corner from both the floor and
-    the riser (round 5 finds nothing from A's first four witnesses), but the turn about the line
-    through the crossing point and v2 opens it at second order (round 5b).  Checked without
+    the riser (round 5 finds nothing from A's first four witnesses at WITNESS_STEPS; its cusp
+    motions open it at CUSP_STEPS), and the turn about the line through the crossing point and
+    v2 opens it at second order (round 5b).  Checked without
     pose_cf (whose tolerance cannot resolve a θ² opening at small θ): along the exact turn, at
     θ from 0.4 down to 10⁻³, v2 stays on the floor and every other vertex is above it, every
     vertex below the step's top is off the riser, and e5 meets the riser's plane at the step's
@@ -569,7 +570,14 @@ def test_a_turn_about_the_contact_line_tilts_off_at_second_order():
     a, b = parse_cf("(f1,F1), (f3,F2)"), parse_cf("(e5,E2), (v2,F1)")
     assert relaxes(res, a, b) and refute(ctx, a, b) is None
     ws = res.witnesses[a][:4]
-    assert all(_first_order_witness(ctx, a, w, b) is None for w in ws)
+    import gclosure.gcr as gcr
+
+    with monkeypatch.context() as m:
+        m.setattr(gcr, "CUSP_STEPS", ())
+        assert all(_first_order_witness(ctx, a, w, b) is None for w in ws)
+    cusp = [_first_order_witness(ctx, a, w, b) for w in ws]
+    assert any(p is not None for p in cusp)
+    assert all(pose_cf(ctx, p) == b for p in cusp if p is not None)
     found = [(w, _pivot_witness(ctx, a, w, b)) for w in ws]
     w, p = next((w, p) for w, p in found if p is not None)
     assert pose_cf(ctx, p) == b
@@ -748,3 +756,85 @@ def test_collinear_rule_a_face_edge_along_a_crate_edge_with_the_faces_apart():
         assert abs(off[1]) < 1e-12 and abs(off[2]) < 1e-12  # the side's slide (x) closes it
         aligned = Pose.of(w.rotation, w.translation - off)
         assert (pose_cf(ctx, aligned) == a) is not refuted
+
+
+def _crate_pose(sc, down, side, x):
+    """A pose of the shipped crate's box with face ``down`` flat on the floor and face ``side``
+    flat against the crate's side y = -0.25 (from the front, y < -0.25), centred at ``x``."""
+    from scipy.spatial.transform import Rotation
+
+    nf = [sc.obj.face_normals[int(f[1:]) - 1] for f in (down, side)]
+    R = Rotation.align_vectors([[0, 0, -1.0], [0, 1.0, 0]], nf)[0].as_matrix()
+    V = sc.obj.vertices @ R.T
+    return Pose.of(R, np.array([x - V[:, 0].mean(), -0.25 - V[:, 1].max(), -V[:, 2].min()]))
+
+
+def _held_on_two_corners(sc, p, on_floor, on_side):
+    """Checked by hand, without pose_cf: at ``p`` vertex ``on_floor`` is on the floor and every
+    other vertex above it; ``on_side`` is on the crate's side y = -0.25 inside its rectangle
+    and every other vertex in front of it."""
+    X = sc.obj.vertices @ np.asarray(p.rotation).T + p.translation
+    (vf,), (vs,) = sc.obj.primitive(on_floor).vertices, sc.obj.primitive(on_side).vertices
+    assert abs(X[vf, 2]) < 1e-12 and np.delete(X[:, 2], vf).min() > 1e-9
+    assert abs(X[vs, 1] + 0.25) < 1e-12 and np.delete(X[:, 1], vs).max() < -0.25 - 1e-9
+    assert 0.5 < X[vs, 0] < 1.0 and 0.0 < X[vs, 2] < 0.5
+
+
+def test_a_box_tilting_onto_two_corners_against_the_crate_opens_at_second_order():
+    """The shipped crate: the box on its side (f1 down) with its end face f2 flat against the
+    crate's side F2, tilting onto its corner v1 on the floor and v2 on the side,
+    {(v1,F1), (v2,F2)}.  No first-order motion opens every other corner (the corner v6 above v2
+    stays in the side's plane: a cusp); the motion that opens them most opens v6 by the product
+    of its two turns, ~step², which pose_cf resolves at CUSP_STEPS.  At the smallest of those
+    the edge from v2 up to v6 lies within 10⁻⁶ rad of the side's plane, 3·10⁻⁴ above the
+    crate's bottom edge E1: the axis E1 × that edge is then tight within the contact tolerance
+    and names (e7, E1), two features 3·10⁻⁴ apart, which pose_cf used to read as a degenerate
+    contact.  The witness is checked by hand as well."""
+    from gclosure.gcr import CUSP_STEPS, _first_order_witness, _near
+
+    sc = load_scenario("crate")
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(f1,F1), (f2,F2)"), parse_cf("(v1,F1), (v2,F2)")
+    w = _crate_pose(sc, "f1", "f2", 0.75)
+    assert pose_cf(ctx, w) == a and refute(ctx, a, b) is None
+    p = _first_order_witness(ctx, a, w, b)
+    assert p is not None and pose_cf(ctx, p) == b and _near(ctx, w, p, min(CUSP_STEPS))
+    _held_on_two_corners(sc, p, "v1", "v2")
+    X = sc.obj.vertices @ np.asarray(p.rotation).T + p.translation
+    v2, v6 = sorted(sc.obj.primitive("e7").vertices)
+    edge = (X[v6] - X[v2]) / np.linalg.norm(X[v6] - X[v2])
+    assert abs(edge[1]) < 1e-6  # e7 nearly in the side's plane
+    assert 1e-4 < X[v2, 2] < 1e-3  # v2 just above the crate's bottom edge
+
+
+def test_a_corner_at_the_foot_of_the_crate_side_rises_up_it_from_a_shifted_pose():
+    """The box on its side (f1 down) with its long face f3 flat against the crate's side F2,
+    tilting onto its edge e3 on the floor and its corner v1 on the side.  Centred on the side,
+    the 0.6 m face overhangs both ends of the 0.5 m side, so v1 is off it and no motion starts
+    there; a shift along the side puts v1 on it, but v1 sits on the floor at the foot of the
+    side, so a shift that wants every vertex strictly inside the side's rectangle finds nothing.
+    With a margin per inequality (``partial``) v1 may stay on the floor's level while the box
+    slides along the side, and from there rolling about e3 lifts v1 up the side."""
+    from gclosure.gcr import _first_order_witness, _shifted_poses
+
+    sc = load_scenario("crate")
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(f1,F1), (f3,F2)"), parse_cf("(e3,F1), (v1,F2)")
+    w = _crate_pose(sc, "f1", "f3", 0.75)
+    assert pose_cf(ctx, w) == a and refute(ctx, a, b) is None
+    assert _first_order_witness(ctx, a, w, b) is None
+    rng = np.random.default_rng(0)
+    assert _shifted_poses(ctx, a, w, b, rng) == []
+    shifted = _shifted_poses(ctx, a, w, b, rng, partial=True)
+    assert shifted and all(pose_cf(ctx, q) == a for q in shifted)
+    q = shifted[0]
+    (v1,) = sc.obj.primitive("v1").vertices
+    X = sc.obj.vertices @ np.asarray(q.rotation).T + q.translation
+    assert 0.5 < X[v1, 0] < 1.0 and abs(X[v1, 2]) < 1e-12  # on the side's foot, inside it
+    p = _first_order_witness(ctx, a, q, b)
+    assert p is not None and pose_cf(ctx, p) == b
+    X = sc.obj.vertices @ np.asarray(p.rotation).T + p.translation
+    e3 = sorted(sc.obj.primitive("e3").vertices)
+    assert np.abs(X[e3, 2]).max() < 1e-12 and np.delete(X[:, 2], e3).min() > 1e-9
+    assert abs(X[v1, 1] + 0.25) < 1e-12 and np.delete(X[:, 1], v1).max() < -0.25 - 1e-9
+    assert 0.5 < X[v1, 0] < 1.0 and 0.0 < X[v1, 2] < 0.5

@@ -1344,9 +1344,29 @@ def _chunk_candidates(ctx: Scene, R: FloatArray, st: EnumerationSettings,
     first = by_group[starts]  # each group's first orientation
     pos = np.empty(N, dtype=np.int64)  # position of each orientation within its group
     pos[by_group] = np.arange(N) - np.searchsorted(sorted_rank, sorted_rank)
-    # the planes of each group: candidates with a finite support, the first of every group of
+    # the principal contact each candidate plane names (-1: infinite support, or a degenerate
+    # contact such as an object vertex on an environment edge).  A plane of a degenerate contact
+    # supports the configuration obstacle along an edge or a vertex of it, never a facet: it
+    # bounds nothing the facets do not, and a point on it is tight at two facets or is no
+    # principal contact, so it is left out of the arrangement.
+    ff = col.feat[first]
+    pcid = np.full(ff.shape, -1, dtype=np.int64)
+    pcs: list[tuple[str, str]] = []
+    gi, ji = np.nonzero(ff >= 0)
+    if len(gi):
+        pairs, pinv = np.unique(np.stack([col.obj[first[gi], ji], ff[gi, ji]], 1),
+                                axis=0, return_inverse=True)
+        ids = np.full(len(pairs), -1, dtype=np.int64)
+        for q, (h, fi) in enumerate(pairs):
+            a = ctx.by_hash.get(int(h))
+            f = col.feats[int(fi)]
+            if a is not None and (ctx.kind[a], f.kind) in PC_TYPES:
+                ids[q] = len(pcs)
+                pcs.append((a, f.label))
+        pcid[gi, ji] = ids[pinv.reshape(-1)]
+    # the planes of each group: its principal contacts' planes, the first of every group of
     # directions within TOL.parallel of a kept one on the same obstacle
-    valid = col.feat[first] >= 0
+    valid = pcid >= 0
     kept = np.zeros_like(valid)
     nval = valid.sum(axis=1)
     V = int(nval.max()) if len(nval) else 0
@@ -1362,21 +1382,6 @@ def _chunk_candidates(ctx: Scene, R: FloatArray, st: EnumerationSettings,
         for j in range(V):
             kv[:, j] = real[:, j] & ~(close[:, :j, j] & kv[:, :j]).any(axis=1)
         np.put_along_axis(kept, vidx, kv, axis=1)
-    # the principal contact each kept plane names (-1: a degenerate contact)
-    gi, ji = np.nonzero(kept)
-    pcid = np.full(kept.shape, -1, dtype=np.int64)
-    pcs: list[tuple[str, str]] = []
-    if len(gi):
-        pairs, pinv = np.unique(np.stack([col.obj[first[gi], ji], col.feat[first[gi], ji]], 1),
-                                axis=0, return_inverse=True)
-        ids = np.full(len(pairs), -1, dtype=np.int64)
-        for q, (h, fi) in enumerate(pairs):
-            a = ctx.by_hash.get(int(h))
-            f = col.feats[int(fi)]
-            if a is not None and (ctx.kind[a], f.kind) in PC_TYPES:
-                ids[q] = len(pcs)
-                pcs.append((a, f.label))
-        pcid[gi, ji] = ids[pinv.reshape(-1)]
     nS = len(ctx.env.solids)
     counts = kept.astype(np.int64) @ (col.solid[:, None] == np.arange(nS)[None]).astype(np.int64)
     profiles, prof_of = np.unique(counts, axis=0, return_inverse=True)

@@ -124,12 +124,15 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
     (:func:`_shifted_poses`: a vertex that hangs over a step's edge at every witness), aimed
     then random turns; (3) from further poses of ``a`` drawn in its stratum, aimed then larger
     random batches; (4) when ``a`` holds an edge flat on a face, shifted poses turned about
-    that face's normal; (5) a first-order motion (:func:`_first_order_witness`); (6) from the
-    poses of ``a`` drawn across its stratum that are nearest to touching B's features
+    that face's normal; (5) a first-order motion (:func:`_first_order_witness`), from A's
+    witnesses, then from shifted poses that may keep a vertex on a plane of B's solid; (6)
+    from the poses of ``a`` drawn across its stratum that are nearest to touching B's features
     (:func:`_drawn_poses`, :func:`_nearest_poses`); (7) the motions of (5) and (5b) from the
     nearest of many more poses of ``a`` drawn at once (:func:`_dense_poses`).  Round (5b),
     after (5): a turn about the line through B's contact points (:func:`_pivot_witness`);
-    (5c) turns off a branch point of B's orientations inside A's (:func:`_branch_witness`).
+    (5c) turns off a branch point of B's orientations inside A's (:func:`_branch_witness`);
+    (5d) from shifted poses where an edge of B lies along its environment edge, a turn that
+    tilts it across (:func:`_collinear_witness`).
     ``first``: round (1) starts at that witness (:func:`_deep_walks` has tried the ones before
     with this stream)."""
     W, D = alignments(ctx, b)
@@ -167,6 +170,19 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
             found = _first_order_witness(ctx, a, w, b)
             if found is not None:
                 break
+    lined_up: list[Pose] | None = None
+    if found is None:
+        # (5, shifted) the same from poses of A where B's pairs touch, a vertex that A holds
+        # on a plane of B's solid allowed to stay on it (a box's corner at the foot of a
+        # crate's side, which rises up the side as the box tilts onto it); a stream of their
+        # own, so that the rounds after draw what they drew before
+        own = np.random.default_rng(SHIFT_SEED)
+        lined_up = [p for w in res.witnesses[a][:2]
+                    for p in _shifted_poses(ctx, a, w, b, own, partial=True)]
+        for w in lined_up:
+            found = _first_order_witness(ctx, a, w, b)
+            if found is not None:
+                break
     if found is None:  # (5b) a turn about the line through B's contact points
         for w in res.witnesses[a][:4]:
             found = _pivot_witness(ctx, a, w, b)
@@ -175,6 +191,13 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
     if found is None:  # (5c) off a branch point of B's orientations inside A's
         for w in res.witnesses[a][:2]:
             found = _branch_witness(ctx, a, w, b)
+            if found is not None:
+                break
+    if found is None and lined_up:
+        # (5d) from the shifted poses where an edge of B's lies along its environment edge: a
+        # turn about a point of the common line, tilting the edge across it
+        for w in lined_up:
+            found = _collinear_witness(ctx, a, w, b)
             if found is not None:
                 break
     if found is None:
@@ -371,6 +394,17 @@ def _first_order_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
         found = _along(ctx, w, b, x[:3], x[3:6] * L)
         if found is not None:
             return found
+    if got.x[6] <= TOL.refute_cosine:
+        # a cusp: the points that do not open at first order open at second order, by
+        # ~step² (a box tilting off the floor onto one vertex of the face it held flat on a
+        # crate's side: the vertex above it leaves the side by the product of the two turns),
+        # which pose_cf cannot tell from touching at WITNESS_STEPS' smallest; checked at
+        # CUSP_STEPS instead, where that gap is well above the contact tolerance
+        for x in motions:
+            found = _along(ctx, w, b, x[:3], x[3:6] * L, CUSP_STEPS)
+            if found is not None:
+                return found
+        return None
     if got.x[6] > TOL.refute_cosine:
         # every point of A opens at first order, by a margin: the poses along the motion are
         # poses of B for every small enough step, but an edge that starts in the plane of a
@@ -385,6 +419,10 @@ def _first_order_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
 #: the steps at which a motion that opens every point of A at first order by a margin is
 #: checked when WITNESS_STEPS' smallest is below what pose_cf resolves (:func:`_along`)
 COARSE_STEPS = (1e-1, 3e-2, 1e-2)
+#: the steps at which the motions of a cusp (no motion opens every point of A at first order)
+#: are checked when WITNESS_STEPS fail: a second-order gap of ~step² stays above pose_cf's
+#: contact tolerance down to the last
+CUSP_STEPS = (1e-1, 1e-2, 1e-3)
 
 
 def _along(ctx: Scene, w: Pose, b: CF, om: np.ndarray, tau: np.ndarray,
@@ -587,8 +625,79 @@ def _pivot_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
     return None
 
 
+#: round (5d), :func:`_collinear_witness`: the turns (radians, and the slide along the line as
+#: a fraction of the scale) at which its poses are checked.  The tilted edge leaves the plane
+#: of the face beside the environment edge at an angle of order step², which pose_cf resolves
+#: only above ~3·10⁻³ (below, the edge lies within the contact tolerance of that face along
+#: its whole length)
+COLLINEAR_STEPS = COARSE_STEPS
+#: the stream of the shifted poses of rounds (5, shifted) and (5d)
+SHIFT_SEED = 2026_12_24
+
+
+def _collinear_witness(ctx: Scene, a: CF, w: Pose, b: CF) -> Pose | None:
+    """A pose of ``b`` from a pose ``w`` of ``a`` at which the edge a' of an edge–edge PC
+    (a', b') of ``b`` lies along b' (a box flat against a crate's side with its edge on the
+    line of the crate's vertical edge, :func:`_shifted_poses`).  B's crossing lives next to
+    that collinear pose: turning the object about a point c of the common line (u its
+    direction) keeps a' through c, on b'; a turn ε·u (a pivot) opens every point of A's
+    contact sets off the line at first order, and a tilt ε·m about the normal m of a face of
+    b' turns a' across b' inside that face's plane, so that its points beside c leave the face
+    at second order (the pivot moves them off the line by the tilt, then away) — the
+    crossing, at no first order.  A slide ε·u along the line, or a turn about the line through
+    c and another contact point of B, lifts A's other contacts.  The combinations of pivot,
+    tilt and slide (both senses) are tried in a fixed order; the first whose poses at every
+    step of COLLINEAR_STEPS, re-solved exactly on B's contact planes, pose_cf reads as ``b``
+    is the witness.  None when no edge of B is collinear with its environment edge at ``w``."""
+    R0, t0 = np.asarray(w.rotation, float), np.asarray(w.translation, float)
+    X = ctx.V @ R0.T + t0
+    on = TOL.contact_set * ctx.scale
+    W, D = alignments(ctx, b)
+    for pc in sorted(b, key=PC.sort_key):
+        f = ctx.env.feature(pc.other)
+        prim = ctx.obj.primitive(pc.obj)
+        if prim.kind != "edge" or f.kind != "edge":
+            continue
+        u = np.asarray(f.direction, float)
+        u = u / np.linalg.norm(u)
+        P = X[sorted(prim.vertices)]
+        d = (P[1] - P[0]) / np.linalg.norm(P[1] - P[0])
+        rel = P - np.asarray(f.point, float)
+        if (np.linalg.norm(cross3(d, u)) > TOL.parallel
+                or np.abs(rel - np.outer(rel @ u, u)).max() > on):
+            continue  # not along b' at this pose
+        S = ctx.env.solids[f.solid]
+        seg = P
+        for k in range(len(S.b)):
+            seg = clip_halfspace(seg, S.A[k], S.b[k] + ctx.tol)
+        if len(seg) < 2:
+            continue  # the segments do not overlap
+        c = seg.mean(axis=0)
+        axes = [s_p * u for s_p in (1.0, -1.0)]
+        for k in sorted(f.planes):
+            axes += [s_p * u + s_t * S.A[k] for s_t in (1.0, -1.0) for s_p in (1.0, -1.0)]
+        for other in sorted(b - CF([pc]), key=PC.sort_key):
+            for g in _contact_gaps(ctx, w, CF([other])) or []:
+                r = g[1] - c
+                if np.linalg.norm(r) > on:
+                    r = r / np.linalg.norm(r)
+                    axes += [s_p * u + s_t * r for s_t in (1.0, -1.0) for s_p in (1.0, -1.0)]
+        for om in axes:
+            for slide in (1.0, -1.0, 0.0):
+                best = None
+                for step in COLLINEAR_STEPS:
+                    Q = Rotation.from_rotvec(step * om).as_matrix()
+                    best = _settled(ctx, w, b, W, D, Q @ R0,
+                                    Q @ (t0 - c) + c + slide * step * ctx.scale * u, step)
+                    if best is None:
+                        break
+                if best is not None:
+                    return best
+    return None
+
+
 def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator,
-                   edges: bool = False) -> list[Pose]:
+                   edges: bool = False, partial: bool = False) -> list[Pose]:
     """Poses of ``a`` where every PC (a', b') of ``b`` has a' inside b' (a vertex that hangs
     over a step's edge at every witness of A): at the rotation of ``w`` and at SHIFT_TURNS - 1
     further rotations of A's orientation set (evenly spaced turns about the normal of A's
@@ -599,7 +708,11 @@ def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator,
     the same margin, which is maximised (up to SHIFT_MARGIN of the scale).  Each pose is
     re-checked by pose_cf.  ``edges``: an edge flat on a face counts as flat too (a turn about
     the face's normal keeps it on the face, and turning it end over end brings the other
-    vertex down)."""
+    vertex down).  ``partial``: each of those inequalities has a margin of its own, all
+    maximised in sum, so that a vertex that A holds on a plane of b's solid (a box's corner
+    on the floor, at the foot of a crate's side) may stay on it while the others go inside;
+    and only the centroid of a', not every vertex, need be inside b's other planes (a box's
+    edge longer than the crate's, lined up with it)."""
     W, D = alignments(ctx, a)
     Rs = [w.rotation]
     flat = [pc for pc in a if ctx.env.feature(pc.other).kind == "face"
@@ -634,7 +747,7 @@ def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator,
             Xa = ctx.V[sorted(ctx.obj.primitive(pc.obj).vertices)] @ R.T
             for k in range(len(S.b)):
                 if k not in f.planes:  # A_k (x + t) <= b_k - mu for every vertex x of a'
-                    for x in Xa:
+                    for x in (Xa.mean(axis=0)[None] if partial else Xa):
                         A_ub.append(np.append(S.A[k], 1.0))
                         b_ub.append(float(S.b[k] - S.A[k] @ x))
                 else:  # the centroid of a' on b'
@@ -648,13 +761,28 @@ def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator,
             for xv in X:  # n.(x + t) >= h + mu
                 A_ub.append(np.append(-S.A[0], 1.0))
                 b_ub.append(float(S.A[0] @ xv - S.b[0]))
-        got = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.array(A_ub) if A_ub else None,
-                      b_ub=np.array(b_ub) if b_ub else None,
-                      A_eq=np.array(A_eq) if A_eq else None, b_eq=np.array(b_eq) if b_eq else None,
-                      bounds=[(None, None)] * 3 + [(None, SHIFT_MARGIN * ctx.scale)],
-                      method="highs")
-        if got.status != 0 or got.x[3] <= 0:
-            continue
+        if partial and A_ub:
+            # variables t (3), one margin per inequality in [0, SHIFT_MARGIN·scale]: maximise
+            # their sum
+            k = len(A_ub)
+            Au = np.hstack([np.array(A_ub)[:, :3], np.eye(k)])
+            Ae = (np.hstack([np.array(A_eq)[:, :3], np.zeros((len(A_eq), k))])
+                  if A_eq else None)
+            got = linprog(np.r_[np.zeros(3), -np.ones(k)], A_ub=Au, b_ub=np.array(b_ub),
+                          A_eq=Ae, b_eq=np.array(b_eq) if b_eq else None,
+                          bounds=[(None, None)] * 3 + [(0.0, SHIFT_MARGIN * ctx.scale)] * k,
+                          method="highs")
+            if got.status != 0 or got.x[3:].max() <= 0:
+                continue
+        else:
+            got = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.array(A_ub) if A_ub else None,
+                          b_ub=np.array(b_ub) if b_ub else None,
+                          A_eq=np.array(A_eq) if A_eq else None,
+                          b_eq=np.array(b_eq) if b_eq else None,
+                          bounds=[(None, None)] * 3 + [(None, SHIFT_MARGIN * ctx.scale)],
+                          method="highs")
+            if got.status != 0 or got.x[3] <= 0:
+                continue
         q = Pose.of(R, got.x[:3])
         if pose_cf(ctx, q) == a:
             out.append(q)

@@ -453,13 +453,22 @@ def solid_contact(ctx: Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float
         return None
     if max(gaps) < -tol:
         return "pen"
-    found = set()
+    found: set[tuple[str | None, str]] = set()
     u_star = None
+    at: dict[tuple[str | None, str], FloatArray] = {}
     for gap, (u, feat) in zip(gaps, pairs):
         if gap >= -tol:
             a = ctx.exposed_object(X, u)
             found.add((a, feat.label))
+            at[(a, feat.label)] = u
             u_star = u
+    if len(found) > 1:
+        # an axis within ``tol`` of tight only because it is turned off the separating one by
+        # a tiny angle (an object edge nearly in the plane of a face it touches at one end)
+        # names a pair whose two features are apart: it is no contact, and left out
+        found = {p for p in found if _pair_touches(ctx, S, X, at[p], p, tol)}
+        if len(found) == 1:
+            u_star = at[next(iter(found))]
     if len(found) != 1:
         return "deg"
     a, blab = next(iter(found))
@@ -476,10 +485,12 @@ def solid_contact(ctx: Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float
     exact = poly
     for k in range(len(S.b)):
         exact = clip_halfspace(exact, S.A[k], S.b[k])
-    if len(exact) == 0:
-        for k in range(len(S.b)):
-            poly = clip_halfspace(poly, S.A[k], S.b[k] + tol)
+    for slack in (TOL.clip_first * ctx.scale, tol):
+        if len(exact):
+            break
         exact = poly
+        for k in range(len(S.b)):
+            exact = clip_halfspace(exact, S.A[k], S.b[k] + slack)
     if len(exact) == 0:
         return "deg"
     cpt = exact.mean(axis=0)
@@ -501,6 +512,24 @@ def solid_contact(ctx: Scene, S: Solid, R: FloatArray, X: FloatArray, tol: float
             and np.ptp(exact, axis=0).max() > loose:
         return "deg"  # collinear overlap, not a crossing
     return PC(a, b.label)
+
+
+def _pair_touches(ctx: Scene, S: Solid, X: FloatArray, u: FloatArray,
+                  pair: tuple[str | None, str], tol: float) -> bool:
+    """Whether the object primitive of ``pair`` (exposed along ``u``; world vertices ``X``)
+    has a point within ``tol`` of every plane of the pair's feature of ``S`` and inside ``S``'s
+    other planes up to ``tol``: the two features touch."""
+    a, label = pair
+    if a is None:
+        return True  # no primitive: degenerate whatever else is found
+    P = X[sorted(ctx.obj.primitive(a).vertices)]
+    poly = ordered_polygon(P, u)
+    f = ctx.env.feature(label)
+    for k in range(len(S.b)):
+        poly = clip_halfspace(poly, S.A[k], S.b[k] + tol)
+        if k in f.planes:
+            poly = clip_halfspace(poly, -S.A[k], tol - S.b[k])
+    return len(poly) > 0
 
 
 def ordered_polygon(P: FloatArray, n: FloatArray) -> FloatArray:

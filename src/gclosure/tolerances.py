@@ -118,6 +118,12 @@ class Tolerances:
     # A computed contact set must lie on both primitives within `contact_set`: steep clipping
     # moves its centroid by ~contact/slope, so this is a sanity bound, not a contact test.
     contact_set: float = 1e-6
+    # The contact set is first clipped by the solid's planes with the slack `clip_first` (above
+    # round-off, far below `contact`), and with the contact tolerance only when that leaves
+    # nothing: an edge crossing a solid's edge at a small angle to a facet's plane is then read
+    # as the crossing point, not as the stretch of ~contact/angle along which it is within the
+    # tolerance band (which looked like a collinear overlap below angles of ~1e-3).
+    clip_first: float = 1e-12
     # A solid is flat when its volume is below `flat_volume` times its size cubed.
     flat_volume: float = 1e-12
     # Faces merge and vertices lie on their planes within `merge_window` contact tolerances when
