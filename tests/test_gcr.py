@@ -838,3 +838,33 @@ def test_a_corner_at_the_foot_of_the_crate_side_rises_up_it_from_a_shifted_pose(
     assert np.abs(X[e3, 2]).max() < 1e-12 and np.delete(X[:, 2], e3).min() > 1e-9
     assert abs(X[v1, 1] + 0.25) < 1e-12 and np.delete(X[:, 1], v1).max() < -0.25 - 1e-9
     assert 0.5 < X[v1, 0] < 1.0 and 0.0 < X[v1, 2] < 0.5
+
+
+def test_a_face_flat_on_the_crate_side_tilts_off_onto_the_crate_corner():
+    """The box standing on its edge e3, leaning with its face f3 flat against the crate's side
+    F2, the face covering the side's top corner V3; it can tilt off the side onto that corner
+    alone, {(f3,V3)}.  B's contact point at A's pose is the corner itself, not the whole
+    overlap of f3 with the side (which A holds flat and every motion must open): with the
+    overlap as B's points no motion opens anything.  The witness is checked by hand."""
+    from gclosure.gcr import _contact_gaps, _first_order_witness
+
+    sc = load_scenario("crate")
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(e3,F1), (f3,F2)"), parse_cf("(f3,V3)")
+    psi = 1.2  # the box's turn in the side's plane: the object's down direction (0, -cos, sin)
+    s, c = np.sin(psi), np.cos(psi)
+    R = np.array([[0, s, c], [1, 0, 0], [0, c, -s]])  # +x (f3's normal) towards the crate
+    w = Pose.of(R, np.array([1.0715, -0.4, 0.1 * c + 0.3 * s]))
+    assert pose_cf(ctx, w) == a and refute(ctx, a, b) is None
+    corner = np.asarray(sc.env.feature("V3").point, float)
+    assert all(np.linalg.norm(g[1] - corner) < 1e-6 for g in _contact_gaps(ctx, w, b))
+    p = _first_order_witness(ctx, a, w, b)
+    assert p is not None and pose_cf(ctx, p) == b
+    X = sc.obj.vertices @ np.asarray(p.rotation).T + p.translation
+    n = np.asarray(p.rotation) @ sc.obj.face_normals[2]  # f3's outward normal
+    assert X[:, 2].min() > 1e-9  # off the floor
+    assert abs(n @ (corner - X[sorted(sc.obj.primitive("f3").vertices)[0]])) < 1e-12  # V3 on f3
+    crate = sc.env.solids[1]
+    V = np.array([f.point for f in crate.features if f.kind == "vertex"], float)
+    gaps = (V - X[sorted(sc.obj.primitive("f3").vertices)[0]]) @ n
+    assert np.sort(gaps)[1] > 1e-9  # every other crate corner beyond f3's plane

@@ -341,6 +341,12 @@ def _contact_gaps(ctx: Scene, pose: Pose, cf: CF) -> list[_Gap] | None:
             n = S.A[next(iter(f.planes))]
             out += [("obj", p, n, f.solid) for p in poly]
         else:  # an object face against an edge or vertex: fixed points on a moving plane
+            # the points of the feature itself (where A holds the face flat on a facet beside
+            # it, the clip above is the whole overlap, not the edge or the corner B keeps)
+            for k in sorted(f.planes):
+                poly = clip_halfspace(poly, -S.A[k], ctx.tol - S.b[k])
+            if not len(poly):
+                return None
             n = R @ ctx.FN[next(iter(prim.faces))]
             out += [("env", p, n, f.solid) for p in poly]
     return out
