@@ -868,3 +868,39 @@ def test_a_face_flat_on_the_crate_side_tilts_off_onto_the_crate_corner():
     V = np.array([f.point for f in crate.features if f.kind == "vertex"], float)
     gaps = (V - X[sorted(sc.obj.primitive("f3").vertices)[0]]) @ n
     assert np.sort(gaps)[1] > 1e-9  # every other crate corner beyond f3's plane
+
+
+def test_a_leaning_face_reaches_the_crate_corner_from_a_covering_pose():
+    """The box standing on its edge e5, its face f4 flat against the crate's side F7, tilting
+    onto the side's top corner V4 and the floor vertex v5, {(f4,V4), (v5,F1)}.  Centred on the
+    side the face does not cover the corner, so no motion starts there; round 8's poses of A
+    slide the box along the side until the corner is inside the face, and the first-order
+    motion from one of them is the witness, checked by hand as well."""
+    from scipy.spatial.transform import Rotation
+
+    from gclosure.gcr import _covering_poses, _first_order_witness
+
+    sc = load_scenario("crate")
+    ctx = Scene(sc.obj, sc.env)
+    a, b = parse_cf("(e5,F1), (f4,F7)"), parse_cf("(f4,V4), (v5,F1)")
+    psi = 0.9  # the lean: the object's down direction between +x and -z (e5's normal cone)
+    down = np.array([np.sin(psi), 0.0, -np.cos(psi)])
+    R = Rotation.align_vectors([[1.0, 0, 0], [0, 0, -1.0]], [[0, 1.0, 0], down])[0].as_matrix()
+    V = sc.obj.vertices @ R.T
+    w = Pose.of(R, np.array([0.5 - V[:, 0].max(), 0.0, -V[:, 2].min()]))
+    assert pose_cf(ctx, w) == a and refute(ctx, a, b) is None
+    assert _first_order_witness(ctx, a, w, b) is None
+    covering = _covering_poses(ctx, a, w, b)
+    assert covering and all(pose_cf(ctx, q) == a for q in covering)
+    p = next(p for p in (_first_order_witness(ctx, a, q, b) for q in covering) if p is not None)
+    assert pose_cf(ctx, p) == b
+    X = sc.obj.vertices @ np.asarray(p.rotation).T + p.translation
+    (v5,) = sc.obj.primitive("v5").vertices
+    assert abs(X[v5, 2]) < 1e-12 and np.delete(X[:, 2], v5).min() > 1e-9
+    n = np.asarray(p.rotation) @ sc.obj.face_normals[3]  # f4's outward normal
+    x0 = X[sorted(sc.obj.primitive("f4").vertices)[0]]
+    corner = np.asarray(sc.env.feature("V4").point, float)
+    assert abs(n @ (corner - x0)) < 1e-12  # V4 on f4's plane
+    crate = sc.env.solids[1]
+    Vc = np.array([f.point for f in crate.features if f.kind == "vertex"], float)
+    assert np.sort((Vc - x0) @ n)[1] > 1e-9  # every other crate corner beyond it

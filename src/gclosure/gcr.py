@@ -132,7 +132,9 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
     after (5): a turn about the line through B's contact points (:func:`_pivot_witness`);
     (5c) turns off a branch point of B's orientations inside A's (:func:`_branch_witness`);
     (5d) from shifted poses where an edge of B lies along its environment edge, a turn that
-    tilts it across (:func:`_collinear_witness`).
+    tilts it across (:func:`_collinear_witness`); (8), last, the first-order motion from poses
+    of A where B's environment corners lie inside the faces B puts on them
+    (:func:`_covering_poses`).
     ``first``: round (1) starts at that witness (:func:`_deep_walks` has tried the ones before
     with this stream)."""
     W, D = alignments(ctx, b)
@@ -213,7 +215,74 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
             found = _first_order_witness(ctx, a, w, b) or _pivot_witness(ctx, a, w, b)
             if found is not None:
                 break
+    if found is None:
+        # (8) the first-order motion from poses of A where B's environment corners lie inside
+        # the object faces B puts on them (a box leaning on an edge, its face flat on a crate's
+        # side, tilting onto the side's top corner and a floor vertex: at A's witnesses the
+        # face does not cover the corner)
+        for w in [p for w in res.witnesses[a][:2] for p in _covering_poses(ctx, a, w, b)]:
+            found = _first_order_witness(ctx, a, w, b)
+            if found is not None:
+                break
     return found
+
+
+def _covering_poses(ctx: Scene, a: CF, w: Pose, b: CF) -> list[Pose]:
+    """Poses of ``a`` at which every environment vertex that ``b`` puts on an object face
+    lies inside that face by a margin: at the rotation of ``w`` and at SHIFT_TURNS - 1 turns
+    about the normal of A's first face flat on a face (projected onto A's alignments), the
+    translation solves a linear program — A's contact planes exactly, each such vertex inside
+    every edge of its face's polygon by a margin, which is maximised (up to SHIFT_MARGIN of the
+    scale).  Each pose is re-checked by pose_cf; none when ``b`` has no face–vertex pair."""
+    corners = [(ctx.obj.primitive(pc.obj), np.asarray(ctx.env.feature(pc.other).point, float))
+               for pc in sorted(b, key=PC.sort_key)
+               if ctx.obj.primitive(pc.obj).kind == "face"
+               and ctx.env.feature(pc.other).kind == "vertex"]
+    flat = [pc for pc in a if ctx.env.feature(pc.other).kind == "face"
+            and ctx.obj.primitive(pc.obj).kind == "face"]
+    if not corners or not flat:
+        return []
+    W, D = alignments(ctx, a)
+    f = ctx.env.feature(flat[0].other)
+    n = ctx.env.solids[f.solid].A[next(iter(f.planes))]
+    ang = 2 * np.pi * np.arange(SHIFT_TURNS) / SHIFT_TURNS
+    turns = Rotation.from_rotvec(ang[:, None] * n[None]).as_matrix() @ w.rotation
+    if W:
+        turns, r = project_rotations(turns, np.broadcast_to(np.array(W), (len(turns), len(W), 3)),
+                                     np.broadcast_to(np.array(D), (len(turns), len(D), 3)))
+        turns = turns[r < TOL.align_accept]
+    out: list[Pose] = []
+    PU, PC_, pok = contact_planes_many(ctx, turns, a)
+    for R, U_, C_, good in zip(turns, PU, PC_, pok):
+        if not good:
+            continue
+        A_eq = [np.append(U_[i], 0.0) for i in range(U_.shape[0])]
+        b_eq = [float(C_[i]) for i in range(U_.shape[0])]
+        A_ub: list[np.ndarray] = []
+        b_ub: list[float] = []
+        for face, p in corners:
+            fn = R @ ctx.FN[next(iter(face.faces))]
+            poly = ordered_polygon(ctx.V[sorted(face.vertices)] @ R.T, fn)
+            mid = poly.mean(axis=0)
+            for j in range(len(poly)):
+                m = cross3(fn, poly[(j + 1) % len(poly)] - poly[j])
+                m = m / np.linalg.norm(m)
+                if m @ (mid - poly[j]) < 0:
+                    m = -m
+                # m·(p - (x_j + t)) >= mu: the corner inside the edge's side of the face
+                A_ub.append(np.append(m, 1.0))
+                b_ub.append(float(m @ (p - poly[j])))
+        got = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.array(A_ub), b_ub=np.array(b_ub),
+                      A_eq=np.array(A_eq) if A_eq else None,
+                      b_eq=np.array(b_eq) if b_eq else None,
+                      bounds=[(None, None)] * 3 + [(None, SHIFT_MARGIN * ctx.scale)],
+                      method="highs")
+        if got.status != 0 or got.x[3] <= 0:
+            continue
+        q = Pose.of(R, got.x[:3])
+        if pose_cf(ctx, q) == a:
+            out.append(q)
+    return out
 
 
 #: round (7) of the second stage: perturbations of A's witnesses drawn at once (spread in
