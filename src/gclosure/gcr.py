@@ -272,17 +272,25 @@ def _covering_poses(ctx: Scene, a: CF, w: Pose, b: CF) -> list[Pose]:
                 # m·(p - (x_j + t)) >= mu: the corner inside the edge's side of the face
                 A_ub.append(np.append(m, 1.0))
                 b_ub.append(float(m @ (p - poly[j])))
-        got = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.array(A_ub), b_ub=np.array(b_ub),
-                      A_eq=np.array(A_eq) if A_eq else None,
-                      b_eq=np.array(b_eq) if b_eq else None,
-                      bounds=[(None, None)] * 3 + [(None, SHIFT_MARGIN * ctx.scale)],
-                      method="highs")
-        if got.status != 0 or got.x[3] <= 0:
-            continue
-        q = Pose.of(R, got.x[:3])
-        if pose_cf(ctx, q) == a:
+        q = _widest(ctx, a, R, A_ub, b_ub, A_eq, b_eq)
+        if q is not None:
             out.append(q)
     return out
+
+
+def _widest(ctx: Scene, a: CF, R: np.ndarray, A_ub: list, b_ub: list, A_eq: list, b_eq: list
+            ) -> Pose | None:
+    """The pose of ``a`` at rotation ``R`` whose translation t maximises the common margin mu
+    (up to SHIFT_MARGIN of the scale) of ``A_ub·(t, mu) <= b_ub`` under ``A_eq·(t, mu) = b_eq``,
+    when that margin is positive and pose_cf reads the pose as ``a``; else None."""
+    got = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.array(A_ub) if A_ub else None,
+                  b_ub=np.array(b_ub) if b_ub else None,
+                  A_eq=np.array(A_eq) if A_eq else None, b_eq=np.array(b_eq) if b_eq else None,
+                  bounds=[(None, None)] * 3 + [(None, SHIFT_MARGIN * ctx.scale)], method="highs")
+    if got.status != 0 or got.x[3] <= 0:
+        return None
+    q = Pose.of(R, got.x[:3])
+    return q if pose_cf(ctx, q) == a else None
 
 
 #: round (7) of the second stage: perturbations of A's witnesses drawn at once (spread in
@@ -849,17 +857,11 @@ def _shifted_poses(ctx: Scene, a: CF, w: Pose, b: CF, rng: np.random.Generator,
                           method="highs")
             if got.status != 0 or got.x[3:].max() <= 0:
                 continue
+            shifted = Pose.of(R, got.x[:3])
+            q: Pose | None = shifted if pose_cf(ctx, shifted) == a else None
         else:
-            got = linprog(np.array([0, 0, 0, -1.0]), A_ub=np.array(A_ub) if A_ub else None,
-                          b_ub=np.array(b_ub) if b_ub else None,
-                          A_eq=np.array(A_eq) if A_eq else None,
-                          b_eq=np.array(b_eq) if b_eq else None,
-                          bounds=[(None, None)] * 3 + [(None, SHIFT_MARGIN * ctx.scale)],
-                          method="highs")
-            if got.status != 0 or got.x[3] <= 0:
-                continue
-        q = Pose.of(R, got.x[:3])
-        if pose_cf(ctx, q) == a:
+            q = _widest(ctx, a, R, A_ub, b_ub, A_eq, b_eq)
+        if q is not None:
             out.append(q)
     return out
 
