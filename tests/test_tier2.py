@@ -352,3 +352,45 @@ def test_verdicts_do_not_depend_on_solve_history():
     a = run(range(len(gens)))
     b = run(reversed(range(len(gens))))
     assert a == b
+
+
+def test_in_cone_closed_form_agrees_with_nnls():
+    """The one- and two-generator closed forms of ``in_cone`` against scipy's nnls residual,
+    on random directions and generators, parallel and opposite pairs, and directions exactly on
+    a generator or on the boundary of the cone (where the tolerance decides)."""
+    from scipy.optimize import nnls
+
+    from gclosure.wrenches import in_cone
+
+    rng = np.random.default_rng(5)
+    cases = []
+    for _ in range(3000):
+        k = int(rng.integers(1, 3))
+        A = rng.normal(size=(k, 3))
+        A /= np.linalg.norm(A, axis=1, keepdims=True)
+        kind = int(rng.integers(0, 5))
+        if kind == 0:  # random
+            d = rng.normal(size=3)
+        elif kind == 1:  # a positive combination: inside
+            d = rng.uniform(0, 1, size=k) @ A
+        elif kind == 2 and k == 2:  # parallel or opposite generators
+            A[1] = A[0] * (1 if rng.uniform() < 0.5 else -1)
+            d = rng.normal(size=3) if rng.uniform() < 0.5 else A[0]
+        elif kind == 3:  # on a generator, nudged off by about the tolerance
+            d = A[0] + rng.normal(size=3) * 1e-9
+        else:  # outside by a little: a combination with a small negative weight
+            w = rng.uniform(0, 1, size=k)
+            w[0] = -1e-3
+            d = w @ A
+        d = d / np.linalg.norm(d)
+        cases.append((d, A))
+    disagree = 0
+    for d, A in cases:
+        for tol in (1e-9, 1e-6, 1e-3):
+            want = nnls(A.T, d)[1]
+            if abs(want - tol) < 1e-12:  # within rounding of the threshold: either is right
+                continue
+            disagree += in_cone(d, A, tol) != (want <= tol)
+    assert disagree == 0
+    inside = sum(in_cone(d, A, 1e-6) for d, A in cases)
+    assert 0.2 * len(cases) < inside < 0.8 * len(cases)  # both answers occur

@@ -219,6 +219,9 @@ class Tier2:
             self.poses.append(seq)
         self._robot_cache: dict = {}
         self._env_cache: dict = {}
+        #: per (primitive CF, pose): the contacts and whether their normals are allowed — the
+        #: geometry, which the ECFs of one primitive CF (same pool, other states) share
+        self._geo_cache: dict = {}
         self._shut_cache: dict = {}
         #: indices of the pose pool at which the random search closed a class of the current
         #: ECF, latest first (tried first by the next search)
@@ -288,8 +291,17 @@ class Tier2:
         if ecf:
             order = ms.pcf_list[pi].sorted()
             state = {pc.primitive(): pc.state for pc in ecf}
-            for pc, ct in zip(order, env_contacts(ms.ctx, ms.pcf_list[pi], pose, all_points=True)):
-                ok = ok and normal_allowed(ms.ctx, pc, ct.normal, pose.rotation, TOL.cone_residual)
+            gkey = (pi, pose.rotation.tobytes(), pose.translation.tobytes())
+            geo = self._geo_cache.get(gkey)
+            if geo is None:  # a pure function of (primitive CF, pose): shared by its ECFs
+                cts = env_contacts(ms.ctx, ms.pcf_list[pi], pose, all_points=True)
+                good = all(normal_allowed(ms.ctx, pc, ct.normal, pose.rotation,
+                                          TOL.cone_residual) for pc, ct in zip(order, cts))
+                if len(self._geo_cache) > _ENV_CACHE:
+                    self._geo_cache.clear()
+                geo = self._geo_cache[gkey] = (cts, good)
+            cts, ok = geo
+            for pc, ct in zip(order, cts):
                 mu = ms.sc.env.feature(pc.other).mu
                 cone = state[pc] == "st" and mu > 0
                 if cone:
@@ -454,6 +466,7 @@ class Tier2:
         d = dict(self.__dict__)
         d["_robot_cache"] = {}
         d["_env_cache"] = {}
+        d["_geo_cache"] = {}
         d["_shut_cache"] = {}
         d["_good"] = []
         K = self.st.samples  # sample s < K uses pose s % len: beyond K poses none is used

@@ -245,10 +245,32 @@ def robot_bases(obj: ConvexObject, model: str, prim: str, mu: float, pad: tuple[
 
 def in_cone(d: FloatArray, gens: FloatArray, tol: float) -> bool:
     """Whether unit vector ``d`` lies in the cone of the rows of ``gens``: the non-negative
-    least-squares residual of ``d`` from them is at most ``tol``."""
+    least-squares residual of ``d`` from them is at most ``tol``.  One or two generators (a
+    face's normal, an edge's two face normals: nearly every call) are solved in closed form —
+    the least-squares point, or when it needs a negative weight the better of the two clamped
+    one-generator projections, which is where the optimum then lies — and more by scipy's nnls."""
+    A = np.asarray(gens, float).reshape(-1, 3)
+    d = np.asarray(d, float)
+    if len(A) <= 2:
+        best = vnorm(d)  # the zero combination
+        for a in A:
+            aa = float(a @ a)
+            x = float(a @ d) / aa if aa > 0 else 0.0
+            if x > 0:
+                best = min(best, vnorm(x * a - d))
+        if len(A) == 2:
+            M = A @ A.T
+            det = float(M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0])
+            if det > 0:
+                r = A @ d
+                x0 = (M[1, 1] * r[0] - M[0, 1] * r[1]) / det
+                x1 = (M[0, 0] * r[1] - M[1, 0] * r[0]) / det
+                if x0 >= 0 and x1 >= 0:
+                    best = min(best, vnorm(x0 * A[0] + x1 * A[1] - d))
+        return bool(best <= tol)
     from scipy.optimize import nnls
 
-    _, res = nnls(np.asarray(gens, float).T, np.asarray(d, float))
+    _, res = nnls(A.T, d)
     return bool(res <= tol)
 
 
