@@ -38,7 +38,7 @@ from scipy.spatial.transform import Rotation
 
 from .contacts import CF, EMPTY, PC
 from .geometry import ConvexObject, EnvFeature, Environment
-from .scene import (PC_TYPES, Pose, Scene, alignments, contact_planes_many, exposed,
+from .scene import (PC_TYPES, Pose, Scene, alignments, contact_planes_many,
                     exposed_index, in_edge_cone, is_clear, pose_cf, pose_cf_many)
 from .so3 import project_rotations
 from .tolerances import TOL

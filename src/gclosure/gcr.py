@@ -220,8 +220,8 @@ def _deep_witness(ctx: Scene, res: ECFEnumeration, a: CF, b: CF, rng: np.random.
         # the object faces B puts on them (a box leaning on an edge, its face flat on a crate's
         # side, tilting onto the side's top corner and a floor vertex: at A's witnesses the
         # face does not cover the corner)
-        for w in [p for w in res.witnesses[a][:2] for p in _covering_poses(ctx, a, w, b)]:
-            found = _first_order_witness(ctx, a, w, b)
+        for cover in [p for wa in res.witnesses[a][:2] for p in _covering_poses(ctx, a, wa, b)]:
+            found = _first_order_witness(ctx, a, cover, b)
             if found is not None:
                 break
     return found
